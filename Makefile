@@ -1,0 +1,37 @@
+# tsnvae-lite: every command a student, lecturer or CI needs. `make help` lists them.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+KERNEL := tsnvae-lite
+# Notebooks run in parallel on both cores; each may take minutes in test mode.
+PYTEST_ARGS ?= -n 2 --nbmake-timeout=900
+
+.DEFAULT_GOAL := help
+.PHONY: help lab test doctor notebooks bench
+
+help: ## list the commands
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
+
+# The environment is rebuilt only when environment.txt or pyproject.toml change.
+$(STAMP): environment.txt pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet -r environment.txt
+	$(PY) -m ipykernel install --sys-prefix --name $(KERNEL) --display-name "Python (tsnvae-lite)" >/dev/null
+	@touch $(STAMP)
+
+lab: $(STAMP) ## open the kit in JupyterLab (127.0.0.1, with a token) at notebooks/00_start_here.ipynb
+	$(PY) -m tsnvae_lite lab
+
+test: $(STAMP) ## run the unit tests and every notebook (student and solution) in test mode
+	TSNVAE_LITE_TEST=1 MPLBACKEND=Agg $(PY) -m pytest tests --nbmake notebooks solutions $(PYTEST_ARGS)
+
+doctor: $(STAMP) ## check this machine: versions, headless rendering, torch
+	$(PY) -m tsnvae_lite doctor
+
+notebooks: $(STAMP) ## regenerate the student notebooks from solutions/
+	$(PY) -m tsnvae_lite notebooks build
+
+bench: $(STAMP) ## print the speed figures (name: value unit)
+	$(PY) -m tsnvae_lite bench

@@ -1,0 +1,86 @@
+import json
+from pathlib import Path
+
+import nbformat
+import pytest
+from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
+
+from tests.conftest import ROOT, run_kit
+from tsnvae_lite.teaching import notebooks
+
+ALL = sorted((ROOT / "notebooks").glob("*.ipynb")) + sorted((ROOT / "solutions").glob("*.ipynb"))
+
+
+def _layout(tmp_path: Path, *cells) -> notebooks.Layout:
+    layout = notebooks.Layout(tmp_path / "solutions", tmp_path / "notebooks")
+    layout.solutions.mkdir()
+    nb = new_notebook(cells=list(cells))
+    nbformat.write(nb, layout.solutions / "x.ipynb")
+    return layout
+
+
+EXERCISE = "def f(a):\n    ### BEGIN SOLUTION\n    return a + 1\n    ### END SOLUTION\n"
+
+
+def test_committed_notebooks_are_what_solutions_generate():
+    assert notebooks.stale() == []
+
+
+@pytest.mark.parametrize("path", ALL, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_committed_notebooks_carry_no_outputs(path):
+    assert notebooks.dirty(path) == []
+
+
+def test_student_copy_hides_the_solution(tmp_path):
+    layout = _layout(tmp_path, new_code_cell(EXERCISE),
+                     new_markdown_cell("Predict:\n### BEGIN SOLUTION\nit doubles\n### END SOLUTION"))
+    assert notebooks.build(layout) == [layout.notebooks / "x.ipynb"]
+    student = nbformat.read(layout.notebooks / "x.ipynb", as_version=4)
+    assert student.cells[0].source == "def f(a):\n    # YOUR CODE HERE\n    raise NotImplementedError()"
+    assert student.cells[1].source == "Predict:\nYOUR ANSWER HERE"
+    assert student.metadata["tsnvae_lite"]["generated_from"] == "solutions/x.ipynb"
+    namespace: dict = {}
+    exec(student.cells[0].source, namespace)  # defining the stub must not raise
+    with pytest.raises(NotImplementedError):
+        namespace["f"](1)
+    assert notebooks.build(layout) == []  # nothing changes the second time
+
+
+def test_outputs_are_stripped(tmp_path):
+    cell = new_code_cell("print(1)", execution_count=3,
+                         outputs=[nbformat.v4.new_output("stream", name="stdout", text="1\n")])
+    layout = _layout(tmp_path, cell)
+    notebooks.build(layout)
+    assert notebooks.dirty(layout.notebooks / "x.ipynb") == []
+    assert notebooks.dirty(layout.solutions / "x.ipynb") == ["x.ipynb, cell 0: has outputs or an execution count"]
+
+
+@pytest.mark.parametrize("source, message", [
+    ("def f():\n    ### BEGIN SOLUTION\n    return 1\n", r"x.ipynb, cell 1, line 2: '### BEGIN SOLUTION' is never closed"),
+    ("def f():\n    return 1\n    ### END SOLUTION\n", r"x.ipynb, cell 1, line 3: '### END SOLUTION' with no"),
+    ("def f():\n    ### BEGIN SOLUTION\n    ### BEGIN SOLUTION\n", r"cell 1, line 3: '### BEGIN SOLUTION' inside the region opened at line 2"),
+    ("### BEGIN SOLUTION\nx = 1\n### END SOLUTION\n", r"cell 1, line 1: a solution region at the top level"),
+])
+def test_bad_markers_name_the_notebook_and_cell(tmp_path, source, message):
+    layout = _layout(tmp_path, new_code_cell("import math"), new_code_cell(source))
+    with pytest.raises(notebooks.NotebookError, match=message):
+        notebooks.build(layout)
+
+
+def test_check_command_fails_on_a_hand_edited_notebook(tmp_path):
+    layout = _layout(tmp_path, new_code_cell(EXERCISE))
+    args = ("--solutions", str(layout.solutions), "--notebooks", str(layout.notebooks))
+    assert run_kit("notebooks", "build", *args).returncode == 0
+    ok = run_kit("notebooks", "check", *args)
+    assert ok.returncode == 0 and "up to date" in ok.stdout
+
+    student = layout.notebooks / "x.ipynb"
+    nb = json.loads(student.read_text())
+    nb["cells"][0]["source"] = ["def f(a):\n", "    return a + 1\n"]  # a student's answer left in
+    student.write_text(json.dumps(nb))
+    (layout.notebooks / "orphan.ipynb").write_text(student.read_text())
+    stale = run_kit("notebooks", "check", *args)
+    assert stale.returncode == 1
+    assert "x.ipynb differs from what solutions/x.ipynb generates" in stale.stderr
+    assert "orphan.ipynb has no source" in stale.stderr
+    assert "notebooks build" in stale.stderr

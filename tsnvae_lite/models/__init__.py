@@ -1,0 +1,1 @@
+"""The world models: NewtonianVAE and Tactile-Sensitive NewtonianVAE."""

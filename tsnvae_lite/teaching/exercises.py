@@ -1,0 +1,138 @@
+"""Exercise checks: compare a student's function with the library's reference.
+
+A notebook exercise is a function whose body the student writes. The cell after it runs::
+
+    transition_mean = check(transition_mean)
+
+:func:`check` calls both functions on seeded random inputs and prints one line: passed, or
+the first input where they differ with what was expected and what came back. It returns the
+function the rest of the notebook should use: the student's when it passed, the reference
+otherwise, and it says so, so an unsolved notebook still runs to the end.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+InputMaker = Callable[[np.random.Generator], dict[str, Any]]
+
+
+@dataclass(frozen=True)
+class Exercise:
+    """One exercise: where its reference lives, and how to draw test inputs for it."""
+
+    name: str
+    reference: str  # "module:function", imported only when checked
+    make_inputs: InputMaker  # seeded generator -> keyword arguments
+    cases: int = 20
+    rtol: float = 1e-6
+    atol: float = 1e-9
+    hint: str = ""
+
+    def reference_function(self) -> Callable[..., Any]:
+        module, _, attr = self.reference.partition(":")
+        return getattr(importlib.import_module(module), attr)
+
+
+_REGISTRY: dict[str, Exercise] = {}
+
+
+def register(exercise: Exercise) -> Exercise:
+    """Add an exercise to the registry (library modules do this for their own exercises)."""
+    _REGISTRY[exercise.name] = exercise
+    return exercise
+
+
+def registered() -> dict[str, Exercise]:
+    """Every registered exercise, by name (imports the modules that define them)."""
+    from tsnvae_lite.teaching import catalogue  # noqa: F401  (registers on import)
+
+    return dict(_REGISTRY)
+
+
+def get(name: str) -> Exercise:
+    exercises = registered()
+    if name not in exercises:
+        raise KeyError(f"No exercise named {name!r}; known: {', '.join(sorted(exercises))}.")
+    return exercises[name]
+
+
+@dataclass
+class Outcome:
+    """The result of one check, for graders and tests; ``line`` is what was printed."""
+
+    name: str
+    passed: bool
+    line: str
+    function: Callable[..., Any] = field(repr=False)
+
+
+def _short(value: Any) -> str:
+    text = np.array2string(value, precision=6, threshold=8) if isinstance(value, np.ndarray) else repr(value)
+    return text if len(text) < 120 else text[:117] + "..."
+
+
+def _as_array(value: Any) -> np.ndarray:
+    if hasattr(value, "detach"):  # a torch tensor
+        value = value.detach().cpu().numpy()
+    return np.asarray(value, dtype=float)
+
+
+def _compare(expected: Any, got: Any, exercise: Exercise) -> str | None:
+    """None when they match, else why not."""
+    if isinstance(expected, tuple):
+        if not isinstance(got, tuple) or len(got) != len(expected):
+            return f"expected a tuple of {len(expected)} values, got {_short(got)}"
+        for i, (e, g) in enumerate(zip(expected, got)):
+            why = _compare(e, g, exercise)
+            if why:
+                return f"item {i}: {why}"
+        return None
+    try:
+        e, g = _as_array(expected), _as_array(got)
+    except (TypeError, ValueError):
+        return f"expected {_short(expected)}, got {_short(got)} (not a number or array)"
+    if e.shape != g.shape:
+        return f"expected shape {e.shape}, got shape {g.shape}"
+    if not np.allclose(g, e, rtol=exercise.rtol, atol=exercise.atol, equal_nan=True):
+        return f"expected {_short(e)}, got {_short(g)}"
+    return None
+
+
+def evaluate(function: Callable[..., Any], name: str | None = None, seed: int = 0) -> Outcome:
+    """Check ``function`` against the reference of exercise ``name`` without printing."""
+    exercise = get(name or function.__name__)
+    reference = exercise.reference_function()
+    rng = np.random.default_rng(seed)
+    for case in range(exercise.cases):
+        kwargs = exercise.make_inputs(rng)
+        expected = reference(**{k: np.copy(v) if isinstance(v, np.ndarray) else v for k, v in kwargs.items()})
+        args = ", ".join(f"{k}={_short(v)}" for k, v in kwargs.items())
+        try:
+            got = function(**kwargs)
+        except NotImplementedError:
+            line = (f"[not done] {exercise.name}: not implemented yet. The rest of this notebook uses the "
+                    f"library's reference, {exercise.reference}.")
+            return Outcome(exercise.name, False, line, reference)
+        except Exception as err:  # a student's bug: report it, keep the lesson going
+            why = f"raised {type(err).__name__}: {err}"
+        else:
+            why = _compare(expected, got, exercise)
+        if why:
+            hint = f" Hint: {exercise.hint}" if exercise.hint else ""
+            line = (f"[wrong] {exercise.name}: case {case + 1} of {exercise.cases} ({args}): {why}.{hint} "
+                    f"The rest of this notebook uses the reference, {exercise.reference}.")
+            return Outcome(exercise.name, False, line, reference)
+    line = f"[passed] {exercise.name}: matches the reference on {exercise.cases} seeded cases (seed {seed})."
+    return Outcome(exercise.name, True, line, function)
+
+
+def check(function: Callable[..., Any], name: str | None = None, seed: int = 0) -> Callable[..., Any]:
+    """Print one line on ``function`` and return the function the notebook should go on with."""
+    outcome = evaluate(function, name, seed)
+    print(outcome.line)
+    return outcome.function
