@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+
+import tsnvae_lite  # noqa: F401  (chooses headless GL before any test imports mujoco)
 import subprocess
 import sys
 from pathlib import Path

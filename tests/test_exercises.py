@@ -18,7 +18,11 @@ def _solution_functions() -> dict[str, object]:
         for index, cell in enumerate(nbformat.read(path, as_version=4).cells):
             if cell.cell_type == "code" and notebooks.BEGIN in cell.source:
                 namespace: dict = {}
-                exec(compile(cell.source, f"{path.name} cell {index}", "exec"), namespace)
+                try:
+                    exec(compile(cell.source, f"{path.name} cell {index}", "exec"), namespace)
+                except NameError as err:  # graders run exercise cells on their own
+                    raise AssertionError(f"{path.name} cell {index}: {err}; an exercise cell must import "
+                                         f"what it uses") from err
                 for name in re.findall(r"^def (\w+)\(", cell.source, flags=re.M):
                     found[name] = namespace[name]
     return found

@@ -72,6 +72,76 @@ def _bench(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def _collect(args: argparse.Namespace) -> int:
+    from tsnvae_lite import data
+    from tsnvae_lite.sim import CellConfig
+
+    try:
+        config = CellConfig(episodes=args.episodes, steps=args.steps, seed=args.seed,
+                            camera_resolution=args.resolution, collect_period=args.period)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    dataset = data.collect(config, progress=not args.quiet)
+    path = data.save(dataset, args.out)
+    print(f"wrote {path}: {dataset.episodes} episodes x {dataset.steps} steps, camera {dataset.camera.shape[2]}px, "
+          f"seed {config.seed}, {dataset.meta['collect_seconds']:.1f} s")
+    return 0
+
+
+def _insertion_curve(args: argparse.Namespace) -> int:
+    import json
+
+    from tsnvae_lite.sim import insertion
+
+    try:
+        offsets = [float(v) for v in args.offsets.split(",") if v.strip()]
+    except ValueError:
+        print(f"error: --offsets {args.offsets!r} must be comma-separated millimetres, e.g. 0,0.5,1,2", file=sys.stderr)
+        return 2
+    if not offsets or min(offsets) < 0 or args.trials < 1:
+        print("error: give at least one offset >= 0 mm and --trials >= 1", file=sys.stderr)
+        return 2
+    rows = insertion.success_curve(offsets, args.trials, seed=args.seed)
+    for row in rows:
+        print(f"offset {row['offset_mm']:5.2f} mm: success {row['success_rate']:6.1%} of {row['trials']}")
+    if args.json:
+        out = Path(args.json)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_suffix(out.suffix + ".tmp")
+        tmp.write_text(json.dumps(rows, indent=1) + "\n")
+        tmp.replace(out)
+        png = out.with_suffix(".png")
+        insertion.plot_curve(rows, png)
+        print(f"wrote {out} and {png}")
+    return 0
+
+
+def _view(args: argparse.Namespace) -> int:
+    from tsnvae_lite.sim import Cell
+
+    if args.data is None:
+        from tsnvae_lite.viz import CellView
+
+        cell = Cell()
+        view = CellView(cell.model, cell.data)
+        what = "the cell at the insertion position"
+    else:
+        from tsnvae_lite import data
+        from tsnvae_lite.viz import replay
+
+        try:
+            dataset = data.load(args.data)
+            view = replay.episode(dataset, args.episode)
+        except (data.DatasetError, IndexError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        what = f"episode {args.episode} of {args.data} ({dataset.steps} steps; press play under Animations)"
+    path = view.save(args.html)
+    print(f"wrote {path}: {what}. Open it in any browser; it needs no server.")
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="python -m tsnvae_lite", description=__doc__.splitlines()[0])
     commands = top.add_subparsers(dest="command", required=True, metavar="command")
@@ -93,6 +163,37 @@ def parser() -> argparse.ArgumentParser:
     p = commands.add_parser("bench", help="run the benchmarks in bench/ and print 'name: value unit' lines")
     p.add_argument("--only", default="", help="run only benchmarks whose file name contains this")
     p.set_defaults(run=_bench)
+
+    p = commands.add_parser("collect", help="run the paper's data protocol in the simulated cell and write a .npz",
+                            description="Grasp with a random pose, observe I_0 and I_z at the insertion position, then "
+                                        "random-walk (uniform +-0.01 m/s at 2 Hz). Writes camera, tactile and action "
+                                        "arrays plus eval_* ground truth and metadata, atomically.")
+    p.add_argument("--episodes", type=int, default=30, help="N, episodes (paper: 30)")
+    p.add_argument("--steps", type=int, default=20, help="H, transitions an episode (paper: 20)")
+    p.add_argument("--seed", type=int, default=0, help="seeds every grasp and action; same seed, same arrays")
+    p.add_argument("--resolution", type=int, default=64, choices=(64, 128, 224), help="camera image size, px")
+    p.add_argument("--period", type=float, default=0.5, help="control period while collecting, s (paper: 0.5)")
+    p.add_argument("--out", default="data/train.npz", help="the .npz file to write")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=_collect)
+
+    p = commands.add_parser("view", help="write the cell's 3D view (meshcat) as a self-contained HTML file",
+                            description="Without --data: the cell at the insertion position. With --data: a replay "
+                                        "of one recorded episode as a meshcat animation.")
+    p.add_argument("--html", required=True, help="the HTML file to write")
+    p.add_argument("--data", default=None, help="a data file from `collect`, to replay one of its episodes")
+    p.add_argument("--episode", type=int, default=0, help="which episode of --data to replay (from 0)")
+    p.set_defaults(run=_view)
+
+    p = commands.add_parser("insertion-curve", help="success rate of the physical insertion against positioning error",
+                            description="For each offset, insert --trials times with the plug's axis that far from "
+                                        "the socket's axis in a random direction; contact physics decides success.")
+    p.add_argument("--offsets", default="0,0.25,0.5,0.75,1,1.25,1.5,2,3", help="comma-separated offsets, mm")
+    p.add_argument("--trials", type=int, default=20, help="insertions per offset")
+    p.add_argument("--seed", type=int, default=0, help="seeds the directions")
+    p.add_argument("--json", default="", help="write the rows here as JSON, and the plot beside it (.png)")
+    p.set_defaults(run=_insertion_curve)
+
     return top
 
 

@@ -22,3 +22,64 @@ register(Exercise(
     make_inputs=_latent_and_velocity,
     hint="the plug moves at velocity u for dt seconds.",
 ))
+
+
+def _height_map(rng: np.random.Generator) -> dict:
+    rows, cols = (int(n) for n in rng.integers(4, 12, size=2))
+    shape = (rows, cols) if rng.random() < 0.5 else (int(rng.integers(1, 4)), rows, cols)
+    return {
+        "height_mm": rng.uniform(-0.2, 1.0, size=shape),  # gel surface pushed toward the camera, mm
+        "mm_per_px": (float(rng.uniform(0.1, 0.4)), float(rng.uniform(0.1, 0.4))),  # pixel size along x, y, mm
+    }
+
+
+register(Exercise(
+    name="surface_normals",
+    reference="tsnvae_lite.gelsight:surface_normals",
+    make_inputs=_height_map,
+    hint="np.gradient over axes (-2, -1) returns the slope along rows (y) first, then along columns (x), each with its own pixel size.",
+))
+
+
+def _normals_and_leds(rng: np.random.Generator) -> dict:
+    shape = (int(rng.integers(1, 3)), int(rng.integers(2, 6)), int(rng.integers(2, 6)), 3)
+    normals = rng.normal(size=shape) * [0.5, 0.5, 1.0]
+    normals[..., 2] = np.abs(normals[..., 2]) + 0.1  # facing the camera
+    azimuth = rng.uniform(0, 2 * np.pi) + np.arange(3) * 2 * np.pi / 3  # three LEDs, 120 deg apart
+    elevation = rng.uniform(np.radians(20), np.radians(60))
+    return {
+        "normals": normals / np.linalg.norm(normals, axis=-1, keepdims=True),
+        "light_dirs": np.stack([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth),
+                                np.full(3, np.sin(elevation))], axis=-1),
+        "light_rgb": rng.uniform(0, 1, size=(3, 3)),  # one colour a LED, relative radiance
+        "ambient_rgb": rng.uniform(0, 0.2, size=3),
+        "diffuse": float(rng.uniform(0.5, 1.0)),
+        "specular": float(rng.uniform(0.0, 0.5)),
+        "shininess": float(rng.choice([5.0, 12.0, 30.0])),
+    }
+
+
+register(Exercise(
+    name="shade",
+    reference="tsnvae_lite.gelsight:shade",
+    make_inputs=_normals_and_leds,
+    hint="normals @ light_dirs.T gives n.l for every light at once; clip n.l and r.v at zero before the power.",
+))
+
+
+def _socket_tcp_and_tip(rng: np.random.Generator) -> dict:
+    batch = int(rng.integers(1, 5))
+    tcp = rng.uniform(-0.5, 0.5, size=(batch, 2))  # TCP XY, m
+    return {
+        "socket_xy": rng.uniform(-0.5, 0.5, size=(batch, 2)),  # target socket axis, m
+        "tcp_xy": tcp,
+        "tip_xy": tcp + rng.uniform(-0.003, 0.003, size=(batch, 2)),  # plug tip, within the ±3 mm grasp offset
+    }
+
+
+register(Exercise(
+    name="insertion_position",
+    reference="tsnvae_lite.sim.cell:insertion_position",
+    make_inputs=_socket_tcp_and_tip,
+    hint="move the TCP by the vector that carries the tip onto the socket; the tip moves with the TCP.",
+))

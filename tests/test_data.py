@@ -1,0 +1,145 @@
+"""The data protocol and its files: determinism, contents, validation errors."""
+
+import json
+import zipfile
+
+import numpy as np
+import pytest
+
+import tsnvae_lite  # noqa: F401
+from tsnvae_lite import data
+from tsnvae_lite.sim import CellConfig
+
+SMALL = CellConfig(episodes=2, steps=3, seed=7)
+
+
+@pytest.fixture(scope="module")
+def small():
+    return data.collect(SMALL, progress=False)
+
+
+@pytest.fixture()
+def saved(small, tmp_path):
+    return data.save(small, tmp_path / "small.npz")
+
+
+def test_same_seed_same_arrays(small):
+    again = data.collect(SMALL, progress=False)
+    for key, value in small.arrays().items():
+        np.testing.assert_array_equal(value, getattr(again, key), err_msg=key)
+    other = data.collect(CellConfig(episodes=2, steps=3, seed=8), progress=False)
+    assert not np.array_equal(other.action, small.action)
+
+
+def test_protocol(small):
+    assert small.camera.shape == (2, 4, 64, 64, 3) and small.camera.dtype == np.uint8
+    assert small.tactile.shape == (2, 64, 64, 3) and small.tactile.dtype == np.uint8
+    assert tuple(small.meta["sensor"]["field_mm"]) == (24.0, 24.0)  # the GelSight model of the cell's finger
+    assert small.action.shape == (2, 3, 2) and np.all(np.abs(small.action) <= 0.01)
+    # Episodes start at the insertion position, and the arm tracks the actions.
+    np.testing.assert_allclose(small.eval_position[:, 0], small.eval_insertion_position, atol=1e-7)
+    moved = np.diff(small.eval_position, axis=1)
+    np.testing.assert_allclose(moved, small.action * SMALL.collect_period, atol=2e-5)
+    assert np.all(np.abs(small.eval_grasp[:, :2]) <= SMALL.grasp_offset)
+    assert small.meta["seed"] == 7 and small.meta["format_version"] == data.FORMAT_VERSION
+
+
+def test_round_trip_without_pickle(small, saved):
+    loaded = data.load(saved)
+    for key, value in small.arrays().items():
+        np.testing.assert_array_equal(value, getattr(loaded, key), err_msg=key)
+    assert loaded.meta["config"]["episodes"] == 2
+    with np.load(saved, allow_pickle=False) as npz:
+        assert npz["meta"].shape == ()
+    assert not list(saved.parent.glob("*.tmp"))  # the atomic write left nothing behind
+
+
+def _rewrite(path, **changes):
+    with np.load(path, allow_pickle=False) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    arrays.update(changes)
+    arrays = {k: v for k, v in arrays.items() if v is not None}
+    np.savez(path, **arrays)
+    return path
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(data.DatasetError, match="no such file"):
+        data.load(tmp_path / "absent.npz")
+
+
+def test_truncated_file(saved):
+    blob = saved.read_bytes()
+    saved.write_bytes(blob[: len(blob) // 2])
+    with pytest.raises(data.DatasetError, match="truncated or corrupt") as info:
+        data.load(saved)
+    assert str(saved) in str(info.value) and "collect" in str(info.value)
+
+
+def test_corrupt_file(tmp_path):
+    path = tmp_path / "junk.npz"
+    path.write_bytes(b"this is not a zip file at all" * 10)
+    with pytest.raises(data.DatasetError, match="truncated or corrupt"):
+        data.load(path)
+
+
+def test_foreign_npz(tmp_path):
+    path = tmp_path / "foreign.npz"
+    np.savez(path, x=np.zeros(3))
+    with pytest.raises(data.DatasetError, match="not a tsnvae-lite data file"):
+        data.load(path)
+
+
+def test_pickled_object_is_refused(tmp_path):
+    path = tmp_path / "pickled.npz"
+    np.savez(path, meta=np.array([{"a": 1}], dtype=object))
+    with pytest.raises(data.DatasetError):
+        data.load(path)
+
+
+def test_wrong_version(saved):
+    meta = json.loads(str(np.load(saved)["meta"][()]))
+    meta["format_version"] = 99
+    _rewrite(saved, meta=np.array(json.dumps(meta)))
+    with pytest.raises(data.DatasetError, match="version 99"):
+        data.load(saved)
+
+
+def test_missing_key(saved):
+    _rewrite(saved, action=None)
+    with pytest.raises(data.DatasetError, match="missing action"):
+        data.load(saved)
+
+
+def test_wrong_dtype(saved, small):
+    _rewrite(saved, camera=small.camera.astype(np.float32))
+    with pytest.raises(data.DatasetError, match="'camera' has dtype float32"):
+        data.load(saved)
+
+
+def test_wrong_shape(saved, small):
+    _rewrite(saved, eval_grasp=small.eval_grasp[:, :2].copy())
+    with pytest.raises(data.DatasetError, match="'eval_grasp' has shape"):
+        data.load(saved)
+    _rewrite(saved, eval_grasp=small.eval_grasp, camera=small.camera[:, :2].copy())
+    with pytest.raises(data.DatasetError, match="'camera' has shape"):
+        data.load(saved)
+
+
+@pytest.mark.filterwarnings("ignore:Duplicate name")
+def test_bad_zip_member(saved):
+    with zipfile.ZipFile(saved, "a") as z:
+        z.writestr("tactile.npy", b"garbage")
+    with pytest.raises(data.DatasetError):
+        data.load(saved)
+
+
+def test_collect_command(tmp_path, capsys):
+    from tsnvae_lite.cli import main
+
+    out = tmp_path / "d" / "train.npz"
+    assert main(["collect", "--episodes", "1", "--steps", "2", "--seed", "3", "--out", str(out), "--quiet"]) == 0
+    loaded = data.load(out)
+    assert loaded.action.shape == (1, 2, 2) and loaded.meta["seed"] == 3
+    assert "wrote" in capsys.readouterr().out
+    assert main(["collect", "--episodes", "0", "--out", str(out)]) == 2

@@ -1,0 +1,100 @@
+"""The UR5e model: DH kinematics, velocity tracking, held orientation, the workspace box."""
+
+import tsnvae_lite  # noqa: F401  (first: it selects headless EGL before mujoco is imported)
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from tsnvae_lite.sim import Cell, CellConfig, GraspPose, WorkspaceError, dh_forward
+from tsnvae_lite.sim import arm, scene
+from tsnvae_lite.sim.cell import TOOL_ROTATION
+
+# The published UR5e DH table, written out again here so the test does not trust arm.py's copy.
+PUBLISHED = {"d": (0.1625, 0, 0, 0.1333, 0.0997, 0.0996), "a": (0, -0.425, -0.3922, 0, 0, 0)}
+
+
+@pytest.fixture(scope="module")
+def cell():
+    return Cell(CellConfig())
+
+
+def test_dh_table_is_the_published_one():
+    assert arm.DH_D == pytest.approx(PUBLISHED["d"])
+    assert arm.DH_A == pytest.approx(PUBLISHED["a"])
+    assert arm.DH_ALPHA == pytest.approx((np.pi / 2, 0, 0, np.pi / 2, -np.pi / 2, 0))
+
+
+def test_mujoco_forward_kinematics_matches_dh():
+    model = scene.build_model()
+    data = mujoco.MjData(model)
+    flange = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "flange")
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        q = rng.uniform(arm.JOINT_LIMITS[:, 0], arm.JOINT_LIMITS[:, 1])
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        pose = dh_forward(q)
+        np.testing.assert_allclose(data.site_xpos[flange], pose[:3, 3], atol=1e-9)
+        np.testing.assert_allclose(data.site_xmat[flange].reshape(3, 3), pose[:3, :3], atol=1e-9)
+
+
+def test_joint_limits_are_the_ur5e_ones():
+    model = scene.build_model()
+    for name, (low, high) in zip(arm.JOINTS, arm.JOINT_LIMITS):
+        joint = model.joint(name)
+        assert joint.range == pytest.approx([low, high], abs=1e-3), name
+
+
+@pytest.mark.parametrize("period", [0.5, 0.05])
+def test_velocity_tracking_within_two_percent(cell, period):
+    rng = np.random.default_rng(1)
+    cell.reset(GraspPose(0.001, -0.002))
+    rotation0 = cell.tcp_rotation()
+    height0 = cell.tcp_position()[2]
+    for _ in range(10):
+        u = rng.uniform(-0.01, 0.01, size=2)
+        if not cell.would_stay_inside(u, period):
+            u = -u
+        before = cell.tcp_position()[:2]
+        after = cell.step(u, period)
+        commanded = u * period
+        assert np.linalg.norm(after - before - commanded) <= 0.02 * np.linalg.norm(commanded)
+    # Orientation and height are held.
+    np.testing.assert_allclose(cell.tcp_rotation(), rotation0, atol=1e-6)
+    np.testing.assert_allclose(rotation0, TOOL_ROTATION, atol=1e-6)
+    assert cell.tcp_position()[2] == pytest.approx(height0, abs=1e-6)
+
+
+def test_workspace_box_refuses_and_does_not_move(cell):
+    cell.reset(GraspPose())
+    low, high = cell.workspace
+    start = cell.tcp_position()
+    # 0.01 m/s for 5 s would carry it 50 mm: beyond the 25 mm box.
+    with pytest.raises(WorkspaceError, match="outside the workspace box"):
+        cell.step([0.01, 0.0], 5.0)
+    np.testing.assert_allclose(cell.tcp_position(), start, atol=1e-12)
+    with pytest.raises(WorkspaceError, match="exceeds the limit"):
+        cell.step([1.0, 0.0], 0.001)
+    with pytest.raises(WorkspaceError, match="outside the workspace box"):
+        cell.reset(GraspPose(), start_xy=high + 0.001)
+    assert cell.would_stay_inside([0.01, 0.0], 0.5)
+    assert not cell.would_stay_inside([0.01, 0.0], 5.0)
+
+
+def test_insertion_position_puts_the_tip_over_the_socket(cell):
+    grasp = GraspPose(0.0025, -0.0015)
+    cell.reset(grasp)
+    np.testing.assert_allclose(cell.tcp_position()[:2], cell.insertion_position(), atol=1e-7)
+    np.testing.assert_allclose(cell.positioning_error(), 0.0, atol=1e-7)
+    # The plug tip sits at the TCP plus the grasp offset, and the fingers turn by the grasp's tilt.
+    np.testing.assert_allclose(cell.plug_tip_position()[:2] - cell.tcp_position()[:2],
+                               [grasp.offset_x, grasp.offset_y], atol=1e-9)
+    assert grasp.tilt == pytest.approx(-np.arcsin(0.0025 / scene.FINGER_LENGTH))
+
+
+def test_config_rejects_bad_values():
+    with pytest.raises(ValueError, match="camera_resolution"):
+        CellConfig(camera_resolution=100)
+    with pytest.raises(ValueError, match="collect_period"):
+        CellConfig(collect_period=0)

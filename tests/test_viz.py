@@ -1,0 +1,128 @@
+"""The meshcat mirror, the static page, the loopback server (the cell's browser check: test_viz_browser.py)."""
+
+import base64
+import subprocess
+import sys
+import time
+
+import numpy as np
+import psutil
+import pytest
+
+import tsnvae_lite  # noqa: F401  (chooses the GL backend)
+from tsnvae_lite.gl import mujoco
+from tsnvae_lite.viz import mirror, window
+
+import meshcat  # noqa: E402
+
+XML = """<mujoco><worldbody>
+  <geom name="floor" type="plane" size="0.5 0.5 0.01" rgba="0.8 0.8 0.8 1"/>
+  <geom name="red" type="box" pos="0.2 0 0.05" size="0.05 0.04 0.03" rgba="1 0 0 1"/>
+  <body name="arm" pos="0 0.2 0.1" euler="30 0 0">
+    <joint type="hinge" axis="0 0 1"/>
+    <geom name="green" type="capsule" size="0.03 0.05" rgba="0 1 0 1"/>
+    <geom name="blue" type="cylinder" pos="0.1 0 0" size="0.04 0.05" rgba="0 0 1 1"/>
+    <geom name="hidden" type="sphere" size="0.01" rgba="1 1 1 0"/>
+    <geom name="collision" type="sphere" size="0.01" group="3"/>
+  </body>
+</worldbody></mujoco>"""
+
+
+@pytest.fixture
+def scene():
+    model = mujoco.MjModel.from_xml_string(XML)
+    data = mujoco.MjData(model)
+    data.qpos[0] = 0.7
+    mujoco.mj_forward(model, data)
+    recorder = window.Recorder()
+    return model, data, recorder, meshcat.Visualizer(window=recorder)
+
+
+def test_every_visible_geom_is_mirrored_in_its_colour(scene):
+    model, data, recorder, vis = scene
+    view = mirror.Mirror(vis, model)
+    assert [v.path for v in view.views] == ["cell/floor", "cell/red", "cell/green", "cell/blue"]
+    red = recorder.tree.child(["meshcat", "cell", "red"]).object
+    assert red is not None and b"Box" in red
+
+
+def test_poses_follow_mujoco_and_cylinders_turn_from_y_to_z(scene):
+    model, data, _, vis = scene
+    view = mirror.Mirror(vis, model)
+    poses = view.poses(data)
+    blue = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "blue")
+    pose = poses["cell/blue"]
+    assert np.allclose(pose[:3, 3], data.geom_xpos[blue])
+    # meshcat draws a cylinder along its y axis; after the offset that axis is the geom's z axis
+    assert np.allclose(pose[:3, 1], data.geom_xmat[blue].reshape(3, 3)[:, 2])
+
+
+def test_capsule_mesh_spans_its_length(scene):
+    shape = mirror._capsule_mesh(radius=0.03, half_length=0.05)
+    z = shape.vertices[:, 2]
+    assert np.isclose(z.max(), 0.08) and np.isclose(z.min(), -0.08)
+    assert np.allclose(np.hypot(*shape.vertices[:, :2].T).max(), 0.03)
+
+
+def test_static_page_needs_no_server_and_holds_the_scene(scene):
+    model, data, recorder, vis = scene
+    mirror.Mirror(vis, model).update(data)
+    page = recorder.html()
+    assert recorder.live is None
+    assert "new MeshCat.Viewer" in page
+    assert len(recorder.commands()) == 8  # 4 objects and their 4 poses
+    assert all(base64.b64encode(c).decode() in page for c in recorder.commands())
+    vis["cell/red"].delete()
+    assert len(recorder.commands()) == 6
+
+
+def test_blocking_calls_refuse_instead_of_hanging(scene):
+    *_, vis = scene
+    with pytest.raises(RuntimeError, match="static_html"):
+        vis.wait()
+    with pytest.raises(RuntimeError, match="blocks"):
+        vis.get_image()
+
+
+def test_projection_puts_the_target_at_the_centre():
+    pixel = mirror.project(np.array([0.1, 0.2, 0.3]), target=[0.1, 0.2, 0.3], eye=[1, 0, 1], fov_deg=40,
+                           width=800, height=600)
+    assert np.allclose(pixel, [[400, 300]])
+    above = mirror.project(np.array([0.1, 0.2, 0.4]), [0.1, 0.2, 0.3], [1, 0, 1], 40, 800, 600)
+    assert above[0, 1] < 300  # higher in the world is higher in the picture
+
+
+def _listening(pid: int) -> list[str]:
+    return [c.laddr.ip for c in psutil.Process(pid).net_connections() if c.status == psutil.CONN_LISTEN]
+
+
+def test_live_server_listens_on_loopback_only_and_stops():
+    live = window.start_server()
+    process = live.server_proc
+    try:
+        addresses = _listening(process.pid)
+        assert addresses and set(addresses) == {"127.0.0.1"}
+        assert live.web_url.startswith("http://127.0.0.1:")
+    finally:
+        window.stop_server(live)
+    assert process.poll() is not None
+
+
+def test_server_stops_when_its_kernel_dies():
+    code = ("import os, tsnvae_lite.viz.window as w; s = w.start_server(); "
+            "print(s.server_proc.pid, flush=True); os._exit(0)")  # like a killed kernel: no atexit
+    child = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    pid = int(child.stdout.split()[-1])
+    for _ in range(50):
+        if not psutil.pid_exists(pid) or psutil.Process(pid).status() == psutil.STATUS_ZOMBIE:
+            break
+        time.sleep(0.1)
+    else:
+        psutil.Process(pid).kill()
+        pytest.fail("the meshcat server outlived the process that started it")
+
+
+def test_importing_the_viewer_raises_no_deprecation_warning():
+    result = subprocess.run([sys.executable, "-W", "error::DeprecationWarning", "-c",
+                             "import tsnvae_lite.viz, tsnvae_lite.viz.server"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr

@@ -1,0 +1,1 @@
+"""The baselines TS-NVAE is compared with: CFIL and its grasp-compensated variants."""

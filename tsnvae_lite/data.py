@@ -1,0 +1,216 @@
+"""The paper's data protocol ("Data collection") and its data files.
+
+An episode: grasp the plug with a random pose, pull it out upward (the arm starts at the
+insertion position for that grasp, the plug just above the socket), observe the camera image I_0
+and the tactile image I_z there, then random-walk above the hub with actions uniform in
+±0.01 m/s in X and Y at 2 Hz for 20 steps. The paper collected 30 such episodes (600 transitions).
+
+File keys. TS-NVAE trains on the first three only; the ``eval_`` keys are ground truth from the
+simulator, kept so that later lessons can score a latent space or a controller:
+
+    camera                   (N, H+1, R, R, 3) uint8   I_0 ... I_H, the wrist camera
+    tactile                  (N, T, T, 3) uint8         I_z, one per episode: the GelSight finger's image
+    action                   (N, H, 2) float32          u_t, m/s in X and Y
+    eval_position            (N, H+1, 2) float64        true TCP XY, m
+    eval_insertion_position  (N, 2) float64             x_g, the TCP XY that puts the plug over the socket, m
+    eval_grasp               (N, 3) float64             (offset_x m, offset_y m, tilt rad)
+    meta                     0-d str                    JSON: format, config, seed, versions
+
+Files load with ``np.load(allow_pickle=False)`` and are written atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+import zipfile
+from dataclasses import asdict, dataclass, field
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from tsnvae_lite.sim.config import CellConfig
+
+FORMAT = "tsnvae-lite/dataset"
+FORMAT_VERSION = 1
+TRAINING_KEYS = ("camera", "tactile", "action")
+EVAL_KEYS = ("eval_position", "eval_insertion_position", "eval_grasp")
+DTYPES = {"camera": np.uint8, "action": np.float32, "eval_position": np.float64,
+          "eval_insertion_position": np.float64, "eval_grasp": np.float64}
+MAX_REDRAWS = 1000
+
+
+class DatasetError(ValueError):
+    """A data file that cannot be used; the message names the file, the problem and the fix."""
+
+
+def random_action(rng: np.random.Generator, action_range: float) -> np.ndarray:
+    """One random-walk action, uniform in ±``action_range`` m/s in X and Y (float64, (2,))."""
+    return rng.uniform(-action_range, action_range, size=2)
+
+
+@dataclass
+class Dataset:
+    """A loaded (or freshly collected) data file. See the module docstring for the keys."""
+
+    camera: np.ndarray
+    tactile: np.ndarray
+    action: np.ndarray
+    eval_position: np.ndarray
+    eval_insertion_position: np.ndarray
+    eval_grasp: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def episodes(self) -> int:
+        return int(self.action.shape[0])
+
+    @property
+    def steps(self) -> int:
+        return int(self.action.shape[1])
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: getattr(self, k) for k in TRAINING_KEYS + EVAL_KEYS}
+
+
+def _versions() -> dict[str, str]:
+    out = {}
+    for name in ("tsnvae-lite", "numpy", "mujoco", "mink"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def collect(config: CellConfig = CellConfig(), progress: bool = True, cell=None) -> Dataset:
+    """Run the data protocol for ``config.episodes`` episodes of ``config.steps`` steps.
+
+    Every draw comes from one generator seeded with ``config.seed``: the grasp, then the actions,
+    episode by episode, so the same seed gives the same arrays. An action whose end point would
+    leave the workspace box is drawn again (the real arm's safety plane would refuse it).
+    """
+    from tqdm.auto import tqdm
+
+    from tsnvae_lite.sim import Cell, GraspPose
+
+    started = time.perf_counter()
+    cell = cell or Cell(config)
+    if cell.config != config:
+        raise ValueError("the cell passed to collect() was built with another config; pass a matching one or none.")
+    rng = np.random.default_rng(config.seed)
+    n, h, r = config.episodes, config.steps, config.camera_resolution
+    camera = np.zeros((n, h + 1, r, r, 3), np.uint8)
+    action = np.zeros((n, h, 2), np.float32)
+    position = np.zeros((n, h + 1, 2))
+    insertion = np.zeros((n, 2))
+    grasp = np.zeros((n, 3))
+    tactile = []
+    redraws = 0
+    bar = tqdm(total=n * h, desc="collect", unit="step", disable=not progress)
+    for e in range(n):
+        pose = GraspPose.sample(rng, config.grasp_offset)
+        cell.reset(pose)  # at the insertion position: the plug just pulled out of the socket
+        grasp[e], insertion[e] = pose.as_array(), cell.insertion_position()
+        tactile.append(cell.tactile_image())
+        camera[e, 0], position[e, 0] = cell.camera_image(), cell.tcp_position()[:2]
+        for t in range(h):
+            for _ in range(MAX_REDRAWS):
+                u = random_action(rng, config.action_range).astype(np.float32)
+                if cell.would_stay_inside(u, config.collect_period):
+                    break
+                redraws += 1
+            action[e, t] = u
+            position[e, t + 1] = cell.step(u, config.collect_period)
+            camera[e, t + 1] = cell.camera_image()
+            bar.update(1)
+    bar.close()
+    meta = {"format": FORMAT, "format_version": FORMAT_VERSION, "config": config.to_dict(), "seed": config.seed,
+            "versions": _versions(), "redrawn_actions": redraws, "units": {"action": "m/s", "eval_position": "m",
+            "eval_insertion_position": "m", "eval_grasp": "m, m, rad", "tactile": "uint8 RGB (GelSight model)"},
+            "sensor": asdict(cell.sensor.config), "collect_seconds": round(time.perf_counter() - started, 3)}
+    return Dataset(camera, np.stack(tactile), action, position, insertion, grasp, meta)
+
+
+def save(dataset: Dataset, path: str | os.PathLike) -> Path:
+    """Write ``dataset`` to ``path`` (.npz) atomically: a temporary file in the same folder, then os.replace."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meta = np.array(json.dumps(dataset.meta, sort_keys=True))  # a 0-d str array: loads without pickle
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            np.savez_compressed(handle, meta=meta, **dataset.arrays())
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; a data file is as readable as any other
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _fail(path: Path, problem: str) -> DatasetError:
+    return DatasetError(
+        f"{path}: {problem}. Fix: write it again with `python -m tsnvae_lite collect --out {path}` "
+        f"(format {FORMAT} version {FORMAT_VERSION}).")
+
+
+def load(path: str | os.PathLike) -> Dataset:
+    """Read and check a data file: format and version, keys, shapes and dtypes. Raises :class:`DatasetError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError(f"{path}: no such file. Fix: make it with `python -m tsnvae_lite collect --out {path}`.")
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            arrays = {key: npz[key] for key in npz.files}
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as err:
+        raise _fail(path, f"not a readable .npz file, truncated or corrupt ({type(err).__name__}: {err})") from err
+    broken = sorted(k for k, v in arrays.items() if not isinstance(v, np.ndarray))
+    if broken:
+        raise _fail(path, f"entries {', '.join(broken)} are not .npy arrays (corrupt or foreign)")
+    if "meta" not in arrays:
+        raise _fail(path, f"not a tsnvae-lite data file (no 'meta' entry; it holds {sorted(arrays)})")
+    try:
+        meta = json.loads(str(arrays.pop("meta")[()]))
+    except (json.JSONDecodeError, TypeError, IndexError, ValueError) as err:
+        raise _fail(path, f"its metadata is not JSON ({err})") from err
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise _fail(path, f"not a tsnvae-lite data file (format {meta.get('format') if isinstance(meta, dict) else meta!r})")
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise _fail(path, f"format version {meta.get('format_version')!r}, this kit reads version {FORMAT_VERSION}")
+    missing = [k for k in TRAINING_KEYS + EVAL_KEYS if k not in arrays]
+    if missing:
+        raise _fail(path, f"missing {', '.join(missing)}")
+    _check_arrays(path, arrays)
+    return Dataset(**{k: arrays[k] for k in TRAINING_KEYS + EVAL_KEYS}, meta=meta)
+
+
+def _check_arrays(path: Path, a: dict[str, np.ndarray]) -> None:
+    for key, dtype in DTYPES.items():
+        if a[key].dtype != dtype:
+            raise _fail(path, f"'{key}' has dtype {a[key].dtype}, expected {np.dtype(dtype)}")
+    if a["action"].ndim != 3 or a["action"].shape[2] != 2:
+        raise _fail(path, f"'action' has shape {a['action'].shape}, expected (episodes, steps, 2)")
+    n, h = a["action"].shape[:2]
+    cam = a["camera"]
+    if cam.ndim != 5 or cam.shape[:2] != (n, h + 1) or cam.shape[4] != 3 or cam.shape[2] != cam.shape[3]:
+        raise _fail(path, f"'camera' has shape {cam.shape}, expected ({n}, {h + 1}, R, R, 3)")
+    tac = a["tactile"]
+    raw_depth = tac.ndim == 3 and tac.dtype == np.float32
+    rgb = tac.ndim == 4 and tac.shape[3] == 3 and tac.dtype == np.uint8
+    if tac.shape[:1] != (n,) or not (raw_depth or rgb):
+        raise _fail(path, f"'tactile' has shape {tac.shape} and dtype {tac.dtype}, expected ({n}, T, T) float32 "
+                          f"depth or ({n}, T, T, 3) uint8 images")
+    expected = {"eval_position": (n, h + 1, 2), "eval_insertion_position": (n, 2), "eval_grasp": (n, 3)}
+    for key, shape in expected.items():
+        if a[key].shape != shape:
+            raise _fail(path, f"'{key}' has shape {a[key].shape}, expected {shape}")

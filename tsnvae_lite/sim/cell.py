@@ -1,0 +1,220 @@
+"""The simulated cell: one object that the data protocol, the controllers and the viewers use.
+
+    cell = Cell(CellConfig())
+    cell.reset(GraspPose(0.001, -0.002))        # arm at the insertion position for this grasp
+    image = cell.camera_image()                  # (64, 64, 3) uint8, the wrist camera
+    depth = cell.gel_depth()                     # (64, 64) float32 m, the camera behind the gel
+    tactile = cell.tactile_image()               # (64, 64, 3) uint8, the GelSight model of that depth
+    cell.step([0.01, -0.005], cell.config.collect_period)   # m/s for 0.5 s
+    result = cell.insert()                       # physics decides; result.error_mm
+
+``cell.model`` and ``cell.data`` are the MuJoCo model and data, for viewers that mirror the geoms.
+Positions are world-frame metres; the controller only ever sees images.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tsnvae_lite import gelsight
+from tsnvae_lite.sim import scene
+from tsnvae_lite.sim.arm import VelocityController, WorkspaceError
+from tsnvae_lite.sim.camera import GelCamera, WristCamera, snapshot
+from tsnvae_lite.sim.config import CellConfig
+from tsnvae_lite.sim.insertion import InsertionConfig, InsertionResult, InsertionSim
+from tsnvae_lite.sim.scene import GraspPose
+
+# The held tool orientation: the plug's frame with z up and its 12 mm side along world Y.
+TOOL_ROTATION = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+def insertion_position(socket_xy: np.ndarray, tcp_xy: np.ndarray, tip_xy: np.ndarray) -> np.ndarray:
+    """The TCP XY (m) that puts the plug's tip on the socket's axis: x_g = tcp + (socket - tip).
+
+    ``tcp_xy`` and ``tip_xy`` are measured together at any one pose; with the orientation held
+    the tip's offset from the TCP, tip - tcp, is the grasp's and does not change as the arm moves.
+    Arrays broadcast, shape (..., 2).
+    """
+    return tcp_xy + (socket_xy - tip_xy)
+
+
+def sensor_config(config: CellConfig) -> gelsight.SensorConfig:
+    """The GelSight model of this cell's finger: its gel field, thickness and camera distance.
+
+    The finger's square 24 mm field is larger than the sensor lesson's default 18 x 14 mm, so that
+    the whole face of the plug body stays in view over the ±3 mm grasp offsets.
+    """
+    return gelsight.SensorConfig(field_mm=(scene.GEL_FIELD * 1000,) * 2, thickness_mm=scene.GEL_THICKNESS * 1000,
+                                 camera_distance_mm=scene.GEL_SURFACE_DISTANCE * 1000,
+                                 resolution=(config.tactile_resolution,) * 2, seed=config.seed)
+
+
+class Cell:
+    """The UR5e, gripper, GelSight finger, plug and hub, with velocity control and insertion."""
+
+    def __init__(self, config: CellConfig = CellConfig(), insertion: InsertionConfig | None = None):
+        import mujoco
+
+        self.config = config
+        self.model = scene.build_model()
+        self._controller = VelocityController(self.model, "tcp", config.ik_substep)
+        self.data = self._controller.data
+        self._ids = {name: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name)
+                     for name in ("tcp", "plug_tip", "socket", "gel_centre")}
+        mujoco.mj_forward(self.model, self.data)
+        self.socket_position = self.data.site_xpos[self._ids["socket"]].copy()  # m, world: the target port's axis at its top
+        self._insertion = InsertionSim(insertion or InsertionConfig(start_height=config.hover_height))
+        self._wrist: WristCamera | None = None
+        self._gel: GelCamera | None = None
+        self.sensor = gelsight.TactileSensor(sensor_config(config))
+        self.grasp = GraspPose()
+        self.reset(self.grasp)
+
+    # --- state --------------------------------------------------------------------------------
+    @property
+    def workspace(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) XY corners of the safety box, m."""
+        half = self.config.workspace_half_width
+        centre = self.socket_position[:2]
+        return centre - half, centre + half
+
+    def tcp_position(self) -> np.ndarray:
+        """True end-effector (tool centre point) position, (3,) m. For evaluation, not for control."""
+        return self.data.site_xpos[self._ids["tcp"]].copy()
+
+    def tcp_rotation(self) -> np.ndarray:
+        """(3, 3) orientation of the tool frame in the world; held constant by :meth:`step`."""
+        return self.data.site_xmat[self._ids["tcp"]].reshape(3, 3).copy()
+
+    def plug_tip_position(self) -> np.ndarray:
+        """(3,) m, the plug's tip on its axis."""
+        return self.data.site_xpos[self._ids["plug_tip"]].copy()
+
+    def insertion_position(self, grasp: GraspPose | None = None) -> np.ndarray:
+        """TCP XY (m) that puts the plug's axis on the socket's axis. For evaluation, not for control.
+
+        For the current grasp it is computed from the simulator's state (the TCP and the plug's tip
+        where they are now); for another ``grasp``, from its in-hand offsets. Orientation is held, so
+        the tip's offset from the TCP is the same everywhere (see :func:`insertion_position`).
+        """
+        socket = self.socket_position[:2]
+        if grasp is None:
+            return insertion_position(socket, self.tcp_position()[:2], self.plug_tip_position()[:2])
+        return insertion_position(socket, np.zeros(2), np.array([grasp.offset_x, grasp.offset_y]))
+
+    def positioning_error(self) -> np.ndarray:
+        """Plug axis minus socket axis, (2,) m, from the simulator's state."""
+        return self.plug_tip_position()[:2] - self.socket_position[:2]
+
+    # --- motion -------------------------------------------------------------------------------
+    def reset(self, grasp: GraspPose, start_xy: np.ndarray | None = None) -> None:
+        """Grasp the plug with ``grasp`` and put the arm at ``start_xy`` (TCP, m) at the hover height.
+
+        The default start is the insertion position for this grasp: the paper's episodes start
+        with the plug just pulled out of the socket.
+        """
+        import mujoco
+
+        self.grasp = grasp
+        scene.apply_grasp(self.model, grasp)
+        start = self.insertion_position(grasp) if start_xy is None else np.asarray(start_xy, float).reshape(2)
+        self._check_inside(start, "the start position")
+        target = np.array([start[0], start[1], self.socket_position[2] + self.config.hover_height])
+        error = self._controller.reach(target, TOOL_ROTATION)
+        if error > 1e-5:
+            raise RuntimeError(f"the arm could not reach {target} m (residual {error:.2e}); keep the start inside the workspace.")
+        mujoco.mj_forward(self.model, self.data)
+
+    def _check_inside(self, xy: np.ndarray, what: str) -> None:
+        low, high = self.workspace
+        if np.any(xy < low - 1e-9) or np.any(xy > high + 1e-9):
+            raise WorkspaceError(
+                f"{what} ({xy[0]:+.4f}, {xy[1]:+.4f}) m is outside the workspace box "
+                f"X [{low[0]:+.4f}, {high[0]:+.4f}], Y [{low[1]:+.4f}, {high[1]:+.4f}] m "
+                f"(±{self.config.workspace_half_width * 1000:.0f} mm around the target socket); "
+                f"the command was refused and the arm did not move. Command a velocity that stays inside.")
+
+    def step(self, velocity_xy, period: float | None = None) -> np.ndarray:
+        """Follow the reference velocity ``velocity_xy`` (m/s, X and Y) for ``period`` s; returns the new TCP XY.
+
+        ``period`` defaults to the collection period (0.5 s). A command that would leave the
+        workspace box or exceed ``max_speed`` raises :class:`WorkspaceError` before moving.
+        """
+        import mujoco
+
+        period = self.config.collect_period if period is None else float(period)
+        if not period > 0:
+            raise ValueError(f"period={period!r} s: it must be positive (0.5 s to collect, 0.05 s to control).")
+        velocity = np.asarray(velocity_xy, dtype=float).reshape(2)
+        if not np.all(np.isfinite(velocity)):
+            raise WorkspaceError(f"velocity {velocity} m/s is not finite; the command was refused.")
+        speed = float(np.hypot(*velocity))
+        if speed > self.config.max_speed:
+            raise WorkspaceError(f"speed {speed:.4f} m/s exceeds the limit {self.config.max_speed} m/s; "
+                                 f"the command was refused. Scale the command down (e.g. clip it).")
+        here = self.tcp_position()[:2]
+        self._check_inside(here + velocity * period, f"the commanded end point (from {here.round(4)} m at {velocity} m/s for {period} s)")
+        self._controller.move(velocity, period)
+        mujoco.mj_forward(self.model, self.data)
+        return self.tcp_position()[:2]
+
+    def would_stay_inside(self, velocity_xy, period: float | None = None) -> bool:
+        """True when :meth:`step` would accept this command's end point."""
+        period = self.config.collect_period if period is None else period
+        low, high = self.workspace
+        end = self.tcp_position()[:2] + np.asarray(velocity_xy, float).reshape(2) * period
+        return bool(np.all(end >= low) and np.all(end <= high))
+
+    # --- sensing ------------------------------------------------------------------------------
+    def camera_image(self) -> np.ndarray:
+        """The wrist camera's frame, (R, R, 3) uint8 with R = config.camera_resolution."""
+        if self._wrist is None:
+            self._wrist = WristCamera(self.model, self.config.camera_resolution)
+        return self._wrist.render(self.data)
+
+    def gel_depth(self) -> np.ndarray:
+        """Depth seen by the camera inside the GelSight finger, (T, T) float32 m, T = config.tactile_resolution.
+
+        The gel and the housing are hidden from it, so where the plug presses into the gel the
+        depth is less than :attr:`gel_surface_distance`; elsewhere it sees nothing near.
+        """
+        if self._gel is None:
+            self._gel = GelCamera(self.model, self.config.tactile_resolution)
+        return self._gel.render(self.data)
+
+    def view(self, camera: str = "overview", width: int = 480, height: int = 360) -> np.ndarray:
+        """An RGB picture of the cell from a fixed camera: "overview", "closeup" (or "wrist", "gel")."""
+        return snapshot(self.model, self.data, camera, width, height)
+
+    def tactile_image(self) -> np.ndarray:
+        """The GelSight finger's image of the plug, (T, T, 3) uint8: :attr:`sensor` applied to :meth:`gel_depth`.
+
+        Its noise comes from the sensor's own generator, seeded by ``config.seed``.
+        """
+        return self.sensor.render(self.gel_depth(), self.gel_surface_distance)
+
+    gel_surface_distance = GelCamera.surface_distance  # m, gel camera to the gel's free surface
+    gel_thickness = GelCamera.thickness  # m; indentation = clip(surface_distance - depth, 0, thickness)
+    gel_field = scene.GEL_FIELD  # m, side of the square the gel camera sees on the gel surface (24 mm)
+
+    # --- insertion ----------------------------------------------------------------------------
+    def insert(self) -> InsertionResult:
+        """Descend from the current pose and let contact physics decide; the arm's pose is unchanged.
+
+        The result carries success, the positioning error (plug axis to socket axis, mm) and the
+        depth reached.
+        """
+        return self._insertion.trial(self.positioning_error())
+
+    def close(self) -> None:
+        """Free the renderers' GL contexts (MuJoCo also frees them when the cell is garbage-collected)."""
+        for camera in (self._wrist, self._gel):
+            if camera is not None:
+                camera.close()
+        self._wrist = self._gel = None
+
+    def __enter__(self) -> "Cell":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

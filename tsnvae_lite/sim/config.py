@@ -1,0 +1,54 @@
+"""The cell's settings, with the paper's values as defaults ("Data collection", "Experiment 2")."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from tsnvae_lite.sim.scene import MAX_OFFSET_Y
+
+CAMERA_RESOLUTIONS = (64, 128, 224)  # px: 64 is the kit's default, 224 the paper's ResNet input
+
+
+@dataclass(frozen=True)
+class CellConfig:
+    """Everything that fixes an episode of the data protocol and the arm's control loop.
+
+    Lengths in metres, times in seconds, velocities in m/s. The collector records it in every
+    data file's metadata, so a file says how it was made.
+    """
+
+    collect_period: float = 0.5  # Δt, s: actions at 2 Hz during data collection (paper: 20 steps in 10 s)
+    control_period: float = 0.05  # Δt, s: 20 Hz proportional control, u_t = α (x_g - x_t) (Experiment 2)
+    action_range: float = 0.01  # u_max, m/s: random actions uniform in ±u_max in X and Y
+    steps: int = 20  # H, transitions an episode
+    episodes: int = 30  # N, episodes in the paper's dataset
+    grasp_offset: float = 0.003  # m: in-hand offset of the plug, uniform in ±3 mm along X and Y
+    camera_resolution: int = 64  # px, square wrist-camera image (64, 128 or 224)
+    seed: int = 0  # seeds every draw of a collection run: grasps and actions
+    tactile_resolution: int = 64  # px, square gel-camera depth image
+    hover_height: float = 0.005  # m: plug tip above the hub's top face at the insertion position
+    workspace_half_width: float = 0.025  # m: the safety box, ± this around the target socket in X and Y
+    max_speed: float = 0.1  # m/s: commands faster than this are refused (a UR speed limit, set low)
+    ik_substep: float = 0.05  # s: the velocity controller's internal period (the UR's is 2 ms; 50 ms tracks
+    #                           the straight line to 1e-6 m, see tests/test_sim_arm.py)
+
+    def __post_init__(self) -> None:
+        if self.camera_resolution not in CAMERA_RESOLUTIONS:
+            raise ValueError(f"camera_resolution={self.camera_resolution!r}: use one of {CAMERA_RESOLUTIONS} px.")
+        for name in ("collect_period", "control_period", "action_range", "ik_substep", "max_speed",
+                     "workspace_half_width", "hover_height"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}={getattr(self, name)!r}: it must be positive.")
+        if not 0 <= self.grasp_offset <= MAX_OFFSET_Y:
+            raise ValueError(f"grasp_offset={self.grasp_offset!r} m: use 0 to {MAX_OFFSET_Y} m (the paper: 0.003), "
+                             f"so the plug stays on the gel.")
+        if self.steps < 1 or self.episodes < 1:
+            raise ValueError(f"episodes={self.episodes!r}, steps={self.steps!r}: both must be at least 1.")
+        if self.tactile_resolution < 8:
+            raise ValueError(f"tactile_resolution={self.tactile_resolution!r} px: use at least 8 (64 is the default).")
+        if self.action_range > self.max_speed:
+            raise ValueError(f"action_range={self.action_range} m/s exceeds max_speed={self.max_speed} m/s; "
+                             f"raise max_speed or lower action_range.")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
