@@ -126,3 +126,17 @@ def test_importing_the_viewer_raises_no_deprecation_warning():
     result = subprocess.run([sys.executable, "-W", "error::DeprecationWarning", "-c",
                              "import tsnvae_lite.viz, tsnvae_lite.viz.server"], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
+
+
+def test_live_view_embeds_the_loopback_server_and_closes_it(scene):
+    from tsnvae_lite.viz import CellView
+
+    model, data, *_ = scene
+    view = CellView(model, data, live=True)
+    process = view.window.live.server_proc
+    frame = view.show()
+    assert frame.src.startswith("http://127.0.0.1:") and frame.src == view.window.web_url
+    view.update(data)  # reaches the live server and the recorder alike
+    assert "new MeshCat.Viewer" in view.html()
+    view.close()
+    assert process.poll() is not None and view.window.live is None

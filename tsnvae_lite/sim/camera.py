@@ -16,14 +16,13 @@ from __future__ import annotations
 import numpy as np
 
 from tsnvae_lite import gl
+from tsnvae_lite.gl import mujoco
 from tsnvae_lite.sim.scene import GEL_SURFACE_DISTANCE, GEL_THICKNESS, GROUP_PLUG
 
 WRIST_CAMERA, GEL_CAMERA = "wrist", "gel"
 
 
 def _scene_option(groups: tuple[int, ...]):
-    import mujoco
-
     option = mujoco.MjvOption()
     option.geomgroup[:] = 0
     for group in groups:

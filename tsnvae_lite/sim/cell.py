@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from tsnvae_lite import gelsight
+from tsnvae_lite.gl import mujoco
 from tsnvae_lite.sim import scene
 from tsnvae_lite.sim.arm import VelocityController, WorkspaceError
 from tsnvae_lite.sim.camera import GelCamera, WristCamera, snapshot
@@ -53,8 +54,6 @@ class Cell:
     """The UR5e, gripper, GelSight finger, plug and hub, with velocity control and insertion."""
 
     def __init__(self, config: CellConfig = CellConfig(), insertion: InsertionConfig | None = None):
-        import mujoco
-
         self.config = config
         self.model = scene.build_model()
         self._controller = VelocityController(self.model, "tcp", config.ik_substep)
@@ -113,8 +112,6 @@ class Cell:
         The default start is the insertion position for this grasp: the paper's episodes start
         with the plug just pulled out of the socket.
         """
-        import mujoco
-
         self.grasp = grasp
         scene.apply_grasp(self.model, grasp)
         start = self.insertion_position(grasp) if start_xy is None else np.asarray(start_xy, float).reshape(2)
@@ -140,8 +137,6 @@ class Cell:
         ``period`` defaults to the collection period (0.5 s). A command that would leave the
         workspace box or exceed ``max_speed`` raises :class:`WorkspaceError` before moving.
         """
-        import mujoco
-
         period = self.config.collect_period if period is None else float(period)
         if not period > 0:
             raise ValueError(f"period={period!r} s: it must be positive (0.5 s to collect, 0.05 s to control).")

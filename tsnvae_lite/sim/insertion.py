@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tsnvae_lite.gl import mujoco
+
 
 @dataclass(frozen=True)
 class InsertionConfig:
@@ -140,16 +142,12 @@ class InsertionSim:
     """Runs insertions; build once, then :meth:`trial` as often as needed (a few ms each)."""
 
     def __init__(self, config: InsertionConfig = InsertionConfig()):
-        import mujoco
-
         self.config = config
         self.model = mujoco.MjModel.from_xml_string(model_xml(config))
         self.data = mujoco.MjData(self.model)
 
     def trial(self, error_xy: np.ndarray) -> InsertionResult:
         """Insert a plug whose axis starts ``error_xy`` (m, (2,)) from the socket's axis."""
-        import mujoco
-
         cfg, m, d = self.config, self.model, self.data
         error_xy = np.asarray(error_xy, dtype=float).reshape(2)
         mujoco.mj_resetData(m, d)

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tsnvae_lite.gl import mujoco
+
 ASSETS = Path(__file__).resolve().parents[2] / "assets"
 SCENE_XML = ASSETS / "cell.xml"
 
@@ -89,8 +91,6 @@ def apply_grasp(model, grasp: GraspPose) -> None:
     The arm is kinematic, so the grasp is a fixed in-hand transform: the plug body is moved in the
     flange frame (world X is the flange's y_f, world Y its x_f at the held orientation).
     """
-    import mujoco
-
     plug = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "plug")
     model.body_pos[plug] = TCP_IN_FLANGE + np.array([grasp.offset_y, grasp.offset_x, 0.0])
     model.body_quat[plug] = PLUG_QUAT
@@ -166,8 +166,6 @@ def hub_label_texture(width: int = 512, height: int = 160, seed: int = TEXTURE_S
 
 
 def _add_texture(spec, name: str, image: np.ndarray, repeat=(1.0, 1.0)) -> None:
-    import mujoco
-
     tex = spec.add_texture(name=name, type=mujoco.mjtTexture.mjTEXTURE_2D,
                            width=image.shape[1], height=image.shape[0], nchannel=3)
     tex.data = np.ascontiguousarray(image).tobytes()
@@ -178,8 +176,6 @@ def _add_texture(spec, name: str, image: np.ndarray, repeat=(1.0, 1.0)) -> None:
 
 def build_model():
     """The compiled cell: ``assets/cell.xml`` with its generated textures. A few milliseconds."""
-    import mujoco
-
     spec = mujoco.MjSpec.from_file(str(SCENE_XML))
     _add_texture(spec, "wood", wood_texture())
     _add_texture(spec, "hub_label", hub_label_texture())
