@@ -23,3 +23,12 @@ def test_missing_display_backend_fails_with_the_fix():
     assert result.returncode == 1
     assert "BAD render" in result.stdout
     assert "libegl1 and libgl1-mesa-dri" in result.stdout
+
+
+def test_a_command_without_gl_says_what_to_install(tmp_path):
+    result = run_kit("collect", "--episodes", "1", "--steps", "1", "--quiet", "--out", str(tmp_path / "x.npz"),
+                     env={"MUJOCO_GL": "glfw", "DISPLAY": "", "WAYLAND_DISPLAY": ""})
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines()[-1].startswith("error: MuJoCo could not")
+    assert "libgl1-mesa-dri" in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "x.npz").exists()
