@@ -198,5 +198,11 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from tsnvae_lite.gl import RenderError
+
     args = parser().parse_args(argv)
-    return args.run(args)
+    try:
+        return args.run(args)
+    except RenderError as err:  # no GL backend: say what to install, not a traceback
+        print(f"error: {err}", file=sys.stderr)
+        return 2
