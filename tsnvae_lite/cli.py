@@ -142,6 +142,31 @@ def _view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    from tsnvae_lite import data, models, train
+
+    try:
+        model_config = models.variant(args.variant)
+        train_config = train.TrainConfig(batch_size=args.batch, steps=args.steps, time_budget_s=args.minutes * 60,
+                                         seed=args.seed, threads=args.threads, device=args.device)
+        out = args.out or f"runs/{args.variant}"
+        dataset = data.load(args.data)
+        validation = data.load(args.val) if args.val else None
+        result = train.train(model_config, train_config, dataset, out, validation, progress=not args.quiet)
+    except (ValueError, FileNotFoundError) as err:  # DatasetError and DataShapeError are ValueErrors
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"trained {args.variant}: {result['steps']} steps in {result['train_seconds']:.0f} s on {result['device']}; "
+          f"checkpoint {Path(out) / train.CHECKPOINT}")
+    if validation is not None:
+        r = ", ".join(f"{v:.4f}" for v in result["r"])
+        slope = ", ".join(f"{v:.4f}" for v in result["slope"])
+        xg = "n/a (no tactile branch)" if result["xg_error_mm"] is None else f"{result['xg_error_mm']:.3f} mm"
+        print(f"validation ({result['episodes']} episodes): r = [{r}], slope = [{slope}], insertion error {xg}; "
+              f"wrote {Path(out) / train.METRICS}")
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="python -m tsnvae_lite", description=__doc__.splitlines()[0])
     commands = top.add_subparsers(dest="command", required=True, metavar="command")
@@ -194,6 +219,23 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--json", default="", help="write the rows here as JSON, and the plot beside it (.png)")
     p.set_defaults(run=_insertion_curve)
 
+    p = commands.add_parser("train", help="train a world model (one of the paper's six variants) and measure it",
+                            description="Adam at 3e-4 on mini-batches of full sequences, seeded; an atomic checkpoint "
+                                        "every 200 steps in --out, and running the same command again resumes from it. "
+                                        "With --val, ends by writing OUT/metrics.json (r, slope, xg_error_mm, ...).")
+    p.add_argument("--variant", default="ts-nvae", choices=("nvae", "nvae-trainabc", "nvae-tactile", "ts-nvae",
+                                                             "ts-nvae-sigma1", "ts-nvae-noaddkl"), help="Table I row")
+    p.add_argument("--data", default="data/train.npz", help="training episodes (python -m tsnvae_lite collect)")
+    p.add_argument("--val", default="", help="validation episodes for metrics.json (paper: 70, another seed)")
+    p.add_argument("--out", default="", help="run folder for checkpoint.pt and metrics.json (default runs/VARIANT)")
+    p.add_argument("--steps", type=int, default=200_000, help="optimiser steps in all (paper: 200000)")
+    p.add_argument("--minutes", type=float, default=10.0, help="training time budget, min, over resumed runs (0: none)")
+    p.add_argument("--batch", type=int, default=8, help="sequences a mini-batch (paper: 8)")
+    p.add_argument("--seed", type=int, default=0, help="seeds the weights and every draw")
+    p.add_argument("--threads", type=int, default=0, help="CPU threads for torch (0: the idle cores, 1 or 2)")
+    p.add_argument("--device", default="auto", help="auto (CUDA if available), cpu or cuda")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=_train)
     return top
 
 

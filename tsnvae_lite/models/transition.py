@@ -11,6 +11,47 @@ def transition_mean(x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
     ``x`` is the latent position in metres, ``u`` the Cartesian reference velocity in m/s and
     ``dt`` the control period in s; ``x`` and ``u`` broadcast against each other.
     """
+    _check_dt(dt)
+    return x + dt * u
+
+
+def _check_dt(dt: float) -> None:
     if dt <= 0:
         raise ValueError(f"dt={dt!r} s: the control period must be positive (the paper uses 0.5 s for data collection).")
-    return x + dt * u
+
+
+def finite_velocity(x: np.ndarray, x_prev: np.ndarray, dt: float) -> np.ndarray:
+    """NewtonianVAE's velocity v_t = (x_t − x_{t−1}) / Δt from two consecutive latent positions."""
+    _check_dt(dt)
+    return (x - x_prev) / dt
+
+
+def newtonian_transition_mean(x: np.ndarray, v: np.ndarray, u: np.ndarray, dt: float,
+                              a: np.ndarray | float = 0.0, b: np.ndarray | float = 0.0,
+                              c: np.ndarray | float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Mean of NewtonianVAE's transition prior and the next velocity (eq:nvae_trans, eq:nvae_vt).
+
+    v_{t+1} = v_t + Δt (A x_t + B v_t + C u_t) and x_{t+1} ~ N(x_t + Δt v_{t+1}, σ²), with A, B, C
+    diagonal, given here by their diagonals (arrays that broadcast against ``x``, or scalars;
+    A = 0, B = 0, C = 1 is the fixed setting). ``u`` is an acceleration. Returns (mean, v_{t+1}).
+    Works on numpy arrays and torch tensors alike.
+    """
+    _check_dt(dt)
+    v_next = v + dt * (a * x + b * v + c * u)
+    return x + dt * v_next, v_next
+
+
+def acceleration_from_velocity(u: np.ndarray, dt: float) -> np.ndarray:
+    """Acceleration actions (..., H, D) for the NewtonianVAE baselines from velocity commands (..., H, D).
+
+    The paper's baselines take accelerations and turn them back into the reference velocity by
+    eq:nvae_vt; the data holds the velocities. With the arm at rest before each episode (v_0 = 0),
+    a_t = (u_t − u_{t−1}) / Δt, u_{−1} = 0, is the acceleration that makes eq:nvae_vt with A = 0,
+    B = 0, C = 1 reproduce u_t exactly.
+    """
+    _check_dt(dt)
+    if isinstance(u, np.ndarray):
+        return np.diff(u, axis=-2, prepend=np.zeros_like(u[..., :1, :])) / dt
+    import torch
+
+    return torch.diff(u, dim=-2, prepend=torch.zeros_like(u[..., :1, :])) / dt

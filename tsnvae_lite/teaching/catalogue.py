@@ -83,3 +83,56 @@ register(Exercise(
     make_inputs=_socket_tcp_and_tip,
     hint="move the TCP by the vector that carries the tip onto the socket; the tip moves with the TCP.",
 ))
+
+
+def _two_gaussians(rng: np.random.Generator) -> dict:
+    import torch
+
+    shape = tuple(int(n) for n in rng.integers(1, 5, size=int(rng.integers(1, 3))))
+    tensor = lambda a: torch.as_tensor(a, dtype=torch.float64)  # noqa: E731
+    return {"mean_q": tensor(rng.normal(0, 2, shape)), "std_q": tensor(rng.uniform(0.05, 3, shape)),
+            "mean_p": tensor(rng.normal(0, 2, shape)), "std_p": tensor(rng.uniform(0.05, 3, shape))}
+
+
+register(Exercise(
+    name="gaussian_kl",
+    reference="tsnvae_lite.models.distributions:gaussian_kl",
+    make_inputs=_two_gaussians,
+    hint="KL = log(std_p / std_q) + (std_q² + (mean_q − mean_p)²) / (2 std_p²) − 1/2, element by element, with torch.log.",
+))
+
+
+def _newtonian_state(rng: np.random.Generator) -> dict:
+    batch = int(rng.integers(1, 5))
+    trainable = rng.random() < 0.5
+    return {
+        "x": rng.uniform(-1, 1, size=(batch, 2)),  # latent position
+        "v": rng.uniform(-0.1, 0.1, size=(batch, 2)),  # latent velocity
+        "u": rng.uniform(-0.05, 0.05, size=(batch, 2)),  # acceleration action
+        "dt": float(rng.choice([0.05, 0.5])),
+        "a": rng.normal(0, 0.5, size=(batch, 2)) if trainable else 0.0,
+        "b": -np.exp(rng.normal(0, 0.5, size=(batch, 2))) if trainable else 0.0,  # B < 0
+        "c": np.exp(rng.normal(0, 0.5, size=(batch, 2))) if trainable else 1.0,  # C > 0
+    }
+
+
+register(Exercise(
+    name="newtonian_transition_mean",
+    reference="tsnvae_lite.models.transition:newtonian_transition_mean",
+    make_inputs=_newtonian_state,
+    hint="first the new velocity v + dt (a x + b v + c u), then the position moves by dt times the *new* velocity; return both.",
+))
+
+
+def _goal_gaussians(rng: np.random.Generator) -> dict:
+    inputs = _two_gaussians(rng)
+    inputs["sigma_g"] = float(rng.choice([0.15, 1.5, 1.0]))
+    return inputs
+
+
+register(Exercise(
+    name="additional_kl",
+    reference="tsnvae_lite.models.tsnvae:additional_kl",
+    make_inputs=_goal_gaussians,
+    hint="two KLs to N(0, sigma_g²), one of q and one of p, added, then summed over the last axis (.sum(-1)).",
+))

@@ -1,0 +1,64 @@
+"""Speed of training the world models: one optimiser step of each variant, and the networks' parts.
+
+Prints ``name: value unit`` lines. A step is the paper's mini-batch, 8 sequences of 21 frames at
+64x64, forward and backward. Set TSNVAE_LITE_BENCH_THREADS (default 1: on a 2-core machine shared
+with anything else, 2 torch threads lose more to contention than they gain).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+import torch
+
+from tsnvae_lite import models
+from tsnvae_lite.models.networks import ConvDecoder, ConvEncoder
+
+
+def per_call_ms(fn, repeats: int = 5) -> float:
+    fn()  # warm up
+    start = time.perf_counter()
+    for _ in range(repeats):
+        fn()
+    return (time.perf_counter() - start) / repeats * 1e3
+
+
+def main() -> None:
+    threads = int(os.environ.get("TSNVAE_LITE_BENCH_THREADS", "1"))
+    torch.set_num_threads(threads)
+    print(f"threads: {threads} count")
+    print(f"load_average_1min: {os.getloadavg()[0]:.2f} runnable")
+    rng = np.random.default_rng(0)
+    camera = rng.integers(0, 256, size=(8, 21, 64, 64, 3), dtype=np.uint8)
+    action = rng.uniform(-0.01, 0.01, size=(8, 20, 2))
+    tactile = rng.uniform(0.018, 0.025, size=(8, 64, 64)).astype(np.float32)
+
+    images = torch.rand(168, 3, 64, 64)
+    encoder = ConvEncoder(3)
+    print(f"camera_encoder_168_images: {per_call_ms(lambda: encoder(images).sum().backward()):.0f} ms")
+    latents = torch.randn(168, 2)
+    decoder = ConvDecoder(2, 3)
+    print(f"camera_decoder_168_images: {per_call_ms(lambda: decoder(latents).sum().backward()):.0f} ms")
+
+    for name in models.VARIANTS:
+        torch.manual_seed(0)
+        model = models.build(name)
+        model.fit_normaliser(tactile)
+        optimizer = torch.optim.Adam(model.parameters(), lr=3e-4)
+        batch = model.batch(camera, action, tactile)
+
+        def step() -> None:
+            loss, _ = model.loss(batch, torch.Generator().manual_seed(0))
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+
+        ms = per_call_ms(step)
+        print(f"train_step_{name.replace('-', '_')}: {ms:.0f} ms")
+        print(f"train_steps_in_10_min_{name.replace('-', '_')}: {600e3 / ms:.0f} steps")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,186 @@
+"""The world models: their terms against closed forms, the six variants, and bad data."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from tests.test_train import QUICK, synthetic_dataset
+from tsnvae_lite import models, train
+from tsnvae_lite.models import DataShapeError
+from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
+from tsnvae_lite.models.transition import (acceleration_from_velocity, finite_velocity, newtonian_transition_mean,
+                                           transition_mean)
+from tsnvae_lite.models.tsnvae import additional_kl
+
+torch.set_default_dtype(torch.float32)
+
+
+def _gaussians(seed: int = 0, shape=(5, 3)):
+    g = torch.Generator().manual_seed(seed)
+    return (torch.randn(shape, generator=g, dtype=torch.float64), torch.rand(shape, generator=g, dtype=torch.float64) + 0.1,
+            torch.randn(shape, generator=g, dtype=torch.float64), torch.rand(shape, generator=g, dtype=torch.float64) + 0.1)
+
+
+def test_gaussian_kl_matches_the_closed_form():
+    mq, sq, mp, sp = _gaussians()
+    expected = torch.log(sp / sq) + (sq ** 2 + (mq - mp) ** 2) / (2 * sp ** 2) - 0.5
+    assert torch.allclose(gaussian_kl(mq, sq, mp, sp), expected, rtol=1e-12)
+    assert torch.allclose(gaussian_kl(mq, sq, mq, sq), torch.zeros_like(mq), atol=1e-15)
+
+
+def test_gaussian_kl_matches_a_monte_carlo_estimate():
+    g = torch.Generator().manual_seed(1)
+    x = 0.3 + 0.5 * torch.randn(400_000, generator=g, dtype=torch.float64)
+    estimate = (gaussian_log_likelihood(x, torch.tensor(0.3, dtype=torch.float64), 0.5)
+                - gaussian_log_likelihood(x, torch.tensor(-0.2, dtype=torch.float64), 0.8)).mean()
+    exact = gaussian_kl(*(torch.tensor(v, dtype=torch.float64) for v in (0.3, 0.5, -0.2, 0.8)))
+    assert float(estimate) == pytest.approx(float(exact), abs=5e-3)
+
+
+def test_gaussian_kl_is_unchanged_by_the_unit():
+    """Why the models may compute in mm: scaling every mean and std alike leaves the KL as it is."""
+    mq, sq, mp, sp = _gaussians(2)
+    in_metres = gaussian_kl(mq * 1e-4, sq * 1e-4, mp * 1e-4, sp * 1e-4)
+    assert torch.allclose(in_metres, gaussian_kl(mq, sq, mp, sp), rtol=1e-9)
+
+
+def test_gaussian_log_likelihood_matches_the_density():
+    x, _, mean, std = _gaussians(3)
+    expected = -0.5 * ((x - mean) / std) ** 2 - torch.log(std) - 0.5 * math.log(2 * math.pi)
+    assert torch.allclose(gaussian_log_likelihood(x, mean, std), expected, rtol=1e-12)
+    assert float(gaussian_log_likelihood(torch.tensor(0.0), torch.tensor(0.0), 1.0)) == pytest.approx(
+        -0.5 * math.log(2 * math.pi))
+
+
+def test_rsample_is_seeded_and_has_the_moments():
+    mean, std = torch.full((200_000,), 2.0, dtype=torch.float64), torch.full((200_000,), 0.5, dtype=torch.float64)
+    a = rsample(mean, std, torch.Generator().manual_seed(0))
+    assert torch.equal(a, rsample(mean, std, torch.Generator().manual_seed(0)))
+    assert float(a.mean()) == pytest.approx(2.0, abs=0.01) and float(a.std()) == pytest.approx(0.5, abs=0.01)
+
+
+def test_additional_kl_is_the_two_kls_to_the_grasp_prior():
+    mq, sq, mp, sp = _gaussians(4)
+    sigma = torch.full_like(sq, 1.5)
+    expected = (gaussian_kl(mq, sq, 0 * mq, sigma) + gaussian_kl(mp, sp, 0 * mp, sigma)).sum(-1)
+    assert torch.allclose(additional_kl(mq, sq, mp, sp, 1.5), expected)
+    zero, spread = torch.zeros(2), torch.full((2,), 1.5)
+    assert float(additional_kl(zero, spread, zero, spread, 1.5)) == pytest.approx(0.0, abs=1e-7)
+
+
+def test_newtonian_transition_with_fixed_matrices_reproduces_the_velocity_commands():
+    rng = np.random.default_rng(0)
+    u = rng.uniform(-0.01, 0.01, size=(4, 6, 2))  # velocity commands, m/s
+    dt = 0.5
+    x = np.concatenate([np.zeros((4, 1, 2)), np.cumsum(u * dt, axis=1)], axis=1)  # what the arm does
+    a = acceleration_from_velocity(u, dt)
+    v = np.concatenate([np.zeros((4, 1, 2)), finite_velocity(x[:, 1:-1], x[:, :-2], dt)], axis=1)  # v_0 = 0
+    mean, v_next = newtonian_transition_mean(x[:, :-1], v, a, dt)  # A = 0, B = 0, C = 1
+    assert np.allclose(mean, x[:, 1:]) and np.allclose(v_next, u)
+    assert np.allclose(mean, transition_mean(x[:, :-1], u, dt))  # the same as TS-NVAE's prior mean
+    assert torch.allclose(acceleration_from_velocity(torch.as_tensor(u), dt), torch.as_tensor(a))
+
+
+def test_newtonian_transition_uses_a_b_c():
+    mean, v_next = newtonian_transition_mean(np.array([1.0]), np.array([2.0]), np.array([3.0]), 0.5,
+                                             a=np.array([-1.0]), b=np.array([-2.0]), c=np.array([4.0]))
+    assert v_next == pytest.approx(2.0 + 0.5 * (-1.0 - 4.0 + 12.0)) and mean == pytest.approx(1.0 + 0.5 * v_next)
+    with pytest.raises(ValueError, match="dt"):
+        newtonian_transition_mean(1.0, 0.0, 0.0, 0.0)
+
+
+def test_variants_are_the_papers_table():
+    assert list(models.VARIANTS) == ["nvae", "nvae-trainabc", "nvae-tactile", "ts-nvae", "ts-nvae-sigma1",
+                                     "ts-nvae-noaddkl"]
+    ts = models.variant("ts-nvae")
+    assert (ts.sigma_x, ts.sigma_g, ts.dt, ts.transition, ts.additional_kl) == (1e-4, 1.5e-3, 0.5, "velocity", True)
+    assert ts.internal_unit == pytest.approx(1e-2)  # cm: σ_x is 0.01 internal units
+    assert models.variant("ts-nvae-sigma1").sigma_x == 1.0
+    assert not models.variant("ts-nvae-noaddkl").additional_kl
+    nvae = models.variant("nvae")
+    assert (nvae.transition, nvae.trainable_abc, nvae.tactile, nvae.standard_normal_kl) == ("newtonian", False, False, True)
+    assert models.variant("nvae-trainabc").trainable_abc and models.variant("nvae-tactile").tactile
+    with pytest.raises(ValueError, match="use one of"):
+        models.variant("ts-vae")
+
+
+def test_units_convert_exactly_at_the_boundary():
+    model = models.build("ts-nvae")
+    x = np.array([0.0123456789, -0.0250000001])
+    assert np.allclose(model.to_metres(model.to_internal(x)), x, rtol=1e-15, atol=0)
+    assert model.to_internal(1e-4) == pytest.approx(0.01)
+
+
+def _fixed_loss(model, batch) -> float:
+    with torch.no_grad():
+        return float(model.loss(batch, torch.Generator().manual_seed(123))[0])
+
+
+def _likelihood_floor(model, batch) -> float:
+    """The loss's part that no model can remove: the Gaussian likelihoods' constants, for the images decoded."""
+    c = model.config
+    per_value = 0.5 * math.log(2 * math.pi) + math.log(c.sigma_image)
+    floor = batch.action.shape[1] * batch.camera[0, 0].numel() * per_value  # −log p(I_{t+1}|x_{t+1}), t = 0..H−1
+    if c.tactile:
+        floor += batch.camera[0, 0].numel() * per_value  # −log p(I_g|x_g)
+        floor += batch.tactile[0].numel() * (0.5 * math.log(2 * math.pi) + math.log(c.sigma_tactile))  # −log p(I_z|z)
+    return floor
+
+
+@pytest.mark.parametrize("name", list(models.VARIANTS))
+def test_each_variant_trains_and_its_loss_falls(name, tmp_path):
+    dataset = synthetic_dataset(episodes=2, steps=4)
+    torch.manual_seed(0)  # the initial weights train() starts from with seed 0
+    before = models.build(name)
+    before.fit_normaliser(dataset.tactile)
+    batch = before.batch(dataset.camera, dataset.action, dataset.tactile)
+    floor = _likelihood_floor(before, batch)
+    initial = _fixed_loss(before, batch) - floor
+    train.train(models.variant(name), train.TrainConfig(steps=25, seed=0, **QUICK), dataset, tmp_path, progress=False)
+    trained = train.load_model(tmp_path, device="cpu")
+    final = _fixed_loss(trained, trained.batch(dataset.camera, dataset.action, dataset.tactile)) - floor
+    assert 0 < final < 0.7 * initial, (initial, final)
+
+
+def test_the_tactile_encoder_takes_depth_or_rgb(tmp_path):
+    for kind in ("depth", "rgb"):
+        dataset = synthetic_dataset(tactile=kind)
+        train.train(models.variant("ts-nvae"), train.TrainConfig(steps=1, **QUICK), dataset, tmp_path / kind,
+                    progress=False)
+        model = train.load_model(tmp_path / kind, device="cpu")
+        assert model.config.tactile_channels == (1 if kind == "depth" else 3)
+        image = model.tactile_tensor(dataset.tactile)
+        assert image.shape == (3, model.config.tactile_channels, 64, 64)
+        assert float(image.min()) >= 0.0 and float(image.max()) <= 1.0 and float(image.max()) > 0.5
+
+
+def test_a_tactile_variant_without_tactile_images_fails_clearly(tmp_path):
+    with pytest.raises(DataShapeError, match="needs tactile images"):
+        train.train(models.variant("ts-nvae"), train.TrainConfig(steps=1, **QUICK), synthetic_dataset(tactile=None),
+                    tmp_path, progress=False)
+    train.train(models.variant("nvae"), train.TrainConfig(steps=1, **QUICK), synthetic_dataset(tactile=None),
+                tmp_path / "nvae", progress=False)  # a camera-only variant does not need them
+
+
+@pytest.mark.parametrize("field, bad, message", [
+    ("camera", lambda d: d.camera[:, :, :32, :32], "expected \\(3, 6, 64, 64, 3\\) uint8"),
+    ("camera", lambda d: d.camera[:, :-1], "expected \\(3, 6, 64, 64, 3\\)"),
+    ("camera", lambda d: d.camera.astype(np.float32), "dtype float32"),
+    ("action", lambda d: d.action[..., :1], "expected \\(episodes, steps, 2\\)"),
+    ("tactile", lambda d: d.tactile[:2], "'tactile' has shape \\(2, 64, 64\\)"),
+])
+def test_wrong_shapes_fail_clearly(field, bad, message, tmp_path):
+    dataset = synthetic_dataset()
+    setattr(dataset, field, bad(dataset))
+    with pytest.raises(DataShapeError, match=message):
+        train.train(models.variant("ts-nvae"), train.TrainConfig(steps=1, **QUICK), dataset, tmp_path, progress=False)
+
+
+def test_a_depth_model_refuses_rgb_tactile_images():
+    model = models.build("ts-nvae")
+    with pytest.raises(DataShapeError, match="tactile_channels=3"):
+        model.tactile_tensor(np.zeros((2, 64, 64, 3), np.uint8))

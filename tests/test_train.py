@@ -1,0 +1,156 @@
+"""Training: checkpoints, resume, metrics.json, the `train` command. On tiny synthetic episodes, so it is fast."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from tsnvae_lite import cli, data, metrics, models, train
+
+MM_PER_PX = 1.5  # synthetic camera: the scene moves one pixel per 1.5 mm
+
+
+def synthetic_dataset(episodes: int = 3, steps: int = 5, seed: int = 0, tactile: str | None = "depth") -> data.Dataset:
+    """Episodes in the data files' layout: a blob that moves with the arm, and a tactile square at the grasp offset."""
+    rng = np.random.default_rng(seed)
+    offset = rng.uniform(-0.003, 0.003, size=(episodes, 2))  # grasp offset, m
+    action = rng.uniform(-0.01, 0.01, size=(episodes, steps, 2)).astype(np.float32)  # m/s
+    position = offset[:, None] + np.concatenate([np.zeros((episodes, 1, 2)), np.cumsum(action * 0.5, axis=1)], axis=1)
+    grid = np.arange(64)
+    centre = 32 + position * 1e3 / MM_PER_PX  # px
+    blob = np.exp(-((grid[None, None, None, :] - centre[..., 0, None, None]) ** 2
+                    + (grid[None, None, :, None] - centre[..., 1, None, None]) ** 2) / 40.0)
+    camera = np.repeat((blob * 255).astype(np.uint8)[..., None], 3, axis=-1)
+    depth = np.full((episodes, 64, 64), 0.025, np.float32)
+    for e, (dx, dy) in enumerate(np.round(offset * 1e3 * 3).astype(int)):  # 3 px a mm
+        depth[e, 24 + dy:40 + dy, 24 + dx:40 + dx] = 0.019
+    tactile_images = {"depth": depth, "rgb": np.repeat(((0.025 - depth) * 4e4).astype(np.uint8)[..., None], 3, -1),
+                      None: None}[tactile]
+    grasp = np.concatenate([offset, np.zeros((episodes, 1))], axis=1)
+    meta = {"format": data.FORMAT, "format_version": data.FORMAT_VERSION, "seed": seed}
+    return data.Dataset(camera, tactile_images, action, position, offset.copy(), grasp, meta)
+
+
+QUICK = dict(batch_size=2, learning_rate=1e-3, checkpoint_every=2, threads=1, device="cpu")
+
+
+def _params(model: torch.nn.Module) -> dict[str, torch.Tensor]:
+    return {k: v.detach().clone() for k, v in model.state_dict().items()}
+
+
+def test_checkpoint_round_trip_loads_without_pickle(tmp_path):
+    dataset = synthetic_dataset()
+    train.train(models.variant("ts-nvae"), train.TrainConfig(steps=3, **QUICK), dataset, tmp_path, progress=False)
+    state = torch.load(tmp_path / train.CHECKPOINT, weights_only=True)
+    assert state["step"] == 3 and state["model_config"]["variant"] == "ts-nvae"
+    model = train.load_model(tmp_path, device="cpu")
+    assert not model.training
+    for key, value in model.state_dict().items():
+        assert torch.equal(value, state["model"][key]), key
+    assert model.encode(dataset.camera).shape == (3, 6, 2)
+    assert model.predict_insertion(dataset.tactile).shape == (3, 2)
+    assert not list(tmp_path.glob("*.tmp")), "a temporary file was left behind"
+
+
+def test_resumed_training_equals_one_uninterrupted_run(tmp_path):
+    dataset = synthetic_dataset()
+    config = train.TrainConfig(steps=6, **QUICK)
+    train.train(models.variant("nvae-tactile"), config, dataset, tmp_path / "whole", progress=False)
+    train.train(models.variant("nvae-tactile"), config, dataset, tmp_path / "parts", progress=False, max_steps_this_run=3)
+    assert torch.load(tmp_path / "parts" / train.CHECKPOINT, weights_only=True)["step"] == 3
+    train.train(models.variant("nvae-tactile"), config, dataset, tmp_path / "parts", progress=False)  # resumes
+    whole = torch.load(tmp_path / "whole" / train.CHECKPOINT, weights_only=True)
+    parts = torch.load(tmp_path / "parts" / train.CHECKPOINT, weights_only=True)
+    assert parts["step"] == whole["step"] == 6
+    for key, value in whole["model"].items():
+        assert torch.equal(value, parts["model"][key]), key
+    assert [row[:2] for row in whole["history"]] == [row[:2] for row in parts["history"]]
+
+
+def test_resume_refuses_other_settings(tmp_path):
+    dataset = synthetic_dataset()
+    train.train(models.variant("ts-nvae"), train.TrainConfig(steps=1, **QUICK), dataset, tmp_path, progress=False)
+    with pytest.raises(ValueError, match="other model settings"):
+        train.train(models.variant("ts-nvae-noaddkl"), train.TrainConfig(steps=2, **QUICK), dataset, tmp_path,
+                    progress=False)
+
+
+def test_metrics_json_has_the_documented_keys(tmp_path):
+    dataset = synthetic_dataset()
+    result = train.train(models.variant("ts-nvae"), train.TrainConfig(steps=2, **QUICK), dataset, tmp_path,
+                         validation=synthetic_dataset(4, 5, seed=1), progress=False)
+    written = json.loads((tmp_path / train.METRICS).read_text())
+    assert written == json.loads(json.dumps(result))
+    for key in ("r", "slope", "xg_error_mm", "train_seconds", "steps"):
+        assert key in written, key
+    assert len(written["r"]) == len(written["slope"]) == 2 and written["steps"] == 2
+    assert written["xg_error_mm"] >= 0 and written["episodes"] == 4
+
+
+def test_no_insertion_error_without_a_tactile_branch(tmp_path):
+    result = train.train(models.variant("nvae"), train.TrainConfig(steps=1, **QUICK), synthetic_dataset(tactile=None),
+                         tmp_path, validation=synthetic_dataset(seed=1), progress=False)
+    assert result["xg_error_mm"] is None and len(result["r"]) == 2
+
+
+def test_fit_axes_recovers_a_known_line():
+    rng = np.random.default_rng(0)
+    position = rng.uniform(-0.02, 0.02, size=(5, 7, 2))
+    latent = np.stack([2.0 * position[..., 0] + 0.1, -position[..., 1]], axis=-1)
+    r, slope, intercept = metrics.fit_axes(latent, position)
+    assert np.allclose(r, [1.0, -1.0]) and np.allclose(slope, [2.0, -1.0]) and np.allclose(intercept, [0.1, 0.0])
+
+
+def test_insertion_error_is_measured_through_the_fitted_line():
+    position = np.linspace(-0.01, 0.01, 12).reshape(2, 3, 2)
+    evaluation = metrics.Evaluation(latent=0.5 * position + 0.2, position=position,
+                                    insertion_true=np.array([[0.001, 0.0], [0.0, 0.0]]),
+                                    insertion_latent=np.array([[0.2005 + 0.0005, 0.2], [0.2, 0.2]]),
+                                    r=[1.0, 1.0], slope=[0.5, 0.5], intercept=[0.2, 0.2])
+    assert np.allclose(evaluation.xg_errors_mm, [1.0, 0.0])  # 1 mm too far along X in the first episode
+    assert evaluation.position_rmse_mm == pytest.approx(0.0, abs=1e-9)
+
+
+def test_train_command_trains_resumes_and_measures(tmp_path, capsys):
+    data.save(synthetic_dataset(), tmp_path / "train.npz")
+    data.save(synthetic_dataset(4, 5, seed=1), tmp_path / "val.npz")
+    args = ["train", "--variant", "ts-nvae", "--data", str(tmp_path / "train.npz"), "--val", str(tmp_path / "val.npz"),
+            "--out", str(tmp_path / "run"), "--batch", "2", "--threads", "1", "--device", "cpu", "--quiet"]
+    assert cli.main(args + ["--steps", "2"]) == 0
+    assert cli.main(args + ["--steps", "3"]) == 0  # resumes at step 2
+    assert json.loads((tmp_path / "run" / train.METRICS).read_text())["steps"] == 3
+    assert "insertion error" in capsys.readouterr().out
+
+
+def test_train_command_reports_bad_data_clearly(tmp_path, capsys):
+    data.save(synthetic_dataset(tactile="depth"), tmp_path / "train.npz")
+    assert cli.main(["train", "--data", str(tmp_path / "missing.npz"), "--out", str(tmp_path / "run")]) == 2
+    assert "collect" in capsys.readouterr().err
+
+
+def test_history_rows_follow_their_columns(tmp_path):
+    train.train(models.variant("nvae-tactile"), train.TrainConfig(steps=10, **QUICK), synthetic_dataset(), tmp_path,
+                progress=False)
+    state = torch.load(tmp_path / train.CHECKPOINT, weights_only=True)
+    columns = train.history_columns(models.variant("nvae-tactile"))
+    assert columns == ["step", "loss", "nll", "kl", "n01_kl", "z_nll", "g_nll", "g_kl"]
+    (row,) = state["history"]
+    assert row[0] == 10 and len(row) == len(columns) and row[1] == pytest.approx(sum(row[2:]), rel=1e-5)
+    again = train.train(models.variant("nvae-tactile"), train.TrainConfig(steps=10, **QUICK), synthetic_dataset(),
+                        tmp_path, progress=False)  # already finished: nothing to do, and no error
+    assert again["steps"] == 10
+
+
+def test_training_never_reads_the_true_positions(tmp_path):
+    dataset, blind = synthetic_dataset(), synthetic_dataset()
+    for key in ("eval_position", "eval_insertion_position", "eval_grasp"):
+        setattr(blind, key, np.full_like(getattr(blind, key), np.nan))
+    config = train.TrainConfig(steps=3, **QUICK)
+    train.train(models.variant("ts-nvae"), config, dataset, tmp_path / "seen", progress=False)
+    train.train(models.variant("ts-nvae"), config, blind, tmp_path / "blind", progress=False)
+    seen = torch.load(tmp_path / "seen" / train.CHECKPOINT, weights_only=True)["model"]
+    for key, value in torch.load(tmp_path / "blind" / train.CHECKPOINT, weights_only=True)["model"].items():
+        assert torch.equal(value, seen[key]), key

@@ -1,0 +1,154 @@
+"""How good is a learned latent space? Measured on held-out episodes against the simulator's truth.
+
+The true positions (the data file's ``eval_`` keys) are used here and only here; training never
+sees them.
+
+- ``r``, ``slope``: per latent axis, the Pearson correlation and the least-squares slope of the
+  latent (posterior mean, m) against the true TCP position along the same axis (m/m). TS-NVAE's
+  latent should be the Cartesian space itself: r = 1 and slope = 1 on both axes. A sign flip
+  shows as r = −1, swapped axes as r near 0.
+- ``xg_error_mm``: the insertion-position error |E[p(x_g|z)] − x_g| (mm, Euclidean, mean over the
+  episodes). The latent's origin is arbitrary (only differences are tied to the actions), and
+  proportional control u = α(x_g − x_t) stops where the *encoder* reads E[p(x_g|z)]; so the
+  prediction is taken back to the robot's frame through the inverse of the fitted line
+  latent = slope · true + intercept, and compared with the true insertion position there. That is
+  the positioning error a perfect controller in this latent space would make.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass
+class Evaluation:
+    """Latents and truths of a validation set, and what is measured from them (metres unless named)."""
+
+    latent: np.ndarray  # (N, H+1, D) E[q(x|I)]
+    position: np.ndarray  # (N, H+1, D) true TCP position
+    insertion_true: np.ndarray  # (N, D) true insertion position x_g
+    insertion_latent: np.ndarray | None  # (N, D) E[p(x_g|z)], None without a tactile branch
+    r: list[float]
+    slope: list[float]
+    intercept: list[float]
+
+    @property
+    def insertion_estimate(self) -> np.ndarray | None:
+        """E[p(x_g|z)] taken back to the robot's frame through the fitted lines (m), or None."""
+        if self.insertion_latent is None:
+            return None
+        return (self.insertion_latent - np.asarray(self.intercept)) / np.asarray(self.slope)
+
+    @property
+    def xg_errors_mm(self) -> np.ndarray | None:
+        estimate = self.insertion_estimate
+        return None if estimate is None else np.linalg.norm(estimate - self.insertion_true, axis=-1) * 1e3
+
+    @property
+    def position_rmse_mm(self) -> float:
+        """RMS distance of the encoder's reading, through the fitted lines, from the true positions (mm)."""
+        back = (self.latent - np.asarray(self.intercept)) / np.asarray(self.slope)
+        return float(np.sqrt(np.mean(np.sum((back - self.position) ** 2, axis=-1))) * 1e3)
+
+    def summary(self) -> dict:
+        errors = self.xg_errors_mm
+        return {"r": self.r, "slope": self.slope, "intercept_m": self.intercept,
+                "xg_error_mm": None if errors is None else float(errors.mean()),
+                "xg_error_mm_max": None if errors is None else float(errors.max()),
+                "position_rmse_mm": self.position_rmse_mm, "episodes": int(self.position.shape[0])}
+
+
+def fit_axes(latent: np.ndarray, position: np.ndarray) -> tuple[list[float], list[float], list[float]]:
+    """Per axis i: Pearson r and the line latent_i = slope · true_i + intercept over all frames."""
+    z = latent.reshape(-1, latent.shape[-1])
+    p = position.reshape(-1, position.shape[-1])
+    r, slope, intercept = [], [], []
+    for i in range(z.shape[1]):
+        zc, pc = z[:, i] - z[:, i].mean(), p[:, i] - p[:, i].mean()
+        denominator = np.sqrt((zc ** 2).sum() * (pc ** 2).sum())
+        r.append(float((zc * pc).sum() / denominator) if denominator > 0 else 0.0)
+        slope.append(float((zc * pc).sum() / (pc ** 2).sum()))
+        intercept.append(float(z[:, i].mean() - slope[-1] * p[:, i].mean()))
+    return r, slope, intercept
+
+
+def evaluate(model, dataset) -> Evaluation:
+    """Encode every validation frame and tactile image with ``model`` and measure it against the truth."""
+    was_training = model.training
+    model.eval()
+    try:
+        latent = model.encode(dataset.camera)
+        insertion = model.predict_insertion(dataset.tactile) if model.tactile_branch is not None else None
+    finally:
+        model.train(was_training)
+    position = np.asarray(dataset.eval_position, dtype=np.float64)
+    r, slope, intercept = fit_axes(latent, position)
+    return Evaluation(latent, position, np.asarray(dataset.eval_insertion_position, dtype=np.float64),
+                      insertion, r, slope, intercept)
+
+
+def write_json(values: dict, path: str | os.PathLike) -> Path:
+    """Write ``values`` as JSON, atomically (a temporary file in the same folder, then os.replace)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as handle:
+            json.dump(values, handle, indent=1)
+            handle.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def position_colours(position: np.ndarray) -> np.ndarray:
+    """The paper's latent-figure colours for true positions (..., 2): hue red -> green with X, saturation with Y."""
+    from matplotlib.colors import hsv_to_rgb
+
+    p = position.reshape(-1, 2)
+    span = np.ptp(p, axis=0)
+    unit = (p - p.min(0)) / np.where(span > 0, span, 1.0)
+    hsv = np.stack([unit[:, 0] / 3.0, 0.15 + 0.85 * unit[:, 1], np.full(len(p), 0.9)], axis=-1)
+    return hsv_to_rgb(hsv)
+
+
+def latent_figure(evaluations: dict[str, Evaluation], title: str = ""):
+    """The paper's latent figure: per model, the latent map (top), latent vs true X and Y (below).
+
+    In the map the axes are the latent's two dimensions (mm), each validation frame is a dot coloured
+    by its true position (hue: X, saturation: Y), and blue stars are E[p(x_g|z)], the insertion
+    positions read from the tactile images. Below, latent against true position with r and slope.
+    """
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, len(evaluations), figsize=(3.2 * len(evaluations), 8.6), squeeze=False)
+    for column, (name, e) in enumerate(evaluations.items()):
+        latent = e.latent.reshape(-1, 2) * 1e3
+        true = (e.position.reshape(-1, 2) - e.position.reshape(-1, 2).mean(0)) * 1e3
+        top = axes[0, column]
+        top.scatter(latent[:, 0], latent[:, 1], c=position_colours(e.position), s=4)
+        if e.insertion_latent is not None:
+            stars = e.insertion_latent * 1e3
+            top.scatter(stars[:, 0], stars[:, 1], marker="*", c="blue", s=40, label="E[p(x_g|z)]")
+            top.legend(loc="best", fontsize=7)
+        top.set_title(name, fontsize=10)
+        top.set_xlabel("latent 1 [mm]")
+        top.set_ylabel("latent 2 [mm]")
+        for row, axis in ((1, 0), (2, 1)):
+            ax = axes[row, column]
+            ax.scatter(true[:, axis], latent[:, axis], s=3, c="0.3")
+            ax.set_xlabel(f"true {'XY'[axis]} - mean [mm]")
+            ax.set_ylabel(f"latent {axis + 1} [mm]")
+            ax.set_title(f"r = {e.r[axis]:.4f}, slope = {e.slope[axis]:.3f}", fontsize=9)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,192 @@
+"""What every world model has: the camera posterior q(x|I), the camera decoder p(I|x), the tactile
+branch when the variant has one, and the boundary where arrays in pixels, metres and m/s become
+tensors in the internal unit (see ``ModelConfig.internal_unit``) and back.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from tsnvae_lite.models.config import ModelConfig
+from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
+from tsnvae_lite.models.networks import ConvDecoder, ConvEncoder, GaussianHead
+
+EVAL_CHUNK = 256  # images an encoder call at evaluation time
+
+
+@dataclass
+class Batch:
+    """A mini-batch of full sequences, already in the model's units.
+
+    camera  (B, H+1, 3, S, S) float in [0, 1]: I_0 (= I_g) ... I_H
+    action  (B, H, D) float: u_t, velocity in internal units per second
+    tactile (B, C, S, S) float in [0, 1], or None: I_z, one an episode
+    """
+
+    camera: torch.Tensor
+    action: torch.Tensor
+    tactile: torch.Tensor | None = None
+
+
+class DataShapeError(ValueError):
+    """Arrays that do not fit the model; the message names the array, its shape and the fix."""
+
+
+def _image_channels_first(images: torch.Tensor) -> torch.Tensor:
+    return images.movedim(-1, -3)
+
+
+class WorldModel(nn.Module):
+    """Camera encoder and decoder, tactile branch, and the unit boundary. Subclasses add their objective."""
+
+    def __init__(self, config: ModelConfig):
+        super().__init__()
+        self.config = config
+        d = config.latent_dim
+        self.camera_encoder = ConvEncoder(3, config.camera_size)
+        # A posterior std of about σ_x at the start keeps the first transition KLs near their optimum's scale.
+        self.camera_posterior = GaussianHead(self.camera_encoder.features, d, config.hidden,
+                                             init_std=min(1.0, config.sigma_x / config.internal_unit))
+        self.camera_decoder = ConvDecoder(d, 3, config.camera_size)  # p(I|x), shared by I_t and I_g (eq:Lz)
+        self.tactile_branch = None
+        if config.tactile:
+            from tsnvae_lite.models.tsnvae import TactileBranch
+
+            self.tactile_branch = TactileBranch(config)
+        # The nearest gel depth of the training set (m): fitted by fit_normaliser, saved with the weights.
+        self.register_buffer("tactile_depth_near", torch.tensor(0.0, dtype=torch.float64))
+
+    # --- the unit boundary -------------------------------------------------------------------------
+    @property
+    def unit(self) -> float:
+        return self.config.internal_unit
+
+    def to_internal(self, metres: torch.Tensor | np.ndarray | float):
+        """Lengths (m) or velocities (m/s) into internal units: divide by the unit, exactly."""
+        return metres / self.unit
+
+    def to_metres(self, internal):
+        """Internal latents back to metres: multiply by the unit."""
+        return internal * self.unit
+
+    @property
+    def device(self) -> torch.device:
+        return next(self.parameters()).device
+
+    def fit_normaliser(self, tactile: np.ndarray | None) -> None:
+        """Remember what the tactile boundary needs from the training set (raw depth: its nearest point)."""
+        if tactile is not None and self.config.tactile_channels == 1:
+            self.tactile_depth_near.fill_(float(np.min(tactile)))
+
+    def camera_tensor(self, camera: np.ndarray | torch.Tensor) -> torch.Tensor:
+        """Camera images (..., S, S, 3) uint8 -> (..., 3, S, S) float in [0, 1] on the model's device."""
+        images = torch.as_tensor(camera, device=self.device)
+        if images.dtype != torch.uint8:
+            raise DataShapeError(f"camera images have dtype {images.dtype}; expected uint8 RGB (0..255), "
+                                 f"as `python -m tsnvae_lite collect` writes them.")
+        return _image_channels_first(images.float() / 255.0)
+
+    def tactile_tensor(self, tactile: np.ndarray | torch.Tensor) -> torch.Tensor:
+        """Tactile images -> (N, C, S, S) float in [0, 1]: raw depth (N, S, S) float m, or RGB (N, S, S, 3) uint8.
+
+        Depth becomes "nearness": 1 at the nearest gel point of the training set, falling to 0 at
+        ``tactile_depth_window`` beyond it, so the far plane behind an uncontacted gel reads 0.
+        """
+        t = torch.as_tensor(tactile, device=self.device)
+        if self.config.tactile_channels == 1:
+            if t.dtype == torch.uint8 or t.ndim != 3:
+                raise DataShapeError(f"tactile has shape {tuple(t.shape)} and dtype {t.dtype}, but this model was "
+                                     f"built for raw gel depth (N, S, S) float; build it with tactile_channels=3 "
+                                     f"for RGB tactile images.")
+            window = self.config.tactile_depth_window
+            near = self.tactile_depth_near.to(t.dtype)
+            return ((near + window - t) / window).clamp(0.0, 1.0).float()[:, None]
+        if t.dtype != torch.uint8 or t.ndim != 4 or t.shape[-1] != 3:
+            raise DataShapeError(f"tactile has shape {tuple(t.shape)} and dtype {t.dtype}, but this model was built "
+                                 f"for RGB tactile images (N, S, S, 3) uint8; build it with tactile_channels=1 for depth.")
+        return _image_channels_first(t.float() / 255.0)
+
+    def batch(self, camera: np.ndarray, action: np.ndarray, tactile: np.ndarray | None = None) -> Batch:
+        """Arrays as the data files hold them (uint8 images, actions in m/s) -> a :class:`Batch`."""
+        u = torch.as_tensor(np.asarray(action, dtype=np.float64), device=self.device)
+        return Batch(camera=self.camera_tensor(camera), action=self.to_internal(u).float(),
+                     tactile=None if tactile is None or self.tactile_branch is None else self.tactile_tensor(tactile))
+
+    # --- the shared pieces of the objectives ---------------------------------------------------------
+    def camera_posterior_of(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """q(x|I) for images (..., 3, S, S): mean and std (..., D), internal units."""
+        lead = images.shape[:-3]
+        mean, std = self.camera_posterior(self.camera_encoder(images.reshape(-1, *images.shape[-3:])))
+        return mean.reshape(*lead, -1), std.reshape(*lead, -1)
+
+    def camera_nll(self, images: torch.Tensor, latents: torch.Tensor) -> torch.Tensor:
+        """−log p(I|x) for images (..., 3, S, S) decoded from latents (..., D): one value an image (nats)."""
+        lead = images.shape[:-3]
+        mean = self.camera_decoder(latents.reshape(-1, latents.shape[-1])).reshape(images.shape)
+        nll = -gaussian_log_likelihood(images, mean, self.config.sigma_image)
+        return nll.reshape(*lead, -1).sum(-1)
+
+    def transition_terms(self, images_next: torch.Tensor, prior_mean: torch.Tensor, prior_std: float,
+                         generator: torch.Generator | None) -> dict[str, torch.Tensor]:
+        """The two terms of eq:nvae_elbo / eq:Lx for every transition, given the prior's mean (B, H, D).
+
+        The reconstruction decodes a draw from the *transition prior*, not from the posterior:
+        E_{p(x_{t+1}|x_t, u_t)}[−log p(I_{t+1}|x_{t+1})]; the KL is KL(q(x_{t+1}|I_{t+1}) ‖ p(x_{t+1}|x_t, u_t)).
+        Both are summed over time and averaged over the sequences of the batch.
+        """
+        std = torch.full_like(prior_mean, prior_std)
+        mean_next, std_next = self.camera_posterior_of(images_next)
+        x_prior = rsample(prior_mean, std, generator)
+        batch, steps = prior_mean.shape[:2]
+        k = self.config.decoded_frames
+        if 0 < k < steps:  # decode k random transitions a sequence; × steps/k keeps the sum's expectation
+            pick = torch.rand(batch, steps, generator=generator, device=prior_mean.device).argsort(1)[:, :k]
+            rows = torch.arange(batch, device=pick.device)[:, None]
+            nll = self.camera_nll(images_next[rows, pick], x_prior[rows, pick]).sum(1) * (steps / k)
+        else:
+            nll = self.camera_nll(images_next, x_prior).sum(1)
+        return {"nll": nll.mean(), "kl": gaussian_kl(mean_next, std_next, prior_mean, std).sum((1, 2)).mean()}
+
+    def tactile_terms(self, batch: Batch, posterior: tuple[torch.Tensor, torch.Tensor],
+                      generator: torch.Generator | None) -> dict[str, torch.Tensor]:
+        """L_z (eq:Lz) and, if configured, eq:additional_kl; ``posterior`` is q(x|I) of every frame."""
+        if self.tactile_branch is None:
+            return {}
+        if batch.tactile is None:
+            raise DataShapeError(f"variant {self.config.variant!r} trains a tactile branch, but the batch has no "
+                                 f"tactile images; pass the data file's 'tactile' array.")
+        q_goal = (posterior[0][:, 0], posterior[1][:, 0])  # q(x_g|I_g): I_0 is I_g ("Data collection")
+        return self.tactile_branch.terms(batch.tactile, batch.camera[:, 0], q_goal, self, generator)
+
+    def loss(self, batch: Batch, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """The objective to minimise (nats a sequence) and its terms; subclasses implement it."""
+        raise NotImplementedError
+
+    # --- evaluation, in metres ----------------------------------------------------------------------
+    @torch.no_grad()
+    def encode(self, camera: np.ndarray) -> np.ndarray:
+        """E[q(x|I)] of camera images (..., S, S, 3) uint8, in metres (..., D); the true positions are never used."""
+        camera = np.asarray(camera)
+        flat = camera.reshape(-1, *camera.shape[-3:])
+        means = [self.camera_posterior_of(self.camera_tensor(flat[i:i + EVAL_CHUNK]))[0]
+                 for i in range(0, len(flat), EVAL_CHUNK)]
+        return self.to_metres(torch.cat(means).double().cpu().numpy()).reshape(*camera.shape[:-3], -1)
+
+    @torch.no_grad()
+    def predict_insertion(self, tactile: np.ndarray) -> np.ndarray:
+        """E[p(x_g|z)] at z = E[q(z|I_z)], in metres (N, D), for tactile images as the data files hold them."""
+        if self.tactile_branch is None:
+            raise ValueError(f"variant {self.config.variant!r} has no tactile branch, so no p(x_g|z); "
+                             f"use nvae-tactile or a ts-nvae variant.")
+        mean = self.tactile_branch.insertion_mean(self.tactile_tensor(tactile))
+        return self.to_metres(mean.double().cpu().numpy())
+
+
+def standard_normal_kl(posterior: tuple[torch.Tensor, torch.Tensor], sigma_internal: float) -> torch.Tensor:
+    """NVAE's KL(q(x|I) ‖ N(0, σ²)) summed over frames and dimensions, averaged over sequences."""
+    mean, std = posterior
+    return gaussian_kl(mean, std, torch.zeros_like(mean), torch.full_like(std, sigma_internal)).sum((1, 2)).mean()

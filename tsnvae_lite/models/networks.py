@@ -1,0 +1,112 @@
+"""The networks both world models share: image encoders, image decoders and small MLPs.
+
+The paper encodes 224x224 camera images with an ImageNet-pretrained ResNet18 and 64x64 tactile
+images with "a simple CNN", then infers each Gaussian with "fully connected networks with two
+hidden layers of 16 units and the LeakyReLU activation". The pretrained ResNet cannot be downloaded
+here and is far too slow for a 2-core CPU, so both encoders are the "World Models" conv stack that
+public NewtonianVAE re-implementations use (four 4x4 stride-2 convolutions, 64 -> 4 px), and the
+heads are the paper's 2x16 LeakyReLU MLPs.
+
+Chosen by measurement: forward + backward of one training step's 168 images (8 sequences x 21
+frames, 64x64 RGB) on the 2-core CPU, torch.set_num_threads(2), while other developers shared the
+machine (load about 1.2 to 1.6; the figures move by 2x with the load, their order did not):
+
+    encoder, 4 stride-2 4x4 convs, channels 16-32-64-128     47-61 ms   (181 k parameters)
+    encoder, 4 stride-2 4x4 convs, channels 32-64-128-256   176-542 ms  (707 k)
+    encoder, 3x3 stride-2 convs + GroupNorm, 5 layers       862 ms
+    decoder, transposed convs 4x4 -> 64x64, 128-64-32       198-219 ms  (702 k)
+    decoder, transposed convs 4x4 -> 64x64, 64-32-16         62-92 ms   (316 k)
+    decoder, spatial broadcast at 64x64, 3 convs of 32 ch   1587 ms     (21 k)
+    decoder, spatial broadcast at 16x16 + 2 upsamplings     1373 ms
+
+The spatial broadcast decoder disentangles position well, but every one of its convolutions runs
+at full resolution: eight times the cost of the whole step. TS-NVAE's accuracy comes from the
+transition prior (eq:transition_prior), which pins differences of latents to the commanded motion
+to 0.1 mm; the decoder only has to tie the same place to the same latent across episodes, so the
+cheap transposed-conv decoder, 64-32-16, is used, on 4 of the 20 transitions a sequence each step
+(``ModelConfig.decoded_frames``). A whole TS-NVAE step then takes about 250 ms on one thread
+(`bench/bench_train.py` prints these figures).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+LOG_STD_MIN, LOG_STD_MAX = -12.0, 8.0  # clamp of predicted log standard deviations (internal units)
+
+
+class ConvEncoder(nn.Module):
+    """Image (B, C, S, S) in [0, 1] -> features (B, F); four 4x4 stride-2 convolutions, S -> S/16."""
+
+    def __init__(self, in_channels: int, image_size: int = 64, channels: tuple[int, ...] = (16, 32, 64, 128)):
+        super().__init__()
+        if image_size % 2 ** len(channels):
+            raise ValueError(f"image_size={image_size} px: it must be a multiple of {2 ** len(channels)} "
+                             f"for {len(channels)} stride-2 convolutions (64 is the kit's size).")
+        layers: list[nn.Module] = []
+        previous = in_channels
+        for width in channels:
+            layers += [nn.Conv2d(previous, width, 4, stride=2, padding=1), nn.LeakyReLU()]
+            previous = width
+        self.net = nn.Sequential(*layers, nn.Flatten())
+        self.features = previous * (image_size // 2 ** len(channels)) ** 2
+
+    def forward(self, image: torch.Tensor) -> torch.Tensor:
+        return self.net(image)
+
+
+class MLP(nn.Module):
+    """The paper's fully connected network: ``layers`` hidden layers of ``hidden`` LeakyReLU units, linear out."""
+
+    def __init__(self, in_dim: int, out_dim: int, hidden: int = 16, layers: int = 2):
+        super().__init__()
+        sizes = [in_dim] + [hidden] * layers
+        blocks: list[nn.Module] = []
+        for a, b in zip(sizes[:-1], sizes[1:]):
+            blocks += [nn.Linear(a, b), nn.LeakyReLU()]
+        self.net = nn.Sequential(*blocks, nn.Linear(sizes[-1], out_dim))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)
+
+
+class GaussianHead(nn.Module):
+    """Features -> (mean, std) of a diagonal Gaussian over ``dim`` values, through the paper's 2x16 MLP."""
+
+    def __init__(self, in_dim: int, dim: int, hidden: int = 16, layers: int = 2, init_std: float = 1.0):
+        super().__init__()
+        self.dim = dim
+        self.mlp = MLP(in_dim, 2 * dim, hidden, layers)
+        with torch.no_grad():  # start every std near init_std (internal units), not near exp(0) = 1
+            self.mlp.net[-1].bias[dim:] = math.log(init_std)
+
+    def forward(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        mean, log_std = self.mlp(features).split(self.dim, dim=-1)
+        return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
+
+
+class ConvDecoder(nn.Module):
+    """Latent (B, D) -> image mean (B, C, S, S): a linear layer to 4x4, then 4x4 stride-2 transposed convs."""
+
+    def __init__(self, latent_dim: int, out_channels: int, image_size: int = 64,
+                 channels: tuple[int, ...] = (64, 32, 16)):
+        super().__init__()
+        ups = len(channels) + 1
+        if image_size != 4 * 2 ** ups:
+            raise ValueError(f"image_size={image_size} px: this decoder makes {4 * 2 ** ups} px images; "
+                             f"use {len(channels)} channel entries for 64 px.")
+        self.start = channels[0] * 2
+        self.fc = nn.Sequential(nn.Linear(latent_dim, self.start * 16), nn.LeakyReLU())
+        layers: list[nn.Module] = []
+        previous = self.start
+        for width in channels:
+            layers += [nn.ConvTranspose2d(previous, width, 4, stride=2, padding=1), nn.LeakyReLU()]
+            previous = width
+        layers.append(nn.ConvTranspose2d(previous, out_channels, 4, stride=2, padding=1))
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, latent: torch.Tensor) -> torch.Tensor:
+        return self.net(self.fc(latent).view(-1, self.start, 4, 4))

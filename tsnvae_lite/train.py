@@ -1,0 +1,300 @@
+"""Training a world model ("Training"): Adam at 3e-4 on mini-batches of 8 full sequences, seeded.
+
+Every random draw of step k (which sequences, and every reparameterisation noise) comes from
+generators seeded with (seed, k) and nothing else, so a run resumed from its last checkpoint
+replays exactly what one uninterrupted run would have done. Checkpoints hold tensors, numbers and
+strings only: they load with ``torch.load(weights_only=True)``, and are written atomically.
+
+Training reads the camera images, the tactile images and the actions of the data file, never its
+``eval_`` ground truth; :mod:`tsnvae_lite.metrics` uses that on the validation file afterwards.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from tsnvae_lite import models
+from tsnvae_lite.models import DataShapeError, ModelConfig, WorldModel
+
+CHECKPOINT = "checkpoint.pt"
+METRICS = "metrics.json"
+FORMAT = "tsnvae-lite/checkpoint"
+FORMAT_VERSION = 1
+LOG_EVERY = 10  # steps between rows of the loss history kept in the checkpoint (see history_columns)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """How to train; the defaults are the paper's ("Training") where it says."""
+
+    batch_size: int = 8  # sequences a mini-batch (paper: eight full sequences)
+    learning_rate: float = 3e-4  # Adam's step size (paper)
+    steps: int = 200_000  # optimiser steps (paper: 200 k, about 50 k epochs); the time budget may stop it first
+    time_budget_s: float = 0.0  # s of training wall time, summed over resumed runs; 0 = no limit
+    seed: int = 0  # seeds the initial weights and, with the step number, every draw of every step
+    checkpoint_every: int = 200  # steps between checkpoints (and one at the end)
+    threads: int = 0  # CPU threads for torch; 0 = automatic, see cpu_threads
+    device: str = "auto"  # "auto": CUDA when available, else the CPU
+
+    def __post_init__(self) -> None:
+        if self.threads < 0:
+            raise ValueError(f"threads={self.threads!r}: 0 (automatic) or a positive count.")
+        for name in ("batch_size", "steps", "checkpoint_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name}={getattr(self, name)!r}: it must be at least 1.")
+        if not self.learning_rate > 0 or self.time_budget_s < 0:
+            raise ValueError(f"learning_rate={self.learning_rate!r} must be positive and "
+                             f"time_budget_s={self.time_budget_s!r} zero (no limit) or positive.")
+
+
+def cpu_threads(requested: int = 0) -> int:
+    """Torch threads to use: ``requested``, or for 0 the idle cores, 1 or 2.
+
+    Measured on the kit's 2-core machine while another process kept one core busy: a training step
+    took 316 ms with 1 thread and 2960 ms with 2, which fight the other process for the cores.
+    """
+    if requested:
+        return requested
+    idle = (os.cpu_count() or 1) - round(os.getloadavg()[0])
+    return max(1, min(2, idle))
+
+
+def history_columns(config: ModelConfig) -> list[str]:
+    """What each row of a checkpoint's loss history holds: step, loss, then the variant's terms (nats a sequence)."""
+    terms = ["nll", "kl"]  # eq:nvae_elbo / eq:Lx: −log p(I_{t+1}|x_{t+1}) and the transition KL
+    terms += ["n01_kl"] if config.standard_normal_kl else []  # NVAE's KL(q(x|I) ‖ N(0, 1))
+    terms += ["z_nll", "g_nll", "g_kl"] if config.tactile else []  # eq:Lz
+    terms += ["add_kl"] if config.additional_kl else []  # eq:additional_kl
+    return ["step", "loss"] + terms
+
+
+def pick_device(name: str = "auto") -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def check_training_arrays(config: ModelConfig, camera: np.ndarray, action: np.ndarray,
+                          tactile: np.ndarray | None) -> None:
+    """Raise :class:`DataShapeError` naming the array and the fix when the data does not fit ``config``."""
+    s, d = config.camera_size, config.latent_dim
+    if action.ndim != 3 or action.shape[2] != d:
+        raise DataShapeError(f"'action' has shape {action.shape}; expected (episodes, steps, {d}) in m/s.")
+    n, h = action.shape[:2]
+    if h < 2:
+        raise DataShapeError(f"'action' has {h} step(s) an episode; the transition model needs at least 2.")
+    if camera.dtype != np.uint8 or camera.shape != (n, h + 1, s, s, 3):
+        raise DataShapeError(f"'camera' has shape {camera.shape} and dtype {camera.dtype}; expected ({n}, {h + 1}, "
+                             f"{s}, {s}, 3) uint8 for {n} episodes of {h} steps at {s} px "
+                             f"(collect with --resolution {s}).")
+    if not config.tactile:
+        return
+    if tactile is None:
+        raise DataShapeError(f"variant {config.variant!r} needs tactile images, and the data has none; collect "
+                             f"them with `python -m tsnvae_lite collect`, or train nvae / nvae-trainabc.")
+    t = config.tactile_size
+    expected = (n, t, t) if config.tactile_channels == 1 else (n, t, t, 3)
+    dtype = np.float32 if config.tactile_channels == 1 else np.uint8
+    if tactile.shape != expected or tactile.dtype != dtype:
+        raise DataShapeError(f"'tactile' has shape {tactile.shape} and dtype {tactile.dtype}; expected {expected} "
+                             f"{np.dtype(dtype)} (one tactile image an episode).")
+
+
+def tactile_channels_of(tactile: np.ndarray | None) -> int:
+    """1 for raw gel depth (N, S, S), 3 for RGB tactile images (N, S, S, 3)."""
+    return 3 if tactile is not None and tactile.ndim == 4 else 1
+
+
+def batch_indices(seed: int, step: int, episodes: int, batch_size: int) -> np.ndarray:
+    """The episodes of step ``step``: without repeats when there are enough, seeded by (seed, step) alone."""
+    rng = np.random.default_rng([seed, step])
+    return rng.choice(episodes, size=batch_size, replace=batch_size > episodes)
+
+
+def step_generator(seed: int, step: int, device: torch.device) -> torch.Generator:
+    """The reparameterisation noise of step ``step``, seeded by (seed, step) alone."""
+    seed_value = int(np.random.SeedSequence([seed, step, 1]).generate_state(1, np.uint64)[0] >> np.uint64(1))
+    return torch.Generator(device=device).manual_seed(seed_value)
+
+
+def save_checkpoint(path: str | os.PathLike, model: WorldModel, optimizer: torch.optim.Optimizer,
+                    train_config: TrainConfig, step: int, train_seconds: float, history: list[list[float]]) -> Path:
+    """Write a checkpoint atomically: a temporary file in the same folder, then os.replace."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state = {"format": FORMAT, "format_version": FORMAT_VERSION, "model_config": model.config.to_dict(),
+             "train_config": asdict(train_config), "step": step, "train_seconds": train_seconds,
+             "model": model.state_dict(), "optimizer": optimizer.state_dict(), "history": history}
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            torch.save(state, handle)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_checkpoint(path: str | os.PathLike, device: torch.device | str = "cpu") -> dict:
+    """A checkpoint's contents, loaded without pickle (``weights_only=True``), with its format checked."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no checkpoint there; train one with `python -m tsnvae_lite train --out {path.parent}`.")
+    state = torch.load(path, map_location=device, weights_only=True)
+    if not isinstance(state, dict) or state.get("format") != FORMAT or state.get("format_version") != FORMAT_VERSION:
+        raise ValueError(f"{path}: not a {FORMAT} version {FORMAT_VERSION} checkpoint; train it again.")
+    return state
+
+
+def load_model(path: str | os.PathLike, device: str = "auto") -> WorldModel:
+    """The trained model of a checkpoint (or a run folder holding one), in eval mode."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / CHECKPOINT
+    dev = pick_device(device)
+    state = read_checkpoint(path, dev)
+    model = models.build(ModelConfig.from_dict(state["model_config"])).to(dev)
+    model.load_state_dict(state["model"])
+    return model.eval()
+
+
+def _train_config_from(values: dict) -> TrainConfig:
+    known = {f.name for f in fields(TrainConfig)}
+    return TrainConfig(**{k: v for k, v in values.items() if k in known})
+
+
+def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: str | os.PathLike,
+          validation=None, progress: bool = True, max_steps_this_run: int | None = None) -> dict:
+    """Train (or resume) a model on ``dataset`` into folder ``out``; returns what metrics.json holds.
+
+    ``dataset`` and ``validation`` are :class:`tsnvae_lite.data.Dataset` objects (or anything with
+    ``camera``, ``tactile``, ``action`` arrays; validation also needs the ``eval_`` arrays). If
+    ``out`` holds a checkpoint of the same settings, training continues from it. ``max_steps_this_run``
+    stops this call early (as an interruption would), for tests and notebooks.
+    """
+    from tqdm.auto import tqdm
+
+    out = Path(out)
+    tactile = dataset.tactile if model_config.tactile else None
+    model_config = _with_tactile_channels(model_config, dataset.tactile)
+    check_training_arrays(model_config, dataset.camera, dataset.action, tactile)
+    device = pick_device(train_config.device)
+    if device.type == "cpu":
+        torch.set_num_threads(cpu_threads(train_config.threads))
+
+    torch.manual_seed(train_config.seed)
+    model = models.build(model_config).to(device)
+    model.fit_normaliser(tactile)
+    optimizer = torch.optim.Adam(model.parameters(), lr=train_config.learning_rate)
+    step, train_seconds, history = 0, 0.0, []
+    checkpoint = out / CHECKPOINT
+    if checkpoint.exists():
+        state = read_checkpoint(checkpoint, device)
+        if state["model_config"] != model_config.to_dict():
+            raise ValueError(f"{checkpoint} was trained with other model settings ({state['model_config']['variant']}); "
+                             f"give another --out, or delete the folder to start again.")
+        saved = _train_config_from(state["train_config"])
+        if (saved.seed, saved.batch_size, saved.learning_rate) != (train_config.seed, train_config.batch_size,
+                                                                    train_config.learning_rate):
+            raise ValueError(f"{checkpoint} was trained with seed {saved.seed}, batch {saved.batch_size}, "
+                             f"learning rate {saved.learning_rate}; resume with the same, or use another --out.")
+        model.load_state_dict(state["model"])
+        optimizer.load_state_dict(state["optimizer"])
+        step, train_seconds, history = state["step"], state["train_seconds"], state["history"]
+
+    camera = torch.as_tensor(dataset.camera).to(device)
+    action = np.asarray(dataset.action)
+    n = action.shape[0]
+    budget = train_config.time_budget_s or float("inf")
+    stop_at = train_config.steps if max_steps_this_run is None else min(train_config.steps, step + max_steps_this_run)
+    bar = tqdm(total=train_config.steps, initial=step, desc=f"train {model_config.variant}", unit="step",
+               disable=not progress, dynamic_ncols=True)
+    model.train()
+    last_save = step
+    terms: dict[str, torch.Tensor] = {}
+    while step < stop_at and train_seconds < budget:
+        started = time.perf_counter()
+        index = batch_indices(train_config.seed, step, n, train_config.batch_size)
+        batch = model.batch(camera[torch.as_tensor(index, device=device)], action[index],
+                            None if tactile is None else tactile[index])
+        loss, terms = model.loss(batch, step_generator(train_config.seed, step, device))
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        step += 1
+        train_seconds += time.perf_counter() - started
+        if step % LOG_EVERY == 0 or step == stop_at:
+            values = {k: float(v.detach()) for k, v in terms.items()}
+            if step % LOG_EVERY == 0:  # on fixed steps, so a resumed run logs what an uninterrupted one does
+                history.append([step, float(loss.detach())] + [values[k] for k in history_columns(model_config)[2:]])
+            bar.set_postfix({k: f"{v:.3g}" for k, v in values.items()}, refresh=False)
+        bar.update(1)
+        if step - last_save >= train_config.checkpoint_every:
+            save_checkpoint(checkpoint, model, optimizer, train_config, step, train_seconds, history)
+            last_save = step
+    bar.close()
+    if step != last_save or not checkpoint.exists():
+        save_checkpoint(checkpoint, model, optimizer, train_config, step, train_seconds, history)
+    result = {"variant": model_config.variant, "steps": step, "train_seconds": round(train_seconds, 3),
+              "device": str(device), "history_columns": history_columns(model_config), "seed": train_config.seed}
+    if validation is not None:
+        from tsnvae_lite import metrics
+
+        result.update(metrics.evaluate(model.eval(), validation).summary())
+        metrics.write_json(result, out / METRICS)
+    return result
+
+
+def _with_tactile_channels(config: ModelConfig, tactile: np.ndarray | None) -> ModelConfig:
+    """The config with tactile_channels set from the data: 1 for raw depth, 3 for RGB images."""
+    from dataclasses import replace
+
+    if not config.tactile or tactile is None:
+        return config
+    return replace(config, tactile_channels=tactile_channels_of(tactile), tactile_size=int(tactile.shape[1]))
+
+
+LESSONS = Path(__file__).resolve().parents[1] / "runs" / "lessons"
+
+
+def lesson_datasets(train_episodes: int = 30, val_episodes: int = 70):
+    """The lessons' training (seed 0) and validation (seed 1) episodes, collected afresh (seconds)."""
+    from tsnvae_lite import data
+    from tsnvae_lite.sim import CellConfig
+
+    return tuple(data.collect(CellConfig(episodes=episodes, seed=seed), progress=False)
+                 for episodes, seed in ((train_episodes, 0), (val_episodes, 1)))
+
+
+def lesson_run(config: ModelConfig, datasets, steps: int, minutes: float = 0.0, seed: int = 0,
+               progress: bool = True) -> tuple[WorldModel, "object", dict]:
+    """Train ``config`` (or pick up its finished run) for a lesson; returns (model, Evaluation, metrics).
+
+    Runs live in runs/lessons/, one folder per settings and budget, so a notebook run again, or
+    another lesson with the same model, reuses the checkpoint instead of training again.
+    """
+    import hashlib
+    import json
+
+    from tsnvae_lite import metrics
+
+    train_data, val_data = datasets
+    # The key names everything the run depends on: the settings and the training data's content
+    # (so a changed simulator, which changes the data, never serves an old run).
+    digest = hashlib.sha1(json.dumps([config.to_dict(), steps, minutes, seed], sort_keys=True).encode())
+    for array in (train_data.camera, train_data.tactile, train_data.action):
+        digest.update(np.ascontiguousarray(array).data)
+    key = digest.hexdigest()[:8]
+    out = LESSONS / f"{config.variant}-sigma_x{config.sigma_x:g}-{key}"
+    result = train(config, TrainConfig(steps=steps, time_budget_s=60 * minutes, seed=seed), train_data, out,
+                   val_data, progress=progress)
+    model = load_model(out)
+    return model, metrics.evaluate(model, val_data), result
