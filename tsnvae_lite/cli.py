@@ -90,8 +90,6 @@ def _collect(args: argparse.Namespace) -> int:
 
 
 def _insertion_curve(args: argparse.Namespace) -> int:
-    import json
-
     from tsnvae_lite.sim import insertion
 
     try:
@@ -106,11 +104,9 @@ def _insertion_curve(args: argparse.Namespace) -> int:
     for row in rows:
         print(f"offset {row['offset_mm']:5.2f} mm: success {row['success_rate']:6.1%} of {row['trials']}")
     if args.json:
-        out = Path(args.json)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_suffix(out.suffix + ".tmp")
-        tmp.write_text(json.dumps(rows, indent=1) + "\n")
-        tmp.replace(out)
+        from tsnvae_lite import files
+
+        out = files.write_json(args.json, rows)
         png = out.with_suffix(".png")
         insertion.plot_curve(rows, png)
         print(f"wrote {out} and {png}")

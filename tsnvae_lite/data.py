@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import time
 import zipfile
 from dataclasses import asdict, dataclass, field
@@ -32,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tsnvae_lite import files
 from tsnvae_lite.sim.config import CellConfig
 
 FORMAT = "tsnvae-lite/dataset"
@@ -137,25 +137,10 @@ def collect(config: CellConfig = CellConfig(), progress: bool = True, cell=None)
 
 def save(dataset: Dataset, path: str | os.PathLike) -> Path:
     """Write ``dataset`` to ``path`` (.npz) atomically: a temporary file in the same folder, then os.replace."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     meta = np.array(json.dumps(dataset.meta, sort_keys=True))  # a 0-d str array: loads without pickle
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            np.savez_compressed(handle, meta=meta, **dataset.arrays())
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; a data file is as readable as any other
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+    with files.atomic_open(path) as handle:
+        np.savez_compressed(handle, meta=meta, **dataset.arrays())
+    return Path(path)
 
 
 def _fail(path: Path, problem: str) -> DatasetError:

@@ -17,11 +17,7 @@ sees them.
 
 from __future__ import annotations
 
-import json
-import os
-import tempfile
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -91,22 +87,6 @@ def evaluate(model, dataset) -> Evaluation:
     r, slope, intercept = fit_axes(latent, position)
     return Evaluation(latent, position, np.asarray(dataset.eval_insertion_position, dtype=np.float64),
                       insertion, r, slope, intercept)
-
-
-def write_json(values: dict, path: str | os.PathLike) -> Path:
-    """Write ``values`` as JSON, atomically (a temporary file in the same folder, then os.replace)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as handle:
-            json.dump(values, handle, indent=1)
-            handle.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def position_colours(position: np.ndarray) -> np.ndarray:

@@ -12,7 +12,6 @@ Training reads the camera images, the tactile images and the actions of the data
 from __future__ import annotations
 
 import os
-import tempfile
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -20,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tsnvae_lite import models
+from tsnvae_lite import files, models
 from tsnvae_lite.models import DataShapeError, ModelConfig, WorldModel
 
 CHECKPOINT = "checkpoint.pt"
@@ -127,20 +126,12 @@ def step_generator(seed: int, step: int, device: torch.device) -> torch.Generato
 def save_checkpoint(path: str | os.PathLike, model: WorldModel, optimizer: torch.optim.Optimizer,
                     train_config: TrainConfig, step: int, train_seconds: float, history: list[list[float]]) -> Path:
     """Write a checkpoint atomically: a temporary file in the same folder, then os.replace."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     state = {"format": FORMAT, "format_version": FORMAT_VERSION, "model_config": model.config.to_dict(),
              "train_config": asdict(train_config), "step": step, "train_seconds": train_seconds,
              "model": model.state_dict(), "optimizer": optimizer.state_dict(), "history": history}
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            torch.save(state, handle)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    with files.atomic_open(path) as handle:
+        torch.save(state, handle)
+    return Path(path)
 
 
 def read_checkpoint(path: str | os.PathLike, device: torch.device | str = "cpu") -> dict:
@@ -249,7 +240,7 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
         from tsnvae_lite import metrics
 
         result.update(metrics.evaluate(model.eval(), validation).summary())
-        metrics.write_json(result, out / METRICS)
+        files.write_json(out / METRICS, result)
     return result
 
 

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import nbformat
 
+from tsnvae_lite import files
+
 BEGIN = "### BEGIN SOLUTION"
 END = "### END SOLUTION"
 CODE_STUB = ("# YOUR CODE HERE", "raise NotImplementedError()")
@@ -94,9 +96,7 @@ def build(layout: Layout = Layout()) -> list[Path]:
         target = layout.notebooks / source.name
         text = student_version(source)
         if not target.exists() or target.read_text() != text:
-            tmp = target.with_suffix(".ipynb.tmp")
-            tmp.write_text(text)
-            tmp.replace(target)
+            files.write_text(target, text)
             changed.append(target)
     return changed
 

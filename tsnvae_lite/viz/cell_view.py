@@ -9,20 +9,19 @@ a meshcat animation, with a translucent "ghost" plug where a model believes the 
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
 
+from tsnvae_lite import files
 from tsnvae_lite.gl import mujoco
 from tsnvae_lite.viz import mirror
 from tsnvae_lite.viz.window import Recorder, start_server, stop_server
 
 import meshcat  # noqa: E402  (tsnvae_lite.viz.window filters its import warning)
 import meshcat.animation  # noqa: E402
-import meshcat.geometry as mg  # noqa: E402
 
 GHOST_RGBA = np.array([0.2, 0.45, 1.0, 1.0])  # the paper's blue for estimated positions
 GHOST_OPACITY = 0.45
@@ -140,12 +139,7 @@ class CellView:
 
     def save(self, path: str | Path) -> Path:
         """Write the static page atomically (a temporary file, then a rename)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(self.html())
-        os.replace(tmp, path)
-        return path
+        return files.write_text(path, self.html())
 
     def show(self, height: int = 480):
         """An IPython display object: the live server's page if there is one, else the static page."""
