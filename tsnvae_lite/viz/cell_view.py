@@ -68,7 +68,7 @@ class CellView:
         for view in self.mirror.geoms_of_body(self._plug):
             shape, _ = mirror.geom_shape(self.model, view.geom)
             path = f"{self.mirror.root}/ghost/{view.path.rsplit('/', 1)[-1]}"
-            self.vis[path].set_object(shape, mirror._material(GHOST_RGBA, GHOST_OPACITY))
+            self.vis[path].set_object(shape, mirror.material(GHOST_RGBA, GHOST_OPACITY))
             self.vis[path].set_property("visible", False)
             ghosts.append((path, view))
         return ghosts

@@ -29,7 +29,7 @@ def _hex(rgba: np.ndarray) -> int:
     return int(r) << 16 | int(g) << 8 | int(b)
 
 
-def _material(rgba: np.ndarray, opacity: float | None = None, texture: mg.ImageTexture | None = None
+def material(rgba: np.ndarray, opacity: float | None = None, texture: mg.ImageTexture | None = None
               ) -> mg.MeshLambertMaterial:
     alpha = float(rgba[3]) if opacity is None else opacity
     return mg.MeshLambertMaterial(color=_hex(rgba), opacity=alpha, transparent=alpha < 1, map=texture)
@@ -121,7 +121,7 @@ class Mirror:
             shape, offset = geom_shape(model, geom)
             path = f"{root}/{name}"
             texture = _texture(model, model.geom_matid[geom])
-            vis[path].set_object(shape, _material(np.ones(4) if texture else rgba, texture=texture))
+            vis[path].set_object(shape, material(np.ones(4) if texture else rgba, texture=texture))
             self.views.append(GeomView(geom, path, offset))
 
     def rgba(self, geom: int) -> np.ndarray:
