@@ -9,7 +9,7 @@ KERNEL := tsnvae-lite
 PYTEST_ARGS ?= -n 2 --nbmake-timeout=900
 
 .DEFAULT_GOAL := help
-.PHONY: help lab test doctor notebooks bench
+.PHONY: help lab test doctor notebooks bench reproduce
 
 help: ## list the commands
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -35,3 +35,6 @@ notebooks: $(STAMP) ## regenerate the student notebooks from solutions/
 
 bench: $(STAMP) ## print the speed figures (name: value unit)
 	$(PY) -m tsnvae_lite bench
+
+reproduce: $(STAMP) ## the paper's Table I headless: collect, train nine methods, evaluate (results/, under 60 min)
+	MPLBACKEND=Agg $(PY) -m tsnvae_lite reproduce --out results

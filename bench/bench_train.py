@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 from tsnvae_lite import models
-from tsnvae_lite.models.networks import ConvDecoder, ConvEncoder
+from tsnvae_lite.models.networks import ConvDecoder, ConvEncoder, KeypointEncoder
 
 
 def per_call_ms(fn, repeats: int = 5) -> float:
@@ -36,8 +36,9 @@ def main() -> None:
     tactile = rng.uniform(0.018, 0.025, size=(8, 64, 64)).astype(np.float32)
 
     images = torch.rand(168, 3, 64, 64)
-    encoder = ConvEncoder(3)
-    print(f"camera_encoder_168_images: {per_call_ms(lambda: encoder(images).sum().backward()):.0f} ms")
+    for name, encoder in (("keypoints", KeypointEncoder(3)), ("conv_stack", ConvEncoder(3))):
+        ms = per_call_ms(lambda: encoder(images).sum().backward())
+        print(f"camera_encoder_{name}_168_images: {ms:.0f} ms")
     latents = torch.randn(168, 2)
     decoder = ConvDecoder(2, 3)
     print(f"camera_decoder_168_images: {per_call_ms(lambda: decoder(latents).sum().backward()):.0f} ms")

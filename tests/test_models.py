@@ -140,7 +140,7 @@ def test_each_variant_trains_and_its_loss_falls(name, tmp_path):
     batch = before.batch(dataset.camera, dataset.action, dataset.tactile)
     floor = _likelihood_floor(before, batch)
     initial = _fixed_loss(before, batch) - floor
-    train.train(models.variant(name), train.TrainConfig(steps=25, seed=0, **QUICK), dataset, tmp_path, progress=False)
+    train.train(models.variant(name), train.TrainConfig(steps=50, seed=0, **QUICK), dataset, tmp_path, progress=False)
     trained = train.load_model(tmp_path, device="cpu")
     final = _fixed_loss(trained, trained.batch(dataset.camera, dataset.action, dataset.tactile)) - floor
     assert 0 < final < 0.7 * initial, (initial, final)

@@ -60,3 +60,10 @@ def test_insertion_curve_command_writes_json_and_png(tmp_path):
     assert [(r["offset_mm"], r["success_rate"]) for r in rows] == [(0.0, 1.0), (2.0, 0.0)]
     assert out.with_suffix(".png").stat().st_size > 1000
     assert main(["insertion-curve", "--offsets", "a,b"]) == 2
+
+
+@pytest.mark.parametrize("offset", [0.012, 0.025, 0.035])
+def test_a_plug_far_off_the_socket_lands_on_the_hub_not_beside_it(offset):
+    # The top face spans the whole workspace: a plug 25 mm off must stall on it, not fall past it.
+    result = InsertionSim().trial(np.array([offset, -offset / 2]))
+    assert not result.success and abs(result.depth_mm) < 0.5

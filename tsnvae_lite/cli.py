@@ -11,6 +11,8 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+METHODS = ("ts-nvae", "nvae", "nvae-trainabc", "nvae-tactile", "ts-nvae-sigma1", "ts-nvae-noaddkl",
+           "cfil", "cfil-template", "cfil-tactilecnn")  # evaluation.METHODS, without importing torch for --help
 
 
 def _doctor(args: argparse.Namespace) -> int:
@@ -138,7 +140,30 @@ def _view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train_cfil(args: argparse.Namespace) -> int:
+    import torch
+
+    from tsnvae_lite import data, train
+    from tsnvae_lite.baselines import cfil
+
+    try:
+        torch.set_num_threads(train.cpu_threads(args.threads))
+        out = args.out or f"runs/{args.variant}"
+        result = cfil.train(args.variant, data.load(args.data), out, seconds=args.minutes * 60 or 3600.0,
+                            seed=args.seed, progress=not args.quiet, validation=data.load(args.val) if args.val else None)
+    except (ValueError, FileNotFoundError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"trained {args.variant} in {result['train_seconds']:.0f} s; checkpoint {Path(out) / cfil.CHECKPOINT}")
+    if "goal_rmse_mm" in result:
+        print(f"validation: goal error RMS X {result['goal_rmse_mm'][0]:.2f}, Y {result['goal_rmse_mm'][1]:.2f} mm; "
+              f"wrote {Path(out) / cfil.METRICS}")
+    return 0
+
+
 def _train(args: argparse.Namespace) -> int:
+    if args.variant.startswith("cfil"):
+        return _train_cfil(args)
     from tsnvae_lite import data, models, train
 
     try:
@@ -160,6 +185,40 @@ def _train(args: argparse.Namespace) -> int:
         xg = "n/a (no tactile branch)" if result["xg_error_mm"] is None else f"{result['xg_error_mm']:.3f} mm"
         print(f"validation ({result['episodes']} episodes): r = [{r}], slope = [{slope}], insertion error {xg}; "
               f"wrote {Path(out) / train.METRICS}")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from tsnvae_lite import evaluation
+    from tsnvae_lite.control import ControlConfig
+
+    try:
+        estimator = evaluation.load_method(args.method, args.checkpoint, args.goal_data or None)
+        config = evaluation.TrialConfig(trials=args.trials, seed=args.seed, start_range=args.start_range / 1000,
+                                        control=ControlConfig(alpha=args.alpha))
+        report = evaluation.run_trials(estimator, config, progress=not args.quiet)
+    except (ValueError, FileNotFoundError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    report["method"], report["checkpoint"] = args.method, str(args.checkpoint)
+    s = report["summary"]
+    print(f"{args.method}: {s['successes']}/{s['trials']} inserted, positioning error "
+          f"{s['error_mm_mean']:.3f} ± {s['error_mm_std']:.3f} mm")
+    if args.json:
+        print(f"wrote {evaluation.write(report, args.json)}")
+    return 0
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from tsnvae_lite import reproduce
+
+    config = reproduce.fast_config() if args.fast else reproduce.ReproduceConfig()
+    try:
+        table = reproduce.run(Path(args.out), config, threads=args.threads, progress=not args.quiet)
+    except (ValueError, FileNotFoundError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(table)
     return 0
 
 
@@ -215,12 +274,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--json", default="", help="write the rows here as JSON, and the plot beside it (.png)")
     p.set_defaults(run=_insertion_curve)
 
-    p = commands.add_parser("train", help="train a world model (one of the paper's six variants) and measure it",
+    p = commands.add_parser("train", help="train a world model (one of the paper's six) or a CFIL baseline, and measure it",
                             description="Adam at 3e-4 on mini-batches of full sequences, seeded; an atomic checkpoint "
                                         "every 200 steps in --out, and running the same command again resumes from it. "
-                                        "With --val, ends by writing OUT/metrics.json (r, slope, xg_error_mm, ...).")
-    p.add_argument("--variant", default="ts-nvae", choices=("nvae", "nvae-trainabc", "nvae-tactile", "ts-nvae",
-                                                             "ts-nvae-sigma1", "ts-nvae-noaddkl"), help="Table I row")
+                                        "With --val, ends by writing OUT/metrics.json (r, slope, xg_error_mm, ...). "
+                                        "The CFIL baselines (cfil, cfil-template, cfil-tactilecnn) train their CNNs for a "
+                                        "fixed number of steps (about 80 s each), --minutes only caps them.")
+    p.add_argument("--variant", default="ts-nvae", choices=METHODS, help="Table I row")
     p.add_argument("--data", default="data/train.npz", help="training episodes (python -m tsnvae_lite collect)")
     p.add_argument("--val", default="", help="validation episodes for metrics.json (paper: 70, another seed)")
     p.add_argument("--out", default="", help="run folder for checkpoint.pt and metrics.json (default runs/VARIANT)")
@@ -232,6 +292,32 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="auto", help="auto (CUDA if available), cpu or cuda")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=_train)
+
+    p = commands.add_parser("evaluate", help="insertion trials of a trained method, judged by physics (Experiment 2)",
+                            description="Each trial: a fresh random grasp (±3 mm) and start, P-control u = α(x_g - x_t) "
+                                        "at 20 Hz from images only, then a straight descent; contact physics decides. "
+                                        "Writes every trial and a summary (trials, successes, error_mm_mean, error_mm_std).")
+    p.add_argument("--method", required=True, choices=METHODS, help="Table I row")
+    p.add_argument("--checkpoint", required=True, help="the run folder (or checkpoint file) of that method")
+    p.add_argument("--trials", type=int, default=40, help="trials (paper: 40 for ts-nvae and the CFILs, 10 others)")
+    p.add_argument("--seed", type=int, default=0, help="seeds the grasps and start positions")
+    p.add_argument("--alpha", type=float, default=1.0, help="α, the proportional gain, 1/s (paper: 1)")
+    p.add_argument("--start-range", type=float, default=10.0, help="starts within ± this of the insertion position, mm")
+    p.add_argument("--goal-data", default="data/train.npz",
+                   help="for nvae and nvae-trainabc (no tactile branch): the goal image is this file's first frame")
+    p.add_argument("--json", default="", help="write the trials and the summary here")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=_evaluate)
+
+    p = commands.add_parser("reproduce", help="the paper's Table I from nothing: collect, train nine methods, evaluate",
+                            description="Collects the data, trains the six world models and the three CFIL baselines, "
+                                        "runs the insertion trials and writes OUT/table1.md, OUT/table1.json and the "
+                                        "figures. Every stage is kept in OUT; running it again resumes.")
+    p.add_argument("--out", default="results", help="folder for the data, runs, trials, table and figures")
+    p.add_argument("--fast", action="store_true", help="a short run of the whole pipeline (minutes), for CI")
+    p.add_argument("--threads", type=int, default=0, help="CPU threads for torch (0: the idle cores)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(run=_reproduce)
     return top
 
 

@@ -25,7 +25,7 @@ from tsnvae_lite.models import DataShapeError, ModelConfig, WorldModel
 CHECKPOINT = "checkpoint.pt"
 METRICS = "metrics.json"
 FORMAT = "tsnvae-lite/checkpoint"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: keypoint camera encoder, pooled tactile encoder
 LOG_EVERY = 10  # steps between rows of the loss history kept in the checkpoint (see history_columns)
 
 

@@ -13,7 +13,7 @@ from torch import nn
 
 from tsnvae_lite.models.config import ModelConfig
 from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
-from tsnvae_lite.models.networks import ConvDecoder, ConvEncoder, GaussianHead
+from tsnvae_lite.models.networks import ConvDecoder, GaussianHead, KeypointEncoder
 
 EVAL_CHUNK = 256  # images an encoder call at evaluation time
 
@@ -47,7 +47,7 @@ class WorldModel(nn.Module):
         super().__init__()
         self.config = config
         d = config.latent_dim
-        self.camera_encoder = ConvEncoder(3, config.camera_size)
+        self.camera_encoder = KeypointEncoder(3, config.camera_size)
         # A posterior std of about σ_x at the start keeps the first transition KLs near their optimum's scale.
         self.camera_posterior = GaussianHead(self.camera_encoder.features, d, config.hidden,
                                              init_std=min(1.0, config.sigma_x / config.internal_unit))
@@ -79,8 +79,13 @@ class WorldModel(nn.Module):
 
     def fit_normaliser(self, tactile: np.ndarray | None) -> None:
         """Remember what the tactile boundary needs from the training set (raw depth: its nearest point)."""
-        if tactile is not None and self.config.tactile_channels == 1:
+        if tactile is None or self.tactile_branch is None:
+            return
+        if self.config.tactile_channels == 1:
             self.tactile_depth_near.fill_(float(np.min(tactile)))
+        encoder = self.tactile_branch.encoder
+        if hasattr(encoder, "fit"):
+            encoder.fit(self.tactile_tensor(tactile))
 
     def camera_tensor(self, camera: np.ndarray | torch.Tensor) -> torch.Tensor:
         """Camera images (..., S, S, 3) uint8 -> (..., 3, S, S) float in [0, 1] on the model's device."""

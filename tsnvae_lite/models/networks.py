@@ -3,11 +3,25 @@
 The paper encodes 224x224 camera images with an ImageNet-pretrained ResNet18 and 64x64 tactile
 images with "a simple CNN", then infers each Gaussian with "fully connected networks with two
 hidden layers of 16 units and the LeakyReLU activation". The pretrained ResNet cannot be downloaded
-here and is far too slow for a 2-core CPU, so both encoders are the "World Models" conv stack that
-public NewtonianVAE re-implementations use (four 4x4 stride-2 convolutions, 64 -> 4 px), and the
-heads are the paper's 2x16 LeakyReLU MLPs.
+here and is far too slow for a 2-core CPU. The heads are the paper's 2x16 LeakyReLU MLPs; the
+encoders were chosen by measurement, on the kit's data (30 training, 70 validation episodes):
 
-Chosen by measurement: forward + backward of one training step's 168 images (8 sequences x 21
+- camera, :class:`KeypointEncoder` (spatial soft-argmax). A supervised probe (encoder + 2x16 head
+  regressing the true TCP position, 3000 Adam steps, one thread) reached 1.09 / 0.30 mm RMS (X / Y)
+  on the validation episodes, against 1.23 / 0.35 mm for the "World Models" conv stack that public
+  NewtonianVAE re-implementations use (:class:`ConvEncoder`, four 4x4 stride-2 convolutions), at
+  58 against 77 ms a step. In TS-NVAE after 8 minutes: validation r = 0.990 / 0.9995 and position
+  RMS 1.16 / 0.29 mm, against r = 0.984 / 0.9997 and 1.46 / 0.24 mm after 10 minutes of the conv stack.
+  Rendering at 4x and averaging (anti-aliasing) or a more textured bench did not move the X figure
+  (1.02 and 1.01 mm), so it is not aliasing: X, along the hub's row of identical ports, is simply
+  read less sharply than Y.
+- tactile, :class:`PooledEncoder`: standardised 8 x 8 block means. A linear (ridge) read-out of
+  them finds the grasp offsets of the 70 validation grasps to 0.10 / 0.15 mm from 30 training
+  grasps. In TS-NVAE the insertion-position error (validation, RMS X / Y) was 1.79 / 0.71 mm with the
+  conv stack, 2.10 / 0.91 mm with unstandardised block means and 1.85 / 0.43 mm with standardised
+  ones; what is left in X is mostly the camera's (the target of p(x_g|z) is q(x_g|I_g)).
+
+Speed, forward + backward of one training step's 168 images (8 sequences x 21
 frames, 64x64 RGB) on the 2-core CPU, torch.set_num_threads(2), while other developers shared the
 machine (load about 1.2 to 1.6; the figures move by 2x with the load, their order did not):
 
@@ -56,6 +70,65 @@ class ConvEncoder(nn.Module):
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         return self.net(image)
+
+
+class KeypointEncoder(nn.Module):
+    """Image (B, C, S, S) -> 2K keypoint coordinates: three convolutions at S/2 px, then a spatial soft-argmax.
+
+    Each of the K channels becomes a probability map over the image; its expected (u, v), in
+    [-1, 1], moves linearly and with sub-pixel resolution when the scene slides across the view.
+    A flattened conv feature map ties position to particular pixels, and 30 episodes do not cover
+    the positions the validation episodes reach; keypoints interpolate between them.
+    """
+
+    def __init__(self, in_channels: int, image_size: int = 64, keypoints: int = 16, width: int = 16):
+        super().__init__()
+        self.net = nn.Sequential(
+            nn.Conv2d(in_channels, width, 5, stride=2, padding=2), nn.LeakyReLU(),
+            nn.Conv2d(width, width, 3, padding=1), nn.LeakyReLU(),
+            nn.Conv2d(width, keypoints, 3, padding=1))
+        side = image_size // 2
+        grid = torch.linspace(-1.0, 1.0, side)
+        self.register_buffer("grid_u", grid.repeat(side), persistent=False)  # column coordinate of each pixel
+        self.register_buffer("grid_v", grid.repeat_interleave(side), persistent=False)  # row coordinate
+        self.log_temperature = nn.Parameter(torch.zeros(keypoints))
+        self.features = 2 * keypoints
+
+    def forward(self, image: torch.Tensor) -> torch.Tensor:
+        maps = self.net(image).flatten(2)  # (B, K, P)
+        attention = torch.softmax(maps * self.log_temperature.exp()[:, None], dim=-1)
+        return torch.cat([attention @ self.grid_u, attention @ self.grid_v], dim=-1)
+
+
+class PooledEncoder(nn.Module):
+    """Image (B, C, S, S) -> the mean of each channel over a ``grid`` x ``grid`` of blocks, standardised.
+
+    For the tactile image: a grasp offset moves the plug's print across the gel and tilts it, which
+    shifts colour between blocks smoothly; on 30 training grasps a linear read-out of 8 x 8 block
+    means already finds both offsets to 0.1-0.15 mm on 70 held-out grasps, where a deep conv stack
+    memorises the 30. The shifts are a few grey levels, so each block mean is standardised by the
+    training set's mean and spread (:meth:`fit`, kept with the weights): unscaled, the first layer's
+    weights would have to grow by 50x at Adam's 3e-4 a step before the read-out moved at all.
+    """
+
+    def __init__(self, in_channels: int, image_size: int = 64, grid: int = 8):
+        super().__init__()
+        if image_size % grid:
+            raise ValueError(f"image_size={image_size} px: it must be a multiple of grid={grid}.")
+        self.net = nn.Sequential(nn.AvgPool2d(image_size // grid), nn.Flatten())
+        self.features = in_channels * grid * grid
+        self.register_buffer("mean", torch.zeros(self.features))
+        self.register_buffer("scale", torch.ones(self.features))
+
+    @torch.no_grad()
+    def fit(self, images: torch.Tensor) -> None:
+        """Standardise by these (training) images: zero mean, unit spread per block (floor 1e-3)."""
+        pooled = self.net(images)
+        self.mean.copy_(pooled.mean(0))
+        self.scale.copy_(pooled.std(0).clamp_min(1e-3) if len(pooled) > 1 else torch.ones_like(self.scale))
+
+    def forward(self, image: torch.Tensor) -> torch.Tensor:
+        return (self.net(image) - self.mean) / self.scale
 
 
 class MLP(nn.Module):

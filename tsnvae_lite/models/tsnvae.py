@@ -21,7 +21,7 @@ from torch import nn
 from tsnvae_lite.models.base import Batch, WorldModel
 from tsnvae_lite.models.config import ModelConfig
 from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
-from tsnvae_lite.models.networks import ConvDecoder, ConvEncoder, GaussianHead
+from tsnvae_lite.models.networks import ConvDecoder, GaussianHead, PooledEncoder
 from tsnvae_lite.models.transition import transition_mean
 
 
@@ -42,7 +42,7 @@ class TactileBranch(nn.Module):
         super().__init__()
         self.config = config
         c = config.tactile_channels
-        self.encoder = ConvEncoder(c, config.tactile_size)  # "a simple CNN", not pretrained (paper)
+        self.encoder = PooledEncoder(c, config.tactile_size)  # the paper's "simple CNN": pooling, not pretrained
         self.posterior = GaussianHead(self.encoder.features, config.z_dim, config.hidden)  # q(z|I_z)
         self.decoder = ConvDecoder(config.z_dim, c, config.tactile_size)  # p(I_z|z)
         sigma_g = config.sigma_g / config.internal_unit

@@ -74,7 +74,7 @@ def _box(name: str, centre, half, euler=(0.0, 0.0, 0.0)) -> str:
 def _socket_geoms(cfg: InsertionConfig) -> list[str]:
     """The receptacle as boxes: top plates around the chamfered hole, chamfer faces, walls, floor."""
     ox, oy = cfg.opening[0] / 2, cfg.opening[1] / 2
-    c, far, plate = cfg.chamfer, 0.01, 0.002
+    c, far, plate = cfg.chamfer, 0.06, 0.002  # the top face reaches past the ±25 mm workspace
     geoms = [
         _box("top_px", (ox + c + far / 2, 0, -plate / 2), (far / 2, oy + c + far, plate / 2)),
         _box("top_nx", (-(ox + c + far / 2), 0, -plate / 2), (far / 2, oy + c + far, plate / 2)),

@@ -136,3 +136,50 @@ register(Exercise(
     make_inputs=_goal_gaussians,
     hint="two KLs to N(0, sigma_g²), one of q and one of p, added, then summed over the last axis (.sum(-1)).",
 ))
+
+
+def _goal_and_latent(rng: np.random.Generator) -> dict:
+    shape = (int(rng.integers(1, 4)), 2) if rng.random() < 0.5 else (2,)
+    return {
+        "x_goal": rng.uniform(-0.03, 0.03, size=shape),  # x_g, latent insertion position, m
+        "x_now": rng.uniform(-0.03, 0.03, size=shape),  # x_t, latent position now, m
+        "alpha": float(rng.choice([0.25, 1.0, 4.0])),  # α, 1/s (paper: 1)
+    }
+
+
+register(Exercise(
+    name="p_control",
+    reference="tsnvae_lite.control:p_control",
+    make_inputs=_goal_and_latent,
+    hint="u_t = α (x_g − x_t): the gain times the way still to go, goal minus now.",
+))
+
+
+def _rigid(rng: np.random.Generator, reach: float) -> np.ndarray:
+    """A random rigid transform: a rotation from a random unit quaternion, a translation within ±reach m."""
+    q = rng.normal(size=4)
+    w, x, y, z = q / np.linalg.norm(q)
+    T = np.eye(4)
+    T[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                 [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                 [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+    T[:3, 3] = rng.uniform(-reach, reach, size=3)
+    return T
+
+
+def _compensation_frames(rng: np.random.Generator) -> dict:
+    return {
+        "bTg_cf": _rigid(rng, 0.5),  # CFIL's goal for the expert grasp, in the robot base
+        "gTm": _rigid(rng, 0.05),  # the tactile sensor in the gripper (the CAD's)
+        "mTo_expert": _rigid(rng, 0.01),  # the plug on the gel in the expert's tactile image
+        "mTo_current": _rigid(rng, 0.01),  # and in the current one
+    }
+
+
+register(Exercise(
+    name="compensated_goal",
+    reference="tsnvae_lite.baselines.compensation:compensated_goal",
+    make_inputs=_compensation_frames,
+    hint="first bTo = bTg_cf @ gTm @ mTo_expert (eq:calc_bTo), then bTg = bTo @ inv(mTo_current) @ inv(gTm); "
+         "the order of the products matters.",
+))

@@ -1,0 +1,184 @@
+"""The paper's Experiment 2: insertion trials with fresh grasps, judged by physics.
+
+A trial: grasp the plug with a random pose (±3 mm in X and Y), put the arm at a random start
+near the hub, read the tactile image once, drive the arm with the P-controller of
+:mod:`tsnvae_lite.control` until it stops, then descend (:meth:`Cell.insert`): contact physics says
+whether the plug went in. Every method, world model or CFIL baseline, is an
+:class:`~tsnvae_lite.control.Estimator` (images in, positions in metres out) driven by the same
+loop, so the table compares what the methods *see*, nothing else.
+
+    estimator = evaluation.load_method("ts-nvae", "runs/ts-nvae")
+    report = evaluation.run_trials(estimator, TrialConfig(trials=40, seed=0))
+    report["summary"]   # {"trials": 40, "successes": ..., "error_mm_mean": ..., "error_mm_std": ...}
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tsnvae_lite import control
+from tsnvae_lite.control import ControlConfig, Estimator
+
+WORLD_MODELS = ("ts-nvae", "nvae", "nvae-trainabc", "nvae-tactile", "ts-nvae-sigma1", "ts-nvae-noaddkl")
+CFIL_METHODS = ("cfil", "cfil-template", "cfil-tactilecnn")
+METHODS = WORLD_MODELS + CFIL_METHODS
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """How the trials are drawn. Lengths in metres."""
+
+    trials: int = 40  # the paper: 40 for TS-NVAE and the CFILs, 10 for the other rows
+    seed: int = 0  # seeds every grasp and start position
+    grasp_offset: float = 0.003  # m: in-hand offset, uniform in ±3 mm along X and Y (paper)
+    start_range: float = 0.01  # m: start uniform in ±10 mm of the insertion position in X and Y (kit: inside
+    #                            the ±15 mm the random walks of the training data cover)
+    control: ControlConfig = field(default_factory=ControlConfig)
+
+    def __post_init__(self) -> None:
+        if self.trials < 1:
+            raise ValueError(f"trials={self.trials!r}: run at least one trial.")
+        if not 0 <= self.start_range <= 0.02:
+            raise ValueError(f"start_range={self.start_range!r} m: use 0 to 0.02 m, so starts stay inside the "
+                             f"±25 mm workspace whatever the grasp.")
+
+
+class WorldModelEstimator:
+    """A trained world model as a controller's estimator: x_t = E[q(x|I_t)], x_g = E[p(x_g|z)].
+
+    A model without a tactile branch (``nvae``, ``nvae-trainabc``) cannot read the grasp, so its
+    goal is the latent of a goal image, E[q(x|I_g)]: the first frame of a demonstration episode,
+    as NewtonianVAE is used.
+    """
+
+    def __init__(self, model, goal_image: np.ndarray | None = None):
+        self.model = model
+        self.variant = model.config.variant
+        if model.tactile_branch is None and goal_image is None:
+            raise ValueError(f"variant {self.variant!r} has no tactile branch; give a goal image "
+                             f"(the first camera frame of a demonstration episode).")
+        self._goal = None if goal_image is None else model.encode(np.asarray(goal_image)[None])[0]
+
+    def position(self, camera_image: np.ndarray) -> np.ndarray:
+        return self.model.encode(np.asarray(camera_image)[None])[0]
+
+    def goal(self, tactile_image: np.ndarray) -> np.ndarray:
+        if self.model.tactile_branch is None:
+            return self._goal
+        return self.model.predict_insertion(np.asarray(tactile_image)[None])[0]
+
+
+def load_method(method: str, checkpoint: str | os.PathLike, goal_data: str | os.PathLike | None = None) -> Estimator:
+    """The estimator of ``method`` from its run folder (or checkpoint file).
+
+    ``goal_data`` is a data file whose episode 0 starts at the demonstration's insertion position;
+    the world models without a tactile branch take their goal image from it.
+    """
+    if method in CFIL_METHODS:
+        from tsnvae_lite.baselines import cfil
+
+        estimator = cfil.load(checkpoint)
+        if estimator.variant != method:
+            raise ValueError(f"{checkpoint} holds a {estimator.variant!r} model, not {method!r}.")
+        return estimator
+    if method not in WORLD_MODELS:
+        raise ValueError(f"method={method!r}: use one of {', '.join(METHODS)}.")
+    from tsnvae_lite import data, train
+
+    model = train.load_model(checkpoint)
+    if model.config.variant != method:
+        raise ValueError(f"{checkpoint} holds a {model.config.variant!r} model, not {method!r}; "
+                         f"give --method {model.config.variant} or another --checkpoint.")
+    goal_image = None
+    if model.tactile_branch is None:
+        if goal_data is None:
+            raise ValueError(f"{method} reads no tactile image, so it needs a goal image: give the training data "
+                             f"(--goal-data data/train.npz), whose first episode starts at its insertion position.")
+        goal_image = data.load(goal_data).camera[0, 0]
+    return WorldModelEstimator(model, goal_image)
+
+
+class _Logged:
+    """The cell as the controller's plant, logging the true TCP after every step (for the record only)."""
+
+    def __init__(self, cell):
+        self.cell = cell
+        self.path = [cell.tcp_position()[:2]]
+
+    def camera_image(self) -> np.ndarray:
+        return self.cell.camera_image()
+
+    def step(self, velocity_xy: np.ndarray, period: float) -> np.ndarray:
+        self.path.append(self.cell.step(velocity_xy, period))
+        return self.path[-1]
+
+
+def trial(cell, estimator: Estimator, grasp, start_xy: np.ndarray, config: ControlConfig = ControlConfig()) -> dict:
+    """One trial from ``start_xy`` (TCP, m) with ``grasp``; the record holds the paths for plots."""
+    from tsnvae_lite.sim import WorkspaceError
+
+    cell.reset(grasp, start_xy)
+    plant = _Logged(cell)
+    stopped = "converged"
+    try:
+        path = control.run(plant, estimator, cell.tactile_image(), config)
+        if not path.converged:
+            stopped = "step limit"
+    except WorkspaceError:  # the controller asked for a move out of the safety box: the arm refused it
+        path, stopped = None, "left the workspace"
+    result = cell.insert()
+    return {"success": result.success, "error_mm": result.error_mm, "error_xy_mm": list(result.error_xy_mm),
+            "depth_mm": result.depth_mm, "stopped": stopped,
+            "seconds": path.seconds if path is not None and path.converged else None,
+            "steps": len(plant.path) - 1,
+            "goal_m": None if path is None else path.goal.tolist(),
+            "latent_m": None if path is None else np.asarray(path.latent).tolist(),
+            "tcp_m": np.asarray(plant.path).tolist(),
+            "insertion_position_m": cell.insertion_position(grasp).tolist()}
+
+
+def summarise(trials: list[dict]) -> dict:
+    """The table's figures: successes, and the positioning error's mean and std (mm)."""
+    errors = np.array([t["error_mm"] for t in trials])
+    converged = [t["seconds"] for t in trials if t["seconds"] is not None]
+    return {"trials": len(trials), "successes": int(sum(t["success"] for t in trials)),
+            "error_mm_mean": float(errors.mean()), "error_mm_std": float(errors.std()),
+            "converged": len(converged), "seconds_mean": float(np.mean(converged)) if converged else None}
+
+
+def run_trials(estimator: Estimator, config: TrialConfig = TrialConfig(), cell=None, progress: bool = True,
+               keep_paths: bool = False) -> dict:
+    """``config.trials`` seeded trials; returns {"config", "summary", "trials"} (paths only if ``keep_paths``)."""
+    from tqdm.auto import tqdm
+
+    from tsnvae_lite.sim import Cell, GraspPose
+
+    cell = cell or Cell()
+    rng = np.random.default_rng(config.seed)
+    records = []
+    bar = tqdm(range(config.trials), desc=f"trials {getattr(estimator, 'variant', '')}".strip(), unit="trial",
+               disable=not progress)
+    for k in bar:
+        grasp = GraspPose.sample(rng, config.grasp_offset)
+        start = cell.insertion_position(grasp) + rng.uniform(-config.start_range, config.start_range, size=2)
+        record = trial(cell, estimator, grasp, start, config.control)
+        if not keep_paths:
+            for key in ("latent_m", "tcp_m"):
+                record.pop(key)
+        records.append({"trial": k, "grasp_mm": [grasp.offset_x * 1e3, grasp.offset_y * 1e3],
+                        "start_m": start.tolist(), **record})
+        wins = sum(r["success"] for r in records)
+        bar.set_postfix_str(f"{wins}/{len(records)} inserted")
+    bar.close()
+    return {"config": asdict(config), "summary": summarise(records), "trials": records}
+
+
+def write(report: dict, path: str | os.PathLike) -> Path:
+    """Write a :func:`run_trials` report as JSON, atomically."""
+    from tsnvae_lite import files
+
+    return files.write_json(path, report)
