@@ -78,14 +78,13 @@ class WorldModel(nn.Module):
         return next(self.parameters()).device
 
     def fit_normaliser(self, tactile: np.ndarray | None) -> None:
-        """Remember what the tactile boundary needs from the training set (raw depth: its nearest point)."""
+        """Remember what the tactile side needs from the training set: for raw depth its nearest point,
+        then the tactile encoder's standardisation (``PooledEncoder.fit``)."""
         if tactile is None or self.tactile_branch is None:
             return
         if self.config.tactile_channels == 1:
             self.tactile_depth_near.fill_(float(np.min(tactile)))
-        encoder = self.tactile_branch.encoder
-        if hasattr(encoder, "fit"):
-            encoder.fit(self.tactile_tensor(tactile))
+        self.tactile_branch.encoder.fit(self.tactile_tensor(tactile))
 
     def camera_tensor(self, camera: np.ndarray | torch.Tensor) -> torch.Tensor:
         """Camera images (..., S, S, 3) uint8 -> (..., 3, S, S) float in [0, 1] on the model's device."""

@@ -105,10 +105,11 @@ class PooledEncoder(nn.Module):
 
     For the tactile image: a grasp offset moves the plug's print across the gel and tilts it, which
     shifts colour between blocks smoothly; on 30 training grasps a linear read-out of 8 x 8 block
-    means already finds both offsets to 0.1-0.15 mm on 70 held-out grasps, where a deep conv stack
-    memorises the 30. The shifts are a few grey levels, so each block mean is standardised by the
-    training set's mean and spread (:meth:`fit`, kept with the weights): unscaled, the first layer's
-    weights would have to grow by 50x at Adam's 3e-4 a step before the read-out moved at all.
+    means already finds both offsets to 0.1-0.15 mm on 70 held-out grasps, which the conv stack came
+    nowhere near (it did not even fit the 30). The shifts are a few grey levels, so each block mean
+    is standardised by the training set's mean and spread (:meth:`fit`, kept with the weights):
+    unscaled, the first layer's weights would have to grow by 50x at Adam's 3e-4 a step before the
+    read-out moved at all.
     """
 
     def __init__(self, in_channels: int, image_size: int = 64, grid: int = 8):
