@@ -9,7 +9,7 @@ KERNEL := tsnvae-lite
 PYTEST_ARGS ?= -n 2 --nbmake-timeout=900
 
 .DEFAULT_GOAL := help
-.PHONY: help lab test doctor notebooks bench reproduce
+.PHONY: help lab test doctor notebooks bench reproduce study
 
 help: ## list the commands
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -38,3 +38,6 @@ bench: $(STAMP) ## print the speed figures (name: value unit)
 
 reproduce: $(STAMP) ## the paper's Table I headless: collect, train nine methods, evaluate (results/, under 60 min)
 	MPLBACKEND=Agg $(PY) -m tsnvae_lite reproduce --out results
+
+study: $(STAMP) ## beyond the paper, after reproduce: error against training episodes, and over 3 seeds (results/study/)
+	MPLBACKEND=Agg $(PY) -m tsnvae_lite study --out results

@@ -64,6 +64,21 @@ def test_trials_are_seeded(cell):
     assert one["trials"][0]["grasp_mm"] != other["trials"][0]["grasp_mm"]
 
 
+def test_a_trial_does_not_depend_on_what_the_cell_did_before(cell):
+    class Recording(Oracle):  # keeps the tactile image it was shown
+        def goal(self, tactile_image):
+            self.seen = tactile_image.copy()
+            return super().goal(tactile_image)
+
+    grasp, start = GraspPose(0.001, -0.002), cell.insertion_position(GraspPose(0.001, -0.002)) + 0.003
+    first, second = Recording(cell), Recording(cell)
+    evaluation.trial(cell, first, grasp, start, SHORT, noise_seed=(0, 1))
+    for _ in range(3):
+        cell.tactile_image()  # advances the sensor's noise generator
+    evaluation.trial(cell, second, grasp, start, SHORT, noise_seed=(0, 1))
+    assert np.array_equal(first.seen, second.seen)
+
+
 def test_a_blind_estimator_fails_by_the_grasp_offset(cell):
     class Blind(Oracle):  # goes to the insertion position of a perfect grasp, whatever the real one
         def goal(self, tactile_image):
@@ -138,7 +153,7 @@ def test_evaluate_command_fails_clearly_on_a_missing_checkpoint(tmp_path):
     assert "no checkpoint" in done.stderr and "Traceback" not in done.stderr
 
 
-def test_reproduce_fast_writes_table1_and_resumes(tmp_path):
+def test_reproduce_fast_writes_table1_resumes_and_feeds_the_study(tmp_path):
     out = tmp_path / "results"
     done = run_kit("reproduce", "--fast", "--out", str(out), "--threads", "1", "--quiet")
     assert done.returncode == 0, done.stderr[-2000:]
@@ -155,3 +170,50 @@ def test_reproduce_fast_writes_table1_and_resumes(tmp_path):
     again = run_kit("reproduce", "--fast", "--out", str(out), "--threads", "1")
     assert again.returncode == 0 and "already run" in again.stdout
     assert (out / "trials" / "ts-nvae.json").stat().st_mtime_ns == trials_before
+    timing = json.loads((out / "reproduce.json").read_text())
+    assert timing["runs"] == 2 and timing["seconds"] > timing["last_run_seconds"]  # the resumed run adds its time
+    assert "summed over the 2 runs" in (out / "table1.md").read_text()
+
+    # The study (sample efficiency, seeds) on the same folder; one test, so the reproduce run is made once.
+    done = run_kit("study", "--fast", "--out", str(out), "--threads", "1", "--quiet")
+    assert done.returncode == 0, done.stderr[-2000:]
+    efficiency = json.loads((out / "study" / "sample_efficiency.json").read_text())
+    table_steps = json.loads((out / "runs" / "ts-nvae" / "metrics.json").read_text())["steps"]
+    assert [row["episodes"] for row in efficiency] == [2, 4] and all(row["steps"] == table_steps for row in efficiency)
+    assert efficiency[-1]["run"] == str(out / "runs" / "ts-nvae")  # all episodes, seed 0: Table I's own run
+    seeds = json.loads((out / "study" / "seeds.json").read_text())
+    assert set(seeds) == {"ts-nvae", *evaluation.CFIL_METHODS}
+    for summary in seeds.values():
+        assert summary["seeds"] == [0, 1] and len(summary["runs"]) == 2
+        errors = [run["error_mm_mean"] for run in summary["runs"]]
+        assert summary["error_mm_mean"] == pytest.approx(np.mean(errors))
+        assert summary["error_mm_std"] == pytest.approx(np.std(errors))
+    assert (out / "trials" / "ts-nvae.json").stat().st_mtime_ns == trials_before  # Table I's trials reused
+    assert (out / "study" / "sample_efficiency.png").stat().st_size > 1000
+    assert "| `cfil-template` | 0, 1 |" in (out / "study" / "study.md").read_text()
+
+
+def test_error_against_grasp_recovers_a_known_dependence():
+    rng = np.random.default_rng(3)
+    grasp = rng.uniform(-3, 3, size=(12, 2))
+    error = np.c_[0.6 * grasp[:, 0] - 0.8, 0.1 * grasp[:, 1]]  # X: 60 % of the grasp left, 0.8 mm bias
+    trials = [{"grasp_mm": g.tolist(), "error_xy_mm": e.tolist()} for g, e in zip(grasp, error)]
+    fit = evaluation.error_against_grasp(trials)
+    assert fit["X"]["per_mm_grasp_x"] == pytest.approx(0.6) and fit["X"]["bias_mm"] == pytest.approx(-0.8)
+    assert fit["X"]["per_mm_grasp_y"] == pytest.approx(0.0, abs=1e-9) and fit["X"]["residual_mm"] < 1e-9
+    assert fit["Y"]["per_mm_grasp_y"] == pytest.approx(0.1)
+    with pytest.raises(ValueError, match="at least 4"):
+        evaluation.error_against_grasp(trials[:3])
+
+
+def test_study_needs_a_reproduce_folder(tmp_path):
+    done = run_kit("study", "--out", str(tmp_path), "--quiet")
+    assert done.returncode == 2 and "run `python -m tsnvae_lite reproduce" in done.stderr
+
+
+def test_dataset_head_keeps_the_first_episodes(tiny):
+    dataset, _ = tiny
+    first = dataset.head(1)
+    assert first.episodes == 1 and np.array_equal(first.camera[0], dataset.camera[0])
+    with pytest.raises(ValueError, match="holds 2"):
+        dataset.head(3)

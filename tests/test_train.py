@@ -114,6 +114,19 @@ def test_insertion_error_is_measured_through_the_fitted_line():
     assert evaluation.position_rmse_mm == pytest.approx(0.0, abs=1e-9)
 
 
+def test_goal_split_separates_the_camera_from_the_tactile_branch():
+    position = np.linspace(-0.01, 0.01, 12).reshape(2, 3, 2)
+    latent = position.copy()
+    latent[0, 0, 0] += 0.0004  # the camera reads episode 0's goal image 0.4 mm too far in X
+    insertion_true = position[:, 0]
+    evaluation = metrics.Evaluation(latent=latent, position=position, insertion_true=insertion_true,
+                                    insertion_latent=latent[:, 0] + [[0.0, 0.0], [0.0, 0.001]],  # 1 mm off in Y, ep. 1
+                                    r=[1.0, 1.0], slope=[1.0, 1.0], intercept=[0.0, 0.0])
+    split = evaluation.goal_split_mm()
+    assert np.allclose(split["goal_reading"], [0.4 / np.sqrt(2), 0.0])
+    assert np.allclose(split["xg_vs_reading"], [0.0, 1.0 / np.sqrt(2)])  # the camera's 0.4 mm is shared, so not here
+
+
 def test_train_command_trains_resumes_and_measures(tmp_path, capsys):
     data.save(synthetic_dataset(), tmp_path / "train.npz")
     data.save(synthetic_dataset(4, 5, seed=1), tmp_path / "val.npz")

@@ -209,16 +209,18 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _reproduce(args: argparse.Namespace) -> int:
-    from tsnvae_lite import reproduce
+def _pipeline(args: argparse.Namespace) -> int:
+    """`reproduce` and `study`: a pipeline into --out that resumes, with --fast for CI; prints its tables."""
+    from tsnvae_lite import reproduce, study
 
-    config = reproduce.fast_config() if args.fast else reproduce.ReproduceConfig()
+    module = {"reproduce": reproduce, "study": study}[args.command]
+    sizes = {"config": module.fast_config()} if args.fast else {}
     try:
-        table = reproduce.run(Path(args.out), config, threads=args.threads, progress=not args.quiet)
+        text = module.run(Path(args.out), threads=args.threads, progress=not args.quiet, **sizes)
     except (ValueError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    print(table)
+    print(text)
     return 0
 
 
@@ -309,15 +311,26 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=_evaluate)
 
-    p = commands.add_parser("reproduce", help="the paper's Table I from nothing: collect, train nine methods, evaluate",
-                            description="Collects the data, trains the six world models and the three CFIL baselines, "
-                                        "runs the insertion trials and writes OUT/table1.md, OUT/table1.json and the "
-                                        "figures. Every stage is kept in OUT; running it again resumes.")
-    p.add_argument("--out", default="results", help="folder for the data, runs, trials, table and figures")
-    p.add_argument("--fast", action="store_true", help="a short run of the whole pipeline (minutes), for CI")
-    p.add_argument("--threads", type=int, default=0, help="CPU threads for torch (0: the idle cores)")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
-    p.set_defaults(run=_reproduce)
+    pipelines = {
+        "reproduce": ("the paper's Table I from nothing: collect, train nine methods, evaluate",
+                      "Collects the data, trains the six world models and the three CFIL baselines, runs the insertion "
+                      "trials and writes OUT/table1.md, OUT/table1.json and the figures.",
+                      "folder for the data, runs, trials, table and figures",
+                      "a short run of the whole pipeline (minutes), for CI"),
+        "study": ("beyond the paper: error against training episodes, over seeds, and against the grasp",
+                  "On a finished `reproduce` folder: trains ts-nvae on 5, 10 and 20 episodes and the 40-trial methods "
+                  "with seeds 1 and 2, runs their trials and writes OUT/study/study.md and its JSON and figure.",
+                  "the reproduce folder (its data and Table I runs are reused)",
+                  "tiny sizes, for CI, on a `reproduce --fast` folder"),
+    }
+    for name, (summary, description, out_help, fast_help) in pipelines.items():
+        p = commands.add_parser(name, help=summary,
+                                description=description + " Every stage is kept in OUT; running it again resumes.")
+        p.add_argument("--out", default="results", help=out_help)
+        p.add_argument("--fast", action="store_true", help=fast_help)
+        p.add_argument("--threads", type=int, default=0, help="CPU threads for torch (0: the idle cores)")
+        p.add_argument("--quiet", action="store_true", help="no progress bars")
+        p.set_defaults(run=_pipeline)
     return top
 
 

@@ -75,6 +75,13 @@ class Dataset:
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: getattr(self, k) for k in TRAINING_KEYS + EVAL_KEYS}
 
+    def head(self, episodes: int) -> "Dataset":
+        """The first ``episodes`` episodes (views, not copies), e.g. for a sample-efficiency sweep."""
+        if not 1 <= episodes <= self.episodes:
+            raise ValueError(f"episodes={episodes!r}: this dataset holds {self.episodes}; ask for 1 to {self.episodes}.")
+        return Dataset(**{k: v[:episodes] for k, v in self.arrays().items()},
+                       meta={**self.meta, "head_of_episodes": self.episodes})
+
 
 def _versions() -> dict[str, str]:
     out = {}

@@ -117,10 +117,17 @@ class _Logged:
         return self.path[-1]
 
 
-def trial(cell, estimator: Estimator, grasp, start_xy: np.ndarray, config: ControlConfig = ControlConfig()) -> dict:
-    """One trial from ``start_xy`` (TCP, m) with ``grasp``; the record holds the paths for plots."""
+def trial(cell, estimator: Estimator, grasp, start_xy: np.ndarray, config: ControlConfig = ControlConfig(),
+          noise_seed: int | tuple[int, ...] = 0) -> dict:
+    """One trial from ``start_xy`` (TCP, m) with ``grasp``; the record holds the paths for plots.
+
+    The tactile sensor's noise generator is reseeded with ``noise_seed`` first: otherwise its draws
+    would depend on every image the cell took before, and the same trial run after other trials
+    would read a different tactile image (measured: 0.20 became 0.22 mm, 91 steps became 98).
+    """
     from tsnvae_lite.sim import WorkspaceError
 
+    cell.sensor.rng = np.random.default_rng(noise_seed)
     cell.reset(grasp, start_xy)
     plant = _Logged(cell)
     stopped = "converged"
@@ -150,6 +157,27 @@ def summarise(trials: list[dict]) -> dict:
             "converged": len(converged), "seconds_mean": float(np.mean(converged)) if converged else None}
 
 
+def error_against_grasp(trials: list[dict]) -> dict:
+    """Where a method's positioning error comes from: per axis, the least-squares fit
+    error = a·(grasp offset X) + b·(grasp offset Y) + c over the trials (mm against mm).
+
+    An estimator that compensates the grasp fully has a = b = 0; one blind to it, slope 1 on its own
+    axis (the plug lands where it would have with no offset). ``c`` is a constant bias and
+    ``residual_mm`` (std) what no grasp term explains. Needs 4 trials or more.
+    """
+    if len(trials) < 4:
+        raise ValueError(f"{len(trials)} trials: the fit of 3 coefficients needs at least 4.")
+    grasp = np.array([t["grasp_mm"] for t in trials])
+    error = np.array([t["error_xy_mm"] for t in trials])
+    design = np.c_[grasp, np.ones(len(grasp))]
+    out = {}
+    for axis, name in enumerate("XY"):
+        coef, *_ = np.linalg.lstsq(design, error[:, axis], rcond=None)
+        out[name] = {"per_mm_grasp_x": float(coef[0]), "per_mm_grasp_y": float(coef[1]), "bias_mm": float(coef[2]),
+                     "residual_mm": float((error[:, axis] - design @ coef).std())}
+    return out
+
+
 def run_trials(estimator: Estimator, config: TrialConfig = TrialConfig(), cell=None, progress: bool = True,
                keep_paths: bool = False) -> dict:
     """``config.trials`` seeded trials; returns {"config", "summary", "trials"} (paths only if ``keep_paths``)."""
@@ -165,7 +193,7 @@ def run_trials(estimator: Estimator, config: TrialConfig = TrialConfig(), cell=N
     for k in bar:
         grasp = GraspPose.sample(rng, config.grasp_offset)
         start = cell.insertion_position(grasp) + rng.uniform(-config.start_range, config.start_range, size=2)
-        record = trial(cell, estimator, grasp, start, config.control)
+        record = trial(cell, estimator, grasp, start, config.control, noise_seed=(config.seed, k))
         if not keep_paths:
             for key in ("latent_m", "tcp_m"):
                 record.pop(key)

@@ -47,16 +47,38 @@ class Evaluation:
         return None if estimate is None else np.linalg.norm(estimate - self.insertion_true, axis=-1) * 1e3
 
     @property
+    def reading(self) -> np.ndarray:
+        """The encoder's reading of every frame taken back to the robot's frame through the fitted lines (m)."""
+        return (self.latent - np.asarray(self.intercept)) / np.asarray(self.slope)
+
+    @property
     def position_rmse_mm(self) -> float:
         """RMS distance of the encoder's reading, through the fitted lines, from the true positions (mm)."""
-        back = (self.latent - np.asarray(self.intercept)) / np.asarray(self.slope)
-        return float(np.sqrt(np.mean(np.sum((back - self.position) ** 2, axis=-1))) * 1e3)
+        return float(np.sqrt(np.mean(np.sum((self.reading - self.position) ** 2, axis=-1))) * 1e3)
+
+    def goal_split_mm(self) -> dict[str, list[float]] | None:
+        """The insertion-position error split in two, RMS per axis (mm), or None without a tactile branch.
+
+        Each episode starts at its insertion position, so frame 0 is the goal image I_g:
+        ``goal_reading`` is the camera's error there (reading of I_g against the true TCP), and
+        ``xg_vs_reading`` the tactile branch's disagreement with it (E[p(x_g|z)] against that
+        reading), which is where proportional control stops short of the socket: the camera's own
+        error at the goal is shared by x_g (p(x_g|z) learns q(x_g|I_g)) and largely cancels.
+        """
+        estimate = self.insertion_estimate
+        if estimate is None:
+            return None
+        rms = lambda error: (np.sqrt(np.mean(error ** 2, axis=0)) * 1e3).tolist()
+        at_goal = self.reading[:, 0]
+        return {"goal_reading": rms(at_goal - self.position[:, 0]), "xg_vs_reading": rms(estimate - at_goal)}
 
     def summary(self) -> dict:
         errors = self.xg_errors_mm
+        split = self.goal_split_mm() or {}
         return {"r": self.r, "slope": self.slope, "intercept_m": self.intercept,
                 "xg_error_mm": None if errors is None else float(errors.mean()),
                 "xg_error_mm_max": None if errors is None else float(errors.max()),
+                "goal_reading_rmse_mm": split.get("goal_reading"), "xg_vs_reading_rmse_mm": split.get("xg_vs_reading"),
                 "position_rmse_mm": self.position_rmse_mm, "episodes": int(self.position.shape[0])}
 
 

@@ -56,7 +56,17 @@ def fast_config() -> ReproduceConfig:
                            alpha_trials=1)
 
 
-def _say(message: str, progress: bool) -> None:
+def saved_config(out: Path) -> ReproduceConfig:
+    """The ReproduceConfig that made ``out`` (from OUT/reproduce.json)."""
+    path = Path(out) / "reproduce.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no finished reproduce run there; run `python -m tsnvae_lite reproduce "
+                                f"--out {out}` first.")
+    values = json.loads(path.read_text())["config"]
+    return ReproduceConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+
+
+def say(message: str, progress: bool) -> None:
     if progress:
         print(message, flush=True)
 
@@ -72,10 +82,10 @@ def datasets(out: Path, config: ReproduceConfig, progress: bool):
         path = out / "data" / f"{name}.npz"
         cell_config = CellConfig(episodes=episodes, seed=seed)
         if path.exists() and data.load(path).meta.get("config") == cell_config.to_dict():
-            _say(f"[data] {path}: already collected", progress)
+            say(f"[data] {path}: already collected", progress)
             loaded.append(data.load(path))
             continue
-        _say(f"[data] collecting {episodes} episodes (seed {seed}) into {path}", progress)
+        say(f"[data] collecting {episodes} episodes (seed {seed}) into {path}", progress)
         dataset = data.collect(cell_config, progress=progress)
         data.save(dataset, path)
         loaded.append(dataset)
@@ -91,7 +101,7 @@ def train_all(out: Path, config: ReproduceConfig, train_data, val_data, threads:
 
     results = {}
     for method in WORLD_MODELS:
-        _say(f"[train] {method}: {config.world_model_minutes:g} min budget", progress)
+        say(f"[train] {method}: {config.world_model_minutes:g} min budget", progress)
         train_config = train.TrainConfig(steps=config.world_model_steps, time_budget_s=60 * config.world_model_minutes,
                                          seed=config.seed, threads=threads)
         results[method] = train.train(models.variant(method), train_config, train_data, out / "runs" / method,
@@ -101,32 +111,38 @@ def train_all(out: Path, config: ReproduceConfig, train_data, val_data, threads:
     for method in CFIL_METHODS:
         folder = out / "runs" / method
         if (folder / cfil.METRICS).exists():
-            _say(f"[train] {method}: already trained", progress)
+            say(f"[train] {method}: already trained", progress)
             results[method] = json.loads((folder / cfil.METRICS).read_text())
             continue
-        _say(f"[train] {method}", progress)
+        say(f"[train] {method}", progress)
         results[method] = cfil.train(method, train_data, folder, seconds=3600.0, seed=config.seed, progress=progress,
                                      validation=val_data, config=cfil_config)
     return results
 
 
-def trials_of(method: str, out: Path, config: ReproduceConfig, cell, progress: bool) -> dict:
-    """OUT/trials/METHOD.json: the method's insertion trials (run unless they are there)."""
+def cached_trials(method: str, run: Path, path: Path, trials: int, seed: int, goal_data: Path, cell,
+                  progress: bool) -> dict:
+    """The insertion trials of the model in ``run``, kept in ``path`` (run unless that holds as many)."""
     from tsnvae_lite import evaluation
 
-    path = out / "trials" / f"{method}.json"
-    trials = config.trials_main if method in MAIN_METHODS else config.trials_other
     if path.exists():
         report = json.loads(path.read_text())
         if report["summary"]["trials"] == trials:
-            _say(f"[trials] {method}: already run", progress)
+            say(f"[trials] {path.stem}: already run", progress)
             return report
-    estimator = evaluation.load_method(method, out / "runs" / method, out / "data" / "train.npz")
-    report = evaluation.run_trials(estimator, evaluation.TrialConfig(trials=trials, seed=config.seed), cell,
+    estimator = evaluation.load_method(method, run, goal_data)
+    report = evaluation.run_trials(estimator, evaluation.TrialConfig(trials=trials, seed=seed), cell,
                                    progress=progress)
     report["method"] = method
     evaluation.write(report, path)
     return report
+
+
+def trials_of(method: str, out: Path, config: ReproduceConfig, cell, progress: bool) -> dict:
+    """OUT/trials/METHOD.json: the method's insertion trials (run unless they are there)."""
+    trials = config.trials_main if method in MAIN_METHODS else config.trials_other
+    return cached_trials(method, out / "runs" / method, out / "trials" / f"{method}.json", trials, config.seed,
+                         out / "data" / "train.npz", cell, progress)
 
 
 def alpha_sweep(out: Path, config: ReproduceConfig, cell, progress: bool) -> list[dict]:
@@ -141,13 +157,14 @@ def alpha_sweep(out: Path, config: ReproduceConfig, cell, progress: bool) -> lis
                                               control=ControlConfig(alpha=alpha))
         summary = evaluation.run_trials(estimator, trial_config, cell, progress=progress)["summary"]
         rows.append({"alpha": alpha, **summary})
-        _say(f"[alpha] α = {alpha:g}/s: {summary['successes']}/{summary['trials']} inserted, "
-             f"{summary['error_mm_mean']:.3f} mm, {summary['seconds_mean']} s to converge", progress)
+        say(f"[alpha] α = {alpha:g}/s: {summary['successes']}/{summary['trials']} inserted, "
+             f"{summary['error_mm_mean']:.3f} mm, " + ("none converged" if summary["seconds_mean"] is None else
+                                                         f"{summary['seconds_mean']:.2f} s to converge"), progress)
     files.write_json(out / "alpha_sweep.json", rows)
     return rows
 
 
-def table_markdown(summaries: dict[str, dict], seconds: float) -> str:
+def table_markdown(summaries: dict[str, dict], seconds: float, runs: int = 1) -> str:
     """Table I with the paper's column beside ours."""
     lines = ["| Method | paper: success | paper: accuracy [mm] | kit: success | kit: accuracy [mm] | kit: converged, time [s] |",
              "|---|---|---|---|---|---|"]
@@ -159,7 +176,8 @@ def table_markdown(summaries: dict[str, dict], seconds: float) -> str:
                      f"{100 * s['successes'] / s['trials']:.0f}% ({s['successes']}/{s['trials']}) | "
                      f"{s['error_mm_mean']:.2f} ± {s['error_mm_std']:.2f} | {converged} |")
     lines += ["", f"Accuracy: the positioning error (plug axis to socket axis when the controller stops), mean ± std "
-                  f"over the trials. Success: contact physics of the descent. The whole pipeline took {seconds / 60:.1f} min."]
+                  f"over the trials. Success: contact physics of the descent. The whole pipeline took {seconds / 60:.1f} min"
+                  + ("." if runs == 1 else f", summed over the {runs} runs that built and resumed it.")]
     return "\n".join(lines) + "\n"
 
 
@@ -217,12 +235,17 @@ def run(out: Path, config: ReproduceConfig = ReproduceConfig(), threads: int = 0
     reports = {method: trials_of(method, out, config, cell, progress) for method in METHODS}
     sweep = alpha_sweep(out, config, cell, progress)
     figures(out, reports, val_data, sweep)
-    seconds = time.perf_counter() - started
+    this_run = time.perf_counter() - started
+    runs, seconds = 1, this_run
+    if (out / "reproduce.json").is_file():  # a resumed pipeline: its time is the sum of its runs
+        before = json.loads((out / "reproduce.json").read_text())
+        if before["config"] == json.loads(json.dumps(asdict(config))):
+            runs, seconds = before.get("runs", 1) + 1, before["seconds"] + this_run
     summaries = {method: reports[method]["summary"] for method in METHODS}
     files.write_json(out / "table1.json", summaries)
-    table = table_markdown(summaries, seconds)
+    table = table_markdown(summaries, seconds, runs)
     files.write_text(out / "table1.md", table)
-    files.write_json(out / "reproduce.json", {"config": asdict(config), "seconds": round(seconds, 1),
-                                              "training": training})
+    files.write_json(out / "reproduce.json", {"config": asdict(config), "seconds": round(seconds, 1), "runs": runs,
+                                              "last_run_seconds": round(this_run, 1), "training": training})
     return table
 

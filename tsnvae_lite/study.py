@@ -1,0 +1,222 @@
+"""`python -m tsnvae_lite study`: three questions beyond the paper, asked of a `reproduce` folder.
+
+- **Sample efficiency.** How does ts-nvae's insertion error grow as the training data shrinks
+  from the paper's 30 episodes to 20, 10 and 5 (the first N episodes of the same file)?
+- **Seeds.** Table I is one trained model per row. How much do the 40-trial rows (ts-nvae and
+  the three CFILs) move when the training is seeded differently (seeds 0, 1, 2)?
+- **Error sources.** How much of each 40-trial row's error follows the grasp offset, per axis
+  (:func:`tsnvae_lite.evaluation.error_against_grasp` on Table I's trials)?
+
+Stages, each kept so that a second run resumes:
+
+    OUT/study/runs/ts-nvae-episodes-N/        ts-nvae on the first N training episodes (seed 0)
+    OUT/study/runs/METHOD-seed-S/             each 40-trial method trained with seed S
+    OUT/study/trials/*.json                   their insertion trials
+    OUT/study/sample_efficiency.json, .png    error and successes against N
+    OUT/study/seeds.json                      per method: each seed's summary, and mean ± std over seeds
+    OUT/study/error_sources.json              Table I's 40-trial rows: error against the grasp offset
+    OUT/study/study.md                        the three tables
+
+Seed 0 with all 30 episodes *is* Table I's run, so it is reused, not retrained. Every other
+world model trains for exactly the optimiser steps Table I's ts-nvae run took in its time budget
+(read from its metrics.json), rather than for the same minutes: then a busy machine cannot change
+a result, and the only differences between rows are the data and the seed. The trials of every
+model use the same seed as Table I's, so all of them face the same grasps and start positions.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from tsnvae_lite import evaluation, files
+from tsnvae_lite.evaluation import CFIL_METHODS
+from tsnvae_lite.reproduce import MAIN_METHODS, ReproduceConfig, cached_trials, saved_config, say
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """What the study varies. Defaults: the issue's sweep; seed 0 and N = 30 are Table I's run."""
+
+    episode_counts: tuple[int, ...] = (5, 10, 20, 30)  # N, training episodes (paper: 30)
+    seeds: tuple[int, ...] = (0, 1, 2)  # training seeds of the 40-trial rows
+    trials: int = 40  # insertion trials a model (paper: 40 for its main rows)
+
+    def __post_init__(self) -> None:
+        if not self.episode_counts or min(self.episode_counts) < 1:
+            raise ValueError(f"episode_counts={self.episode_counts!r}: give one or more counts of at least 1.")
+        if not self.seeds or self.trials < 1:
+            raise ValueError(f"seeds={self.seeds!r}, trials={self.trials!r}: give one or more seeds and trials >= 1.")
+
+
+def fast_config() -> StudyConfig:
+    """For CI, on a `reproduce --fast` folder (4 training episodes): every stage, tiny sizes."""
+    return StudyConfig(episode_counts=(2, 4), seeds=(0, 1), trials=2)
+
+
+def table_steps(out: Path) -> int:
+    """The optimiser steps Table I's ts-nvae took (OUT/runs/ts-nvae/metrics.json)."""
+    path = out / "runs" / "ts-nvae" / "metrics.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no Table I run of ts-nvae there; run `python -m tsnvae_lite reproduce "
+                                f"--out {out}` first (the study compares against it).")
+    return int(json.loads(path.read_text())["steps"])
+
+
+def run_folder(out: Path, method: str, episodes: int, seed: int, config: ReproduceConfig) -> Path:
+    """Table I's own run for its settings (all episodes, its seed), else the study's folder."""
+    if episodes == config.train_episodes and seed == config.seed:
+        return out / "runs" / method
+    tag = f"seed-{seed}" if episodes == config.train_episodes else f"episodes-{episodes}-seed-{seed}"
+    return out / "study" / "runs" / f"{method}-{tag}"
+
+
+def train_one(method: str, folder: Path, train_data, val_data, seed: int, steps: int, config: ReproduceConfig,
+              threads: int, progress: bool) -> dict:
+    """Train (or resume) ``method`` on ``train_data`` with ``seed`` into ``folder``; returns its metrics."""
+    from tsnvae_lite import models, train
+    from tsnvae_lite.baselines import cfil
+
+    metrics_path = folder / train.METRICS
+    if metrics_path.exists():
+        done = json.loads(metrics_path.read_text())
+        if method in CFIL_METHODS or done["steps"] == steps:
+            say(f"[study] {folder.name}: already trained", progress)
+            return done
+    say(f"[study] {folder.name}: {train_data.episodes} episodes, seed {seed}", progress)
+    if method in CFIL_METHODS:
+        import torch
+
+        torch.set_num_threads(train.cpu_threads(threads))
+        cfil_config = cfil.CFILConfig(coarse_steps=config.cfil_steps, tactile_steps=config.tactile_steps)
+        return cfil.train(method, train_data, folder, seconds=3600.0, seed=seed, progress=progress,
+                          validation=val_data, config=cfil_config)
+    train_config = train.TrainConfig(steps=steps, seed=seed, threads=threads)
+    return train.train(models.variant(method), train_config, train_data, folder, val_data, progress=progress)
+
+
+def measure(out: Path, method: str, episodes: int, seed: int, steps: int, datasets, config: ReproduceConfig,
+            study: StudyConfig, cell, threads: int, progress: bool) -> dict:
+    """One (method, N, seed) cell of the study: its training metrics and its trials' summary."""
+    train_data, val_data = datasets
+    folder = run_folder(out, method, episodes, seed, config)
+    if folder == out / "runs" / method:  # Table I's run, trained by reproduce
+        metrics = json.loads((folder / "metrics.json").read_text())
+    else:
+        metrics = train_one(method, folder, train_data.head(episodes), val_data, seed, steps, config, threads,
+                            progress)
+    if method not in CFIL_METHODS:  # measured again, so that runs made before a new metric have it too
+        from tsnvae_lite import metrics as latent_metrics
+        from tsnvae_lite.train import load_model
+
+        metrics = {**metrics, **latent_metrics.evaluate(load_model(folder), val_data).summary()}
+    table_trials = config.trials_main if method in MAIN_METHODS else config.trials_other
+    if folder == out / "runs" / method and study.trials == table_trials:
+        trials_path = out / "trials" / f"{method}.json"  # Table I's own trials: the same model, grasps and starts
+    else:
+        trials_path = out / "study" / "trials" / f"{folder.name}.json"
+    report = cached_trials(method, folder, trials_path, study.trials, config.seed, out / "data" / "train.npz", cell,
+                           progress)
+    keep = ("steps", "r", "slope", "xg_error_mm", "goal_reading_rmse_mm", "xg_vs_reading_rmse_mm", "coarse_rmse_mm",
+            "goal_rmse_mm")
+    return {"method": method, "episodes": episodes, "seed": seed, "run": str(folder),
+            **{k: metrics[k] for k in keep if k in metrics}, **report["summary"]}
+
+
+def over_seeds(rows: list[dict]) -> dict:
+    """Mean and std over the seeds (population std, as Table I's ± is) of successes and of the mean error."""
+    successes = np.array([r["successes"] for r in rows], float)
+    errors = np.array([r["error_mm_mean"] for r in rows])
+    return {"seeds": [r["seed"] for r in rows], "trials": rows[0]["trials"],
+            "successes_mean": float(successes.mean()), "successes_std": float(successes.std()),
+            "error_mm_mean": float(errors.mean()), "error_mm_std": float(errors.std()), "runs": rows}
+
+
+def tables(efficiency: list[dict], seeds: dict[str, dict], sources: dict[str, dict]) -> str:
+    """study.md: the sample-efficiency table, the seeds table and where the errors come from."""
+    lines = ["## ts-nvae against the number of training episodes (seed 0)", "",
+             "Validation figures (metrics.py): x_g error |E[p(x_g|z)] − x_g|; camera at the goal, the reading of I_g "
+             "against the true TCP; x_g against the reading, where control stops short (RMS, X / Y).", "",
+             "| episodes | steps | r (X, Y) | x_g error [mm] | camera at the goal [mm] | x_g against the reading [mm] | "
+             "inserted | error [mm] |", "|---|---|---|---|---|---|---|---|"]
+    pair = lambda values: " / ".join(f"{v:.2f}" for v in values)
+    for row in efficiency:
+        r = ", ".join(f"{v:.4f}" for v in row["r"])
+        lines.append(f"| {row['episodes']} | {row['steps']} | {r} | {row['xg_error_mm']:.2f} | "
+                     f"{pair(row['goal_reading_rmse_mm'])} | {pair(row['xg_vs_reading_rmse_mm'])} | "
+                     f"{row['successes']}/{row['trials']} | {row['error_mm_mean']:.2f} ± {row['error_mm_std']:.2f} |")
+    lines += ["", "## The 40-trial rows over training seeds", "",
+              "| method | seeds | inserted, each seed | inserted, mean ± std | error [mm], each seed | "
+              "error [mm], mean ± std over seeds |", "|---|---|---|---|---|---|"]
+    for method, summary in seeds.items():
+        each = ", ".join(f"{r['successes']}/{r['trials']}" for r in summary["runs"])
+        errors = ", ".join(f"{r['error_mm_mean']:.2f}" for r in summary["runs"])
+        lines.append(f"| `{method}` | {', '.join(map(str, summary['seeds']))} | {each} | "
+                     f"{summary['successes_mean']:.1f} ± {summary['successes_std']:.1f} | {errors} | "
+                     f"{summary['error_mm_mean']:.2f} ± {summary['error_mm_std']:.2f} |")
+    lines += ["", "## Where the errors come from: error = a·(grasp X) + b·(grasp Y) + c (seed 0's trials, mm/mm)", "",
+              "On an axis's own grasp term (a for X, b for Y), 0 is a fully compensated grasp and 1 a grasp the "
+              "method is blind to.", "",
+              "| method | X: a, b | X: bias c [mm] | X: residual [mm] | Y: a, b | Y: bias c [mm] | Y: residual [mm] |",
+              "|---|---|---|---|---|---|---|"]
+    for method, fit in sources.items():
+        x, y = fit["X"], fit["Y"]
+        lines.append(f"| `{method}` | {x['per_mm_grasp_x']:.2f}, {x['per_mm_grasp_y']:.2f} | {x['bias_mm']:.2f} | "
+                     f"{x['residual_mm']:.2f} | {y['per_mm_grasp_x']:.2f}, {y['per_mm_grasp_y']:.2f} | "
+                     f"{y['bias_mm']:.2f} | {y['residual_mm']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def efficiency_figure(efficiency: list[dict], path: Path) -> None:
+    """OUT/study/sample_efficiency.png: error (mean ± std over trials) and successes against N."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = [row["episodes"] for row in efficiency]
+    fig, (left, right) = plt.subplots(1, 2, figsize=(8, 3.2))
+    left.errorbar(n, [row["error_mm_mean"] for row in efficiency], [row["error_mm_std"] for row in efficiency],
+                  marker="o", capsize=3)
+    left.set_xlabel("training episodes N")
+    left.set_ylabel("positioning error [mm]")
+    right.plot(n, [100 * row["successes"] / row["trials"] for row in efficiency], "o-")
+    right.set_xlabel("training episodes N")
+    right.set_ylabel("inserted [%]")
+    right.set_ylim(-5, 105)
+    fig.suptitle("ts-nvae: sample efficiency", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def run(out: Path, config: StudyConfig = StudyConfig(), threads: int = 0, progress: bool = True) -> str:
+    """The study on the `reproduce` folder ``out``; returns study.md's text."""
+    from tsnvae_lite import data
+    from tsnvae_lite.sim import Cell
+
+    out = Path(out)
+    table = saved_config(out)  # how Table I's runs were made
+    steps = table_steps(out)
+    if max(config.episode_counts) > table.train_episodes:
+        raise ValueError(f"episode_counts={config.episode_counts!r}: {out / 'data' / 'train.npz'} holds only "
+                         f"{table.train_episodes} training episodes.")
+    datasets = data.load(out / "data" / "train.npz"), data.load(out / "data" / "val.npz")
+    say(f"[study] every new world model trains for {steps} steps, as Table I's ts-nvae did", progress)
+    shared = dict(datasets=datasets, config=table, study=config, cell=Cell(), threads=threads, progress=progress)
+    efficiency = [measure(out, "ts-nvae", n, table.seed, steps, **shared) for n in sorted(config.episode_counts)]
+    seeds = {method: over_seeds([measure(out, method, table.train_episodes, seed, steps, **shared)
+                                 for seed in config.seeds]) for method in MAIN_METHODS}
+    sources = {method: evaluation.error_against_grasp(json.loads((out / "trials" / f"{method}.json").read_text())["trials"])
+               for method in MAIN_METHODS if table.trials_main >= 4}  # the fit needs 4 trials
+    folder = out / "study"
+    files.write_json(folder / "sample_efficiency.json", efficiency)
+    files.write_json(folder / "seeds.json", seeds)
+    files.write_json(folder / "error_sources.json", sources)
+    efficiency_figure(efficiency, folder / "sample_efficiency.png")
+    text = tables(efficiency, seeds, sources)
+    files.write_text(folder / "study.md", text)
+    return text
