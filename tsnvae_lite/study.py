@@ -135,39 +135,42 @@ def over_seeds(rows: list[dict]) -> dict:
             "error_mm_mean": float(errors.mean()), "error_mm_std": float(errors.std()), "runs": rows}
 
 
+def markdown_section(title: str, note: str, columns: list[str], rows: list[list[str]]) -> list[str]:
+    """One titled markdown table, its cells already formatted."""
+    lines = [f"## {title}", ""] + ([note, ""] if note else [])
+    lines += ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    return lines + ["| " + " | ".join(row) + " |" for row in rows] + [""]
+
+
 def tables(efficiency: list[dict], seeds: dict[str, dict], sources: dict[str, dict]) -> str:
     """study.md: the sample-efficiency table, the seeds table and where the errors come from."""
-    lines = ["## ts-nvae against the number of training episodes (seed 0)", "",
-             "Validation figures (metrics.py): x_g error |E[p(x_g|z)] − x_g|; camera at the goal, the reading of I_g "
-             "against the true TCP; x_g against the reading, where control stops short (RMS, X / Y).", "",
-             "| episodes | steps | r (X, Y) | x_g error [mm] | camera at the goal [mm] | x_g against the reading [mm] | "
-             "inserted | error [mm] |", "|---|---|---|---|---|---|---|---|"]
     pair = lambda values: " / ".join(f"{v:.2f}" for v in values)
-    for row in efficiency:
-        r = ", ".join(f"{v:.4f}" for v in row["r"])
-        lines.append(f"| {row['episodes']} | {row['steps']} | {r} | {row['xg_error_mm']:.2f} | "
-                     f"{pair(row['goal_reading_rmse_mm'])} | {pair(row['xg_vs_reading_rmse_mm'])} | "
-                     f"{row['successes']}/{row['trials']} | {row['error_mm_mean']:.2f} ± {row['error_mm_std']:.2f} |")
-    lines += ["", "## The 40-trial rows over training seeds", "",
-              "| method | seeds | inserted, each seed | inserted, mean ± std | error [mm], each seed | "
-              "error [mm], mean ± std over seeds |", "|---|---|---|---|---|---|"]
-    for method, summary in seeds.items():
-        each = ", ".join(f"{r['successes']}/{r['trials']}" for r in summary["runs"])
-        errors = ", ".join(f"{r['error_mm_mean']:.2f}" for r in summary["runs"])
-        lines.append(f"| `{method}` | {', '.join(map(str, summary['seeds']))} | {each} | "
-                     f"{summary['successes_mean']:.1f} ± {summary['successes_std']:.1f} | {errors} | "
-                     f"{summary['error_mm_mean']:.2f} ± {summary['error_mm_std']:.2f} |")
-    lines += ["", "## Where the errors come from: error = a·(grasp X) + b·(grasp Y) + c (seed 0's trials, mm/mm)", "",
-              "On an axis's own grasp term (a for X, b for Y), 0 is a fully compensated grasp and 1 a grasp the "
-              "method is blind to.", "",
-              "| method | X: a, b | X: bias c [mm] | X: residual [mm] | Y: a, b | Y: bias c [mm] | Y: residual [mm] |",
-              "|---|---|---|---|---|---|---|"]
-    for method, fit in sources.items():
-        x, y = fit["X"], fit["Y"]
-        lines.append(f"| `{method}` | {x['per_mm_grasp_x']:.2f}, {x['per_mm_grasp_y']:.2f} | {x['bias_mm']:.2f} | "
-                     f"{x['residual_mm']:.2f} | {y['per_mm_grasp_x']:.2f}, {y['per_mm_grasp_y']:.2f} | "
-                     f"{y['bias_mm']:.2f} | {y['residual_mm']:.2f} |")
-    return "\n".join(lines) + "\n"
+    spread = lambda mean, std, digits=2: f"{mean:.{digits}f} ± {std:.{digits}f}"
+    lines = markdown_section(
+        "ts-nvae against the number of training episodes (seed 0)",
+        "Validation figures (metrics.py): x_g error |E[p(x_g|z)] − x_g|; camera at the goal, the reading of I_g "
+        "against the true TCP; x_g against the reading, where control stops short (RMS, X / Y).",
+        ["episodes", "steps", "r (X, Y)", "x_g error [mm]", "camera at the goal [mm]", "x_g against the reading [mm]",
+         "inserted", "error [mm]"],
+        [[str(row["episodes"]), str(row["steps"]), ", ".join(f"{v:.4f}" for v in row["r"]), f"{row['xg_error_mm']:.2f}",
+          pair(row["goal_reading_rmse_mm"]), pair(row["xg_vs_reading_rmse_mm"]), f"{row['successes']}/{row['trials']}",
+          spread(row["error_mm_mean"], row["error_mm_std"])] for row in efficiency])
+    lines += markdown_section(
+        "The 40-trial rows over training seeds", "",
+        ["method", "seeds", "inserted, each seed", "inserted, mean ± std", "error [mm], each seed",
+         "error [mm], mean ± std over seeds"],
+        [[f"`{method}`", ", ".join(map(str, s["seeds"])), ", ".join(f"{r['successes']}/{r['trials']}" for r in s["runs"]),
+          spread(s["successes_mean"], s["successes_std"], 1), ", ".join(f"{r['error_mm_mean']:.2f}" for r in s["runs"]),
+          spread(s["error_mm_mean"], s["error_mm_std"])] for method, s in seeds.items()])
+    lines += markdown_section(
+        "Where the errors come from: error = a·(grasp X) + b·(grasp Y) + c (seed 0's trials, mm/mm)",
+        "On an axis's own grasp term (a for X, b for Y), 0 is a fully compensated grasp and 1 a grasp the method "
+        "is blind to.",
+        ["method", "X: a, b", "X: bias c [mm]", "X: residual [mm]", "Y: a, b", "Y: bias c [mm]", "Y: residual [mm]"],
+        [[f"`{method}`"] + [cell for axis in (fit["X"], fit["Y"]) for cell in (
+            f"{axis['per_mm_grasp_x']:.2f}, {axis['per_mm_grasp_y']:.2f}", f"{axis['bias_mm']:.2f}",
+            f"{axis['residual_mm']:.2f}")] for method, fit in sources.items()])
+    return "\n".join(lines)
 
 
 def efficiency_figure(efficiency: list[dict], path: Path) -> None:
