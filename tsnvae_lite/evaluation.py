@@ -121,14 +121,13 @@ def trial(cell, estimator: Estimator, grasp, start_xy: np.ndarray, config: Contr
           noise_seed: int | tuple[int, ...] = 0) -> dict:
     """One trial from ``start_xy`` (TCP, m) with ``grasp``; the record holds the paths for plots.
 
-    The tactile sensor's noise generator is reseeded with ``noise_seed`` first: otherwise its draws
+    The cell's reset reseeds the tactile sensor's noise with ``noise_seed``: otherwise its draws
     would depend on every image the cell took before, and the same trial run after other trials
     would read a different tactile image (measured: 0.20 became 0.22 mm, 91 steps became 98).
     """
     from tsnvae_lite.sim import WorkspaceError
 
-    cell.sensor.rng = np.random.default_rng(noise_seed)
-    cell.reset(grasp, start_xy)
+    cell.reset(grasp, start_xy, noise_seed=noise_seed)
     plant = _Logged(cell)
     stopped = "converged"
     try:

@@ -213,8 +213,10 @@ def run(out: Path, config: StudyConfig = StudyConfig(), threads: int = 0, progre
     efficiency = [measure(out, "ts-nvae", n, table.seed, steps, **shared) for n in sorted(config.episode_counts)]
     seeds = {method: over_seeds([measure(out, method, table.train_episodes, seed, steps, **shared)
                                  for seed in config.seeds]) for method in MAIN_METHODS}
-    sources = {method: evaluation.error_against_grasp(json.loads((out / "trials" / f"{method}.json").read_text())["trials"])
-               for method in MAIN_METHODS if table.trials_main >= 4}  # the fit needs 4 trials
+    sources = {}
+    if table.trials_main >= 4:  # the fit needs 4 trials
+        sources = {method: evaluation.error_against_grasp(json.loads((out / "trials" / f"{method}.json").read_text())["trials"])
+                   for method in MAIN_METHODS}
     folder = out / "study"
     files.write_json(folder / "sample_efficiency.json", efficiency)
     files.write_json(folder / "seeds.json", seeds)

@@ -106,12 +106,17 @@ class Cell:
         return self.plug_tip_position()[:2] - self.socket_position[:2]
 
     # --- motion -------------------------------------------------------------------------------
-    def reset(self, grasp: GraspPose, start_xy: np.ndarray | None = None) -> None:
+    def reset(self, grasp: GraspPose, start_xy: np.ndarray | None = None,
+              noise_seed: int | tuple[int, ...] | None = None) -> None:
         """Grasp the plug with ``grasp`` and put the arm at ``start_xy`` (TCP, m) at the hover height.
 
         The default start is the insertion position for this grasp: the paper's episodes start
-        with the plug just pulled out of the socket.
+        with the plug just pulled out of the socket. ``noise_seed`` reseeds the tactile sensor's
+        noise, so that what follows does not depend on the images taken before (an evaluation
+        trial); without it the noise runs on (a data collection, seeded once).
         """
+        if noise_seed is not None:
+            self.sensor.rng = np.random.default_rng(noise_seed)
         self.grasp = grasp
         scene.apply_grasp(self.model, grasp)
         start = self.insertion_position(grasp) if start_xy is None else np.asarray(start_xy, float).reshape(2)
