@@ -44,6 +44,21 @@ def test_protocol(small):
     assert small.meta["seed"] == 7 and small.meta["format_version"] == data.FORMAT_VERSION
 
 
+def test_grasps_fill_every_stratum_of_each_axis():
+    from tsnvae_lite.sim import GraspPose
+
+    poses = GraspPose.stratified(np.random.default_rng(0), 0.003, 30)
+    offsets = np.array([[p.offset_x, p.offset_y] for p in poses])
+    strata = np.floor((offsets + 0.003) / 0.006 * 30).astype(int)  # which 0.2 mm slice of ±3 mm each lies in
+    for axis in range(2):
+        assert sorted(strata[:, axis]) == list(range(30)), axis
+    assert not np.array_equal(np.argsort(offsets[:, 0]), np.argsort(offsets[:, 1]))  # the axes are paired at random
+    again = GraspPose.stratified(np.random.default_rng(0), 0.003, 30)
+    assert [p.offset_x for p in again] == list(offsets[:, 0])
+    with pytest.raises(ValueError, match="at least one"):
+        GraspPose.stratified(np.random.default_rng(0), 0.003, 0)
+
+
 def test_round_trip_without_pickle(small, saved):
     loaded = data.load(saved)
     for key, value in small.arrays().items():

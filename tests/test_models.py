@@ -115,6 +115,25 @@ def test_units_convert_exactly_at_the_boundary():
     assert model.to_internal(1e-4) == pytest.approx(0.01)
 
 
+def test_the_latent_origin_moves_the_latent_and_nothing_else():
+    """The origin parameter shifts q(x|I) and p(I|x) together: no term of L_x or L_z changes but the two
+    that place the origin, eq:additional_kl and (through p(x_g|z), which does not shift) KL(q(x_g|I_g) ‖ p(x_g|z))."""
+    dataset = synthetic_dataset(episodes=2, steps=4)
+    torch.manual_seed(0)
+    model = models.build("ts-nvae")
+    model.fit_normaliser(dataset.tactile)
+    batch = model.batch(dataset.camera, dataset.action, dataset.tactile)
+    with torch.no_grad():
+        before = model.loss(batch, torch.Generator().manual_seed(1))[1]
+        latent = model.camera_posterior_of(batch.camera)[0]
+        model.latent_origin += torch.tensor([0.3, -0.2])
+        after = model.loss(batch, torch.Generator().manual_seed(1))[1]
+        torch.testing.assert_close(model.camera_posterior_of(batch.camera)[0], latent + torch.tensor([0.3, -0.2]))
+    for term in ("nll", "kl", "z_nll"):
+        assert float(after[term]) == pytest.approx(float(before[term]), rel=1e-4), term
+    assert float(after["add_kl"]) != pytest.approx(float(before["add_kl"]), rel=1e-3)
+
+
 def _fixed_loss(model, batch) -> float:
     with torch.no_grad():
         return float(model.loss(batch, torch.Generator().manual_seed(123))[0])

@@ -96,8 +96,9 @@ def _versions() -> dict[str, str]:
 def collect(config: CellConfig = CellConfig(), progress: bool = True, cell=None) -> Dataset:
     """Run the data protocol for ``config.episodes`` episodes of ``config.steps`` steps.
 
-    Every draw comes from one generator seeded with ``config.seed``: the grasp, then the actions,
-    episode by episode, so the same seed gives the same arrays. An action whose end point would
+    Every draw comes from one generator seeded with ``config.seed``: first the episodes' grasps (a
+    Latin hypercube over ±3 mm, :meth:`GraspPose.stratified`), then the actions, episode by episode,
+    so the same seed gives the same arrays. An action whose end point would
     leave the workspace box is drawn again (the real arm's safety plane would refuse it).
     """
     from tqdm.auto import tqdm
@@ -118,8 +119,8 @@ def collect(config: CellConfig = CellConfig(), progress: bool = True, cell=None)
     tactile = []
     redraws = 0
     bar = tqdm(total=n * h, desc="collect", unit="step", disable=not progress)
-    for e in range(n):
-        pose = GraspPose.sample(rng, config.grasp_offset)
+    poses = GraspPose.stratified(rng, config.grasp_offset, n)
+    for e, pose in enumerate(poses):
         cell.reset(pose)  # at the insertion position: the plug just pulled out of the socket
         grasp[e], insertion[e] = pose.as_array(), cell.insertion_position()
         tactile.append(cell.tactile_image())

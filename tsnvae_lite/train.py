@@ -25,7 +25,7 @@ from tsnvae_lite.models import DataShapeError, ModelConfig, WorldModel
 CHECKPOINT = "checkpoint.pt"
 METRICS = "metrics.json"
 FORMAT = "tsnvae-lite/checkpoint"
-FORMAT_VERSION = 2  # 2: keypoint camera encoder, pooled tactile encoder
+FORMAT_VERSION = 3  # 2: keypoint camera encoder, pooled tactile encoder; 3: the latent origin parameter
 LOG_EVERY = 10  # steps between rows of the loss history kept in the checkpoint (see history_columns)
 
 
@@ -278,9 +278,9 @@ def lesson_run(config: ModelConfig, datasets, steps: int, minutes: float = 0.0, 
     from tsnvae_lite import metrics
 
     train_data, val_data = datasets
-    # The key names everything the run depends on: the settings and the training data's content
-    # (so a changed simulator, which changes the data, never serves an old run).
-    digest = hashlib.sha1(json.dumps([config.to_dict(), steps, minutes, seed], sort_keys=True).encode())
+    # The key names everything the run depends on: the settings, the checkpoint format and the training
+    # data's content (so a changed simulator or model, which changes those, never serves an old run).
+    digest = hashlib.sha1(json.dumps([config.to_dict(), steps, minutes, seed, FORMAT_VERSION], sort_keys=True).encode())
     for array in (train_data.camera, train_data.tactile, train_data.action):
         digest.update(np.ascontiguousarray(array).data)
     key = digest.hexdigest()[:8]

@@ -52,6 +52,15 @@ class WorldModel(nn.Module):
         self.camera_posterior = GaussianHead(self.camera_encoder.features, d, config.hidden,
                                              init_std=min(1.0, config.sigma_x / config.internal_unit))
         self.camera_decoder = ConvDecoder(d, 3, config.camera_size)  # p(I|x), shared by I_t and I_g (eq:Lz)
+        # The latent's origin, a parameter of its own: q(x|I) adds it, p(I|x) subtracts it. L_x ties only
+        # differences of latents to the actions, so a shift of encoder and decoder together changes no term
+        # but eq:additional_kl (NVAE: the N(0, 1) KL), the only one that places the origin. Left to the head's
+        # bias and the decoder's first layer, the shift must be relearnt by both at once under the image
+        # terms' gradient noise: after 7 minutes the training goals still sat 3.1 / 3.8 mm (X / Y) from the
+        # origin, and eq:additional_kl's pull to N(0, σ_g²) shrank E[p(x_g|z)] towards that off-centre point.
+        # With this parameter, same data and steps: 0.2 / 0.8 mm, and 25 of 40 insertion trials instead of 18
+        # (0.93 against 1.29 mm). Same model, same optimum; a better-conditioned path to it.
+        self.latent_origin = nn.Parameter(torch.zeros(d))
         self.tactile_branch = None
         if config.tactile:
             from tsnvae_lite.models.tsnvae import TactileBranch
@@ -125,12 +134,12 @@ class WorldModel(nn.Module):
         """q(x|I) for images (..., 3, S, S): mean and std (..., D), internal units."""
         lead = images.shape[:-3]
         mean, std = self.camera_posterior(self.camera_encoder(images.reshape(-1, *images.shape[-3:])))
-        return mean.reshape(*lead, -1), std.reshape(*lead, -1)
+        return (mean + self.latent_origin).reshape(*lead, -1), std.reshape(*lead, -1)
 
     def camera_nll(self, images: torch.Tensor, latents: torch.Tensor) -> torch.Tensor:
         """−log p(I|x) for images (..., 3, S, S) decoded from latents (..., D): one value an image (nats)."""
         lead = images.shape[:-3]
-        mean = self.camera_decoder(latents.reshape(-1, latents.shape[-1])).reshape(images.shape)
+        mean = self.camera_decoder((latents - self.latent_origin).reshape(-1, latents.shape[-1])).reshape(images.shape)
         nll = -gaussian_log_likelihood(images, mean, self.config.sigma_image)
         return nll.reshape(*lead, -1).sum(-1)
 

@@ -19,13 +19,15 @@ encoders were chosen by measurement, on the kit's data (30 training, 70 validati
   them finds the grasp offsets of the 70 validation grasps to 0.10 / 0.15 mm from 30 training
   grasps. In TS-NVAE the insertion-position error (validation, RMS X / Y) was 1.79 / 0.71 mm with the
   conv stack, 2.10 / 0.91 mm with unstandardised block means and 1.85 / 0.43 mm with standardised
-  ones. What is left is the tactile branch's, along X: in the 7-minute `reproduce` run the camera read
-  the validation goal images to 0.48 / 0.16 mm RMS, while E[p(x_g|z)] disagreed with that reading by
-  1.56 / 0.36 mm (:meth:`tsnvae_lite.metrics.Evaluation.goal_split_mm`). Retrained alone on that run's
-  frozen camera for 4000 steps, the branch fitted the 30 training grasps to 0.24-0.28 mm (mean
-  insertion-position error) but reached 0.67-1.07 mm on validation, whether it read these block means,
-  4x4 or 16x16 blocks, or their top 6 or 12 principal components whitened; longer (9000 steps) it
-  overfitted (0.84 mm). 30 grasps are few for the closing-axis tilt.
+  ones. In the 7-minute `reproduce` run before two fixes, the camera read the validation goal images to
+  0.48 / 0.16 mm RMS, while E[p(x_g|z)] disagreed with that reading by 1.56 / 0.36 mm
+  (:meth:`tsnvae_lite.metrics.Evaluation.goal_split_mm`). Retrained alone on that run's frozen camera,
+  the branch fitted the 30 training grasps to 0.24-0.28 mm but reached only 0.67-1.07 mm on
+  validation, whatever block grid (4, 8, 16) or principal components it read. The encoder was not
+  the cause: those 30 grasps, drawn independently, held no closing-axis offset below −1.16 mm, and
+  the branch could not extrapolate there. With the grasps stratified
+  (:meth:`tsnvae_lite.sim.GraspPose.stratified`) and the latent's origin a parameter of its own
+  (:class:`tsnvae_lite.models.base.WorldModel`), the disagreement fell to 0.53 / 0.29 mm.
 
 Speed, forward + backward of one training step's 168 images (8 sequences x 21
 frames, 64x64 RGB) on the 2-core CPU, torch.set_num_threads(2), while other developers shared the

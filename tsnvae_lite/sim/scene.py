@@ -80,6 +80,22 @@ class GraspPose:
         dx, dy = rng.uniform(-offset, offset, size=2)
         return cls(float(dx), float(dy))
 
+    @classmethod
+    def stratified(cls, rng: np.random.Generator, offset: float, count: int) -> list["GraspPose"]:
+        """``count`` grasps of a Latin hypercube over ±``offset`` m: each axis cut into ``count`` equal
+        strata, one grasp in each, at a uniform point inside it, the two axes' strata paired at random.
+
+        Each offset is still uniform in ±``offset``, but a data set of 30 covers the range: the kit's
+        first training set, 30 independent draws (seed 0), held no closing-axis offset below
+        −1.16 mm, and TS-NVAE then inserted 1 of the 14 trials whose grasp lay outside its training
+        range against 24 of the 26 inside it. Trained on stratified grasps, it inserted all 40.
+        """
+        if count < 1:
+            raise ValueError(f"count={count!r}: ask for at least one grasp.")
+        strata = np.stack([rng.permutation(count), rng.permutation(count)], axis=1)
+        unit = (strata + rng.uniform(size=(count, 2))) / count  # in [0, 1), one point a stratum
+        return [cls(float(dx), float(dy)) for dx, dy in offset * (2.0 * unit - 1.0)]
+
 
 def _quat_rx(angle: float) -> np.ndarray:
     return np.array([math.cos(angle / 2), math.sin(angle / 2), 0.0, 0.0])
