@@ -167,3 +167,28 @@ def test_training_never_reads_the_true_positions(tmp_path):
     seen = torch.load(tmp_path / "seen" / train.CHECKPOINT, weights_only=True)["model"]
     for key, value in torch.load(tmp_path / "blind" / train.CHECKPOINT, weights_only=True)["model"].items():
         assert torch.equal(value, seen[key]), key
+
+
+def test_automatic_threads_count_other_processes_not_this_one():
+    import subprocess
+    import sys
+    import threading
+
+    assert train.cpu_threads(3) == 3
+    before = train.busy_cores_of_others()
+    stop = threading.Event()
+    spinner = threading.Thread(target=lambda: [None for _ in iter(stop.is_set, True)])
+    spinner.start()  # this process busy, as a notebook is just after training a model
+    try:
+        while_we_spin = train.busy_cores_of_others()
+    finally:
+        stop.set()
+        spinner.join()
+    other = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        while_another_spins = train.busy_cores_of_others()
+    finally:
+        other.kill()
+        other.wait()
+    assert while_we_spin < before + 0.5
+    assert while_another_spins > before + 0.5

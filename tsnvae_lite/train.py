@@ -54,15 +54,40 @@ class TrainConfig:
 
 
 def cpu_threads(requested: int = 0) -> int:
-    """Torch threads to use: ``requested``, or for 0 the idle cores, 1 or 2.
+    """Torch threads to use: ``requested``, or for 0 the cores other processes leave idle, 1 or 2.
 
     Measured on the kit's 2-core machine while another process kept one core busy: a training step
     took 316 ms with 1 thread and 2960 ms with 2, which fight the other process for the cores.
     """
     if requested:
         return requested
-    idle = (os.cpu_count() or 1) - round(os.getloadavg()[0])
+    idle = (os.cpu_count() or 1) - round(busy_cores_of_others())
     return max(1, min(2, idle))
+
+
+def busy_cores_of_others(window_s: float = 0.5) -> float:
+    """Cores kept busy by other processes, measured over ``window_s`` from /proc/stat.
+
+    Not the load average: that decays over minutes, so in a notebook that trains models back to
+    back it still counts the previous model's training, and the next one would get 1 thread
+    (measured: 2297 steps in 10 minutes against 3332 in 7). This process's own CPU time is taken off.
+    Where /proc/stat is missing (not Linux), the 1-minute load average stands in.
+    """
+    def busy_and_total() -> tuple[int, int]:
+        jiffies = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+        idle = jiffies[3] + (jiffies[4] if len(jiffies) > 4 else 0)  # idle + iowait
+        return sum(jiffies[:8]) - idle, sum(jiffies[:8])
+
+    try:
+        busy0, total0 = busy_and_total()
+    except (OSError, ValueError, IndexError):
+        return os.getloadavg()[0]
+    own0, wall0 = time.process_time(), time.perf_counter()
+    time.sleep(window_s)
+    busy1, total1 = busy_and_total()
+    own = (time.process_time() - own0) / (time.perf_counter() - wall0)
+    cores = (os.cpu_count() or 1) * (busy1 - busy0) / max(total1 - total0, 1)
+    return max(0.0, cores - own)
 
 
 def history_columns(config: ModelConfig) -> list[str]:
