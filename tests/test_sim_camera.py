@@ -77,3 +77,29 @@ def test_tactile_image_is_the_gelsight_model_of_the_gel_depth(cell):
     cell.reset(GraspPose(0.0, 0.003))  # across the finger: the imprint moves along the image's columns
     moved = cell.tactile_image()
     assert np.abs(moved.astype(float) - image).mean() > 3
+
+
+def test_the_wrist_camera_blanks_the_robot_for_any_grasp_and_only_the_robot():
+    from tsnvae_lite.sim.camera import robot_mask
+
+    masked = Cell()
+    mask = masked.robot_mask()
+    assert 0.2 < mask.mean() < 0.5  # the fingers fill the top of the view; the hub and bench stay in it
+    plain = Cell(CellConfig(mask_robot=False))
+    assert plain.robot_mask() is None
+    rng = np.random.default_rng(3)
+    for grasp in (GraspPose.sample(rng, 0.003) for _ in range(3)):
+        start = masked.insertion_position(grasp) + rng.uniform(-0.02, 0.02, 2)
+        for cell in (masked, plain):
+            cell.reset(grasp, start)
+        seen = robot_mask(plain.model, plain.data, [grasp])  # this grasp's own robot pixels
+        assert not np.any(seen & ~mask), "a robot pixel outside the mask"
+        image, raw = masked.camera_image(), plain.camera_image()
+        assert np.all(image[mask] == 0)
+        np.testing.assert_array_equal(image[~mask], raw[~mask])  # the scene is untouched
+    fresh = Cell()
+    fresh.reset(grasp, start)
+    tip, depth = fresh.plug_tip_position(), fresh.gel_depth()
+    np.testing.assert_array_equal(fresh.camera_image(), image)  # the first frame computes the mask, moving the plug
+    np.testing.assert_array_equal(fresh.plug_tip_position(), tip)  # ... and puts it back for the grasp in use
+    np.testing.assert_array_equal(fresh.gel_depth(), depth)

@@ -98,8 +98,8 @@ def collect(config: CellConfig = CellConfig(), progress: bool = True, cell=None)
 
     Every draw comes from one generator seeded with ``config.seed``: first the episodes' grasps (a
     Latin hypercube over ±3 mm, :meth:`GraspPose.stratified`), then the actions, episode by episode,
-    so the same seed gives the same arrays. An action whose end point would
-    leave the workspace box is drawn again (the real arm's safety plane would refuse it).
+    so the same seed gives the same arrays. An action whose end point would leave the workspace box
+    is drawn again (the real arm's safety plane would refuse it).
     """
     from tqdm.auto import tqdm
 

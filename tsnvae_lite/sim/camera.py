@@ -3,7 +3,14 @@
 Wrist camera: the RealSense D435i's colour camera has a 69 x 42 deg field of view; a square image
 keeps the vertical 42 deg. It sits on the tool mount beside the gripper and looks diagonally past
 the fingers at the point under the plug, so the hub (often its LED end or label) and the wood
-grain stay in view over the whole workspace (see assets/cell.xml for the numbers).
+grain stay in view over the whole workspace (see assets/cell.xml for the numbers). Its frames are
+blanked (black) wherever the robot itself can appear: the gripper, the fingers and the held plug
+(:func:`robot_mask`). Those pixels say nothing about where the arm is, but they change with the
+grasp (the fingers turn with it); left in, the image loss made the latent read them, and since a
+constant offset within an episode costs the transition prior nothing, the camera's reading of the
+goal image followed the grasp by -0.43 mm per mm. Measured on the same data and 3332 training
+steps: the camera's error at the goal images fell from 0.96 / 0.14 mm to 0.25 / 0.08 mm RMS (X / Y)
+with the mask, and 40 insertion trials from 0.40 +- 0.21 to 0.30 +- 0.20 mm.
 
 Gel camera: inside the pad finger, ``GEL_SURFACE_DISTANCE`` behind the gel's free surface. It is
 rendered with only the plug's geom group, so the gel pad and the finger housing are invisible to
@@ -17,6 +24,7 @@ import numpy as np
 
 from tsnvae_lite import gl
 from tsnvae_lite.gl import mujoco
+from tsnvae_lite.sim import scene
 from tsnvae_lite.sim.scene import GEL_SURFACE_DISTANCE, GEL_THICKNESS, GROUP_PLUG
 
 WRIST_CAMERA, GEL_CAMERA = "wrist", "gel"
@@ -31,17 +39,47 @@ def _scene_option(groups: tuple[int, ...]):
     return option
 
 
-class WristCamera:
-    """RGB frames (H, W, 3) uint8 from the tool-mounted camera."""
+def robot_mask(model, data, grasps, resolution: int = 64) -> np.ndarray:
+    """(R, R) bool: the wrist camera's pixels that show the robot itself for any of ``grasps``, grown by 1 px.
 
-    def __init__(self, model, resolution: int = 64):
+    The robot is every geom that is not welded to the world (the arm, gripper, fingers, gel and
+    plug); a segmentation render finds its pixels. The camera rides on the tool, so they stay put
+    as the arm moves, and only the grasp moves them. Edits ``model`` and ``data`` (apply the grasp
+    in use again afterwards).
+    """
+    moving = model.body_weldid[model.geom_bodyid] != 0
+    renderer = gl.renderer(model, resolution, resolution)
+    renderer.enable_segmentation_rendering()
+    mask = np.zeros((resolution, resolution), dtype=bool)
+    try:
+        for grasp in grasps:
+            scene.apply_grasp(model, grasp)
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, WRIST_CAMERA, scene_option=_scene_option((0, 1, 2, 3)))
+            ids, kinds = np.moveaxis(renderer.render(), -1, 0)
+            mask |= (kinds == int(mujoco.mjtObj.mjOBJ_GEOM)) & (ids >= 0) & moving[np.clip(ids, 0, None)]
+    finally:
+        renderer.close()
+    grown = np.pad(mask, 1)  # each masked pixel's four neighbours too, so anti-aliased edges go as well
+    return np.logical_or.reduce([grown[1 + i:1 + i + resolution, 1 + j:1 + j + resolution]
+                                 for i, j in ((0, 0), (-1, 0), (1, 0), (0, -1), (0, 1))])
+
+
+class WristCamera:
+    """RGB frames (H, W, 3) uint8 from the tool-mounted camera, black where ``mask`` is True."""
+
+    def __init__(self, model, resolution: int = 64, mask: np.ndarray | None = None):
         self.resolution = resolution
         self._renderer = gl.renderer(model, resolution, resolution)
         self._option = _scene_option((0, 1, 2, 3))
+        if mask is not None and mask.shape != (resolution, resolution):
+            raise ValueError(f"mask has shape {mask.shape}; expected ({resolution}, {resolution}) for this camera.")
+        self._keep = None if mask is None else (~mask)[..., None].astype(np.uint8)
 
     def render(self, data) -> np.ndarray:
         self._renderer.update_scene(data, WRIST_CAMERA, scene_option=self._option)
-        return self._renderer.render()
+        image = self._renderer.render()
+        return image if self._keep is None else image * self._keep
 
     def close(self) -> None:
         self._renderer.close()

@@ -20,7 +20,7 @@ from tsnvae_lite import gelsight
 from tsnvae_lite.gl import mujoco
 from tsnvae_lite.sim import scene
 from tsnvae_lite.sim.arm import VelocityController, WorkspaceError
-from tsnvae_lite.sim.camera import GelCamera, WristCamera, snapshot
+from tsnvae_lite.sim.camera import GelCamera, WristCamera, robot_mask, snapshot
 from tsnvae_lite.sim.config import CellConfig
 from tsnvae_lite.sim.insertion import InsertionConfig, InsertionResult, InsertionSim
 from tsnvae_lite.sim.scene import GraspPose
@@ -167,10 +167,26 @@ class Cell:
 
     # --- sensing ------------------------------------------------------------------------------
     def camera_image(self) -> np.ndarray:
-        """The wrist camera's frame, (R, R, 3) uint8 with R = config.camera_resolution."""
+        """The wrist camera's frame, (R, R, 3) uint8 with R = config.camera_resolution.
+
+        With ``config.mask_robot`` the pixels that can show the robot itself are black: the mask is the
+        union over the grasps at the corners, edges and centre of ±``config.grasp_offset``.
+        """
         if self._wrist is None:
-            self._wrist = WristCamera(self.model, self.config.camera_resolution)
+            self._wrist = WristCamera(self.model, self.config.camera_resolution, self.robot_mask())
         return self._wrist.render(self.data)
+
+    def robot_mask(self) -> np.ndarray | None:
+        """(R, R) bool, the wrist camera's pixels blanked (see :func:`tsnvae_lite.sim.camera.robot_mask`), or None."""
+        if not self.config.mask_robot:
+            return None
+        o = self.config.grasp_offset
+        grasps = [GraspPose(x, y) for x in (-o, 0.0, o) for y in (-o, 0.0, o)]
+        try:
+            return robot_mask(self.model, self.data, grasps, self.config.camera_resolution)
+        finally:  # put the plug and fingers back for the grasp in use
+            scene.apply_grasp(self.model, self.grasp)
+            mujoco.mj_forward(self.model, self.data)
 
     def gel_depth(self) -> np.ndarray:
         """Depth seen by the camera inside the GelSight finger, (T, T) float32 m, T = config.tactile_resolution.

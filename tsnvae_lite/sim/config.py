@@ -24,6 +24,7 @@ class CellConfig:
     episodes: int = 30  # N, episodes in the paper's dataset
     grasp_offset: float = 0.003  # m: in-hand offset of the plug, uniform in ±3 mm along X and Y
     camera_resolution: int = 64  # px, square wrist-camera image (64, 128 or 224)
+    mask_robot: bool = True  # blank the wrist camera's pixels that show the gripper, fingers and plug (sim/camera.py)
     seed: int = 0  # seeds every draw of a collection run: grasps and actions
     tactile_resolution: int = 64  # px, square gel-camera depth image
     hover_height: float = 0.005  # m: plug tip above the hub's top face at the insertion position
