@@ -14,7 +14,8 @@ encoders were chosen by measurement, on the kit's data (30 training, 70 validati
   RMS 1.16 / 0.29 mm, against r = 0.984 / 0.9997 and 1.46 / 0.24 mm after 10 minutes of the conv stack.
   Rendering at 4x and averaging (anti-aliasing) or a more textured bench did not move the X figure
   (1.02 and 1.01 mm), so it is not aliasing: X, along the hub's row of identical ports, is simply
-  read less sharply than Y.
+  read less sharply than Y. Most of what the goal images lost in X was the robot itself: the fingers turn
+  with the grasp, and the latent read them too, until the wrist camera blanked them (sim/camera.py).
 - tactile, :class:`PooledEncoder`: standardised 8 x 8 block means. A linear (ridge) read-out of
   them finds the grasp offsets of the 70 validation grasps to 0.10 / 0.15 mm from 30 training
   grasps. In TS-NVAE the insertion-position error (validation, RMS X / Y) was 1.79 / 0.71 mm with the
@@ -27,7 +28,8 @@ encoders were chosen by measurement, on the kit's data (30 training, 70 validati
   the cause: those 30 grasps, drawn independently, held no closing-axis offset below −1.16 mm, and
   the branch could not extrapolate there. With the grasps stratified
   (:meth:`tsnvae_lite.sim.GraspPose.stratified`) and the latent's origin a parameter of its own
-  (:class:`tsnvae_lite.models.base.WorldModel`), the disagreement fell to 0.53 / 0.29 mm.
+  (:class:`tsnvae_lite.models.base.WorldModel`), the disagreement fell to 0.53 / 0.29 mm; with the
+  robot's pixels blanked in the camera images as well, to 0.48 / 0.22 mm (7-minute `reproduce` run).
 
 Speed, forward + backward of one training step's 168 images (8 sequences x 21
 frames, 64x64 RGB) on the 2-core CPU, torch.set_num_threads(2), while other developers shared the
