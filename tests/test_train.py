@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -176,6 +177,8 @@ def test_automatic_threads_count_other_processes_not_this_one():
 
     assert train.cpu_threads(3) == 3
     before = train.busy_cores_of_others()
+    if before > (os.cpu_count() or 1) - 0.7:
+        pytest.skip(f"other processes keep {before:.1f} cores busy: no core is left to see one more by")
     stop = threading.Event()
     spinner = threading.Thread(target=lambda: [None for _ in iter(stop.is_set, True)])
     spinner.start()  # this process busy, as a notebook is just after training a model
