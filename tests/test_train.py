@@ -195,3 +195,20 @@ def test_automatic_threads_count_other_processes_not_this_one():
         other.wait()
     assert while_we_spin < before + 0.5
     assert while_another_spins > before + 0.5
+
+
+def test_cpu_training_flushes_subnormal_floats_on_every_thread(tmp_path):
+    if not torch.set_flush_denormal(True):
+        pytest.skip("this CPU cannot flush subnormal floats")
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)
+    train.flush_subnormals(False)
+    try:
+        subnormal = torch.full((1 << 22,), 1e-39)  # large enough to be split between the threads
+        assert bool((subnormal * 1.0 != 0).all())  # kept by every thread, and computed on the slow path
+        config = train.TrainConfig(steps=1, **{**QUICK, "threads": 2})
+        train.train(models.variant("nvae"), config, synthetic_dataset(), tmp_path / "run", progress=False)
+        assert bool((subnormal * 1.0 == 0).all())  # flushed by the worker thread as well as this one
+    finally:
+        train.flush_subnormals(True)
+        torch.set_num_threads(threads)

@@ -141,13 +141,11 @@ def _view(args: argparse.Namespace) -> int:
 
 
 def _train_cfil(args: argparse.Namespace) -> int:
-    import torch
-
     from tsnvae_lite import data, train
     from tsnvae_lite.baselines import cfil
 
     try:
-        torch.set_num_threads(train.cpu_threads(args.threads))
+        train.use_cpu(args.threads)
         out = args.out or f"runs/{args.variant}"
         result = cfil.train(args.variant, data.load(args.data), out, seconds=args.minutes * 60 or 3600.0,
                             seed=args.seed, progress=not args.quiet, validation=data.load(args.val) if args.val else None)

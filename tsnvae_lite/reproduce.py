@@ -94,8 +94,6 @@ def datasets(out: Path, config: ReproduceConfig, progress: bool):
 
 def train_all(out: Path, config: ReproduceConfig, train_data, val_data, threads: int, progress: bool) -> dict:
     """Train (or resume) every method; returns each method's training metrics."""
-    import torch
-
     from tsnvae_lite import models, train
     from tsnvae_lite.baselines import cfil
 
@@ -106,7 +104,7 @@ def train_all(out: Path, config: ReproduceConfig, train_data, val_data, threads:
                                          seed=config.seed, threads=threads)
         results[method] = train.train(models.variant(method), train_config, train_data, out / "runs" / method,
                                       val_data, progress=progress)
-    torch.set_num_threads(train.cpu_threads(threads))
+    train.use_cpu(threads)
     cfil_config = cfil.CFILConfig(coarse_steps=config.cfil_steps, tactile_steps=config.tactile_steps)
     for method in CFIL_METHODS:
         folder = out / "runs" / method

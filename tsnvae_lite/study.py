@@ -88,9 +88,7 @@ def train_one(method: str, folder: Path, train_data, val_data, seed: int, steps:
             return done
     say(f"[study] {folder.name}: {train_data.episodes} episodes, seed {seed}", progress)
     if method in CFIL_METHODS:
-        import torch
-
-        torch.set_num_threads(train.cpu_threads(threads))
+        train.use_cpu(threads)
         cfil_config = cfil.CFILConfig(coarse_steps=config.cfil_steps, tactile_steps=config.tactile_steps)
         return cfil.train(method, train_data, folder, seconds=3600.0, seed=seed, progress=progress,
                           validation=val_data, config=cfil_config)

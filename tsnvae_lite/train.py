@@ -65,6 +65,39 @@ def cpu_threads(requested: int = 0) -> int:
     return max(1, min(2, idle))
 
 
+def use_cpu(threads: int = 0) -> int:
+    """Set torch up for CPU training: ``cpu_threads(threads)`` threads, subnormal floats flushed. Returns the count."""
+    count = cpu_threads(threads)
+    torch.set_num_threads(count)
+    flush_subnormals(True)
+    return count
+
+
+def flush_subnormals(on: bool = True) -> None:
+    """Flush subnormal floats (below 1.2e-38 in float32) to zero, on this thread and torch's worker threads.
+
+    Subnormals take a slow path through the CPU's arithmetic. Trained weights and gradients drift
+    into that range, and how far depends on the model: one step from the 7-minute Table I
+    checkpoints, 2 threads, took 175 ms for ts-nvae, 509 ms for nvae, 710 ms for nvae-tactile and
+    803 ms for ts-nvae-sigma1, and 163, 132, 141 and 171 ms flushed (``bench/bench_subnormals.py``).
+    Under a shared time budget that had handed the baselines a third to a half of ts-nvae's steps. A value that small is zero to every term of every objective here.
+    The flag lives in each thread's control register, and ``torch.set_flush_denormal`` sets only the
+    caller's; torch's OpenMP workers, once started, keep theirs. So each worker sets its own too,
+    in one parallel region of the OpenMP runtime torch loaded (where there is one).
+    """
+    torch.set_flush_denormal(on)
+    maps = Path("/proc/self/maps")
+    runtime = sorted({line.split()[-1] for line in maps.read_text().splitlines() if "/libgomp" in line}) if maps.exists() else []
+    if not runtime:
+        return
+    import ctypes
+
+    each_thread = ctypes.CFUNCTYPE(None, ctypes.c_void_p)(lambda _: torch.set_flush_denormal(on))
+    parallel = ctypes.CDLL(runtime[0]).GOMP_parallel
+    parallel.argtypes = [type(each_thread), ctypes.c_void_p, ctypes.c_uint, ctypes.c_uint]
+    parallel(each_thread, None, torch.get_num_threads(), 0)
+
+
 def busy_cores_of_others(window_s: float = 0.5) -> float:
     """Cores kept busy by other processes, measured over ``window_s`` from /proc/stat.
 
@@ -204,7 +237,7 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
     check_training_arrays(model_config, dataset.camera, dataset.action, tactile)
     device = pick_device(train_config.device)
     if device.type == "cpu":
-        torch.set_num_threads(cpu_threads(train_config.threads))
+        use_cpu(train_config.threads)
 
     torch.manual_seed(train_config.seed)
     model = models.build(model_config).to(device)
