@@ -3,7 +3,7 @@
 Prints ``name: value unit`` lines. Trained weights and gradients drift below float32's normal range
 (1.2e-38), where the CPU's arithmetic takes a slow path; ``train.flush_subnormals`` flushes them to zero.
 Reads the checkpoints of a ``reproduce`` run: ``python bench/bench_subnormals.py [RESULTS]``
-(default ``results``). Set TSNVAE_LITE_BENCH_THREADS (default 2); run it on an idle machine.
+(default: the kit's ``results/``; without one it says so and measures nothing). Set TSNVAE_LITE_BENCH_THREADS (default 2); run it on an idle machine.
 """
 
 from __future__ import annotations
@@ -42,7 +42,10 @@ def step_ms(run: Path, dataset: data.Dataset, steps: int = 12) -> float:
 
 
 def main() -> None:
-    results = Path(sys.argv[1] if len(sys.argv) > 1 else "results")
+    results = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parents[1] / "results"
+    if not (results / "data" / "train.npz").is_file():
+        print(f"subnormals: no reproduce run in {results}; run `python -m tsnvae_lite reproduce --out {results}` first")
+        return
     torch.set_num_threads(int(os.environ.get("TSNVAE_LITE_BENCH_THREADS", "2")))
     print(f"threads: {torch.get_num_threads()} count")
     dataset = data.load(results / "data" / "train.npz")

@@ -29,7 +29,7 @@ encoders were chosen by measurement, on the kit's data (30 training, 70 validati
   the branch could not extrapolate there. With the grasps stratified
   (:meth:`tsnvae_lite.sim.GraspPose.stratified`) and the latent's origin a parameter of its own
   (:class:`tsnvae_lite.models.base.WorldModel`), the disagreement fell to 0.53 / 0.29 mm; with the
-  robot's pixels blanked in the camera images as well, to 0.48 / 0.22 mm (7-minute `reproduce` run).
+  robot's pixels blanked in the camera images as well, to 0.48 / 0.22 mm (7-minute `reproduce` run, 3261 steps).
 
 Speed, forward + backward of one training step's 168 images (8 sequences x 21
 frames, 64x64 RGB) on the 2-core CPU, torch.set_num_threads(2), while other developers shared the
