@@ -3,7 +3,8 @@
 Prints ``name: value unit`` lines. Trained weights and gradients drift below float32's normal range
 (1.2e-38), where the CPU's arithmetic takes a slow path; ``train.flush_subnormals`` flushes them to zero.
 Reads the checkpoints of a ``reproduce`` run: ``python bench/bench_subnormals.py [RESULTS]``
-(default: the kit's ``results/``; without one it says so and measures nothing). Set TSNVAE_LITE_BENCH_THREADS (default 2); run it on an idle machine.
+(default: the kit's ``results/``; without one it says so and measures nothing).
+Set TSNVAE_LITE_BENCH_THREADS (default 2); run it on an idle machine.
 """
 
 from __future__ import annotations

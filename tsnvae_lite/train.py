@@ -80,20 +80,24 @@ def flush_subnormals(on: bool = True) -> None:
     into that range, and how far depends on the model: one step from the 7-minute Table I
     checkpoints, 2 threads, took 175 ms for ts-nvae, 509 ms for nvae, 710 ms for nvae-tactile and
     803 ms for ts-nvae-sigma1, and 163, 132, 141 and 171 ms flushed (``bench/bench_subnormals.py``).
-    Under a shared time budget that had handed the baselines a third to a half of ts-nvae's steps. A value that small is zero to every term of every objective here.
+    Under a shared time budget that had handed the baselines a third to a half of ts-nvae's steps.
+    A value that small is zero to every term of every objective here.
     The flag lives in each thread's control register, and ``torch.set_flush_denormal`` sets only the
     caller's; torch's OpenMP workers, once started, keep theirs. So each worker sets its own too,
     in one parallel region of the OpenMP runtime torch loaded (where there is one).
     """
     torch.set_flush_denormal(on)
     maps = Path("/proc/self/maps")
-    runtime = sorted({line.split()[-1] for line in maps.read_text().splitlines() if "/libgomp" in line}) if maps.exists() else []
-    if not runtime:
+    lines = maps.read_text().splitlines() if maps.exists() else []
+    loaded = {line.split()[-1] for line in lines if "/libgomp" in line}
+    if not loaded:
         return
     import ctypes
 
+    torch_dir = Path(torch.__file__).parent.as_posix()
+    runtime = min(loaded, key=lambda path: (torch_dir not in path, path))  # torch's own, if another is loaded too
     each_thread = ctypes.CFUNCTYPE(None, ctypes.c_void_p)(lambda _: torch.set_flush_denormal(on))
-    parallel = ctypes.CDLL(runtime[0]).GOMP_parallel
+    parallel = ctypes.CDLL(runtime).GOMP_parallel
     parallel.argtypes = [type(each_thread), ctypes.c_void_p, ctypes.c_uint, ctypes.c_uint]
     parallel(each_thread, None, torch.get_num_threads(), 0)
 
