@@ -24,9 +24,11 @@ VARIANTS = ("ts-nvae", "nvae", "nvae-tactile", "ts-nvae-sigma1")
 
 def step_ms(run: Path, dataset: data.Dataset, steps: int = 12) -> float:
     """Median wall time of one optimiser step from the checkpoint in ``run`` (the first two steps are warm-up)."""
+    state = train.read_checkpoint(run / train.CHECKPOINT)
     model = train.load_model(run, device="cpu").train()
+    model.load_state_dict(state["model"])  # the last step's weights, the ones training steps on
     optimizer = torch.optim.Adam(model.parameters(), lr=3e-4)
-    optimizer.load_state_dict(train.read_checkpoint(run / train.CHECKPOINT)["optimizer"])
+    optimizer.load_state_dict(state["optimizer"])
     camera = torch.as_tensor(dataset.camera)
     times = []
     for k in range(steps):

@@ -48,9 +48,9 @@ def test_checkpoint_round_trip_loads_without_pickle(tmp_path):
     state = torch.load(tmp_path / train.CHECKPOINT, weights_only=True)
     assert state["step"] == 3 and state["model_config"]["variant"] == "ts-nvae"
     model = train.load_model(tmp_path, device="cpu")
-    assert not model.training
-    for key, value in model.state_dict().items():
-        assert torch.equal(value, state["model"][key]), key
+    assert not model.training and state["average_updates"] == 3
+    for key, value in model.state_dict().items():  # the trained model is the weight average
+        assert torch.equal(value, state["average"][key]), key
     assert model.encode(dataset.camera).shape == (3, 6, 2)
     assert model.predict_insertion(dataset.tactile).shape == (3, 2)
     assert not list(tmp_path.glob("*.tmp")), "a temporary file was left behind"
@@ -66,9 +66,34 @@ def test_resumed_training_equals_one_uninterrupted_run(tmp_path):
     whole = torch.load(tmp_path / "whole" / train.CHECKPOINT, weights_only=True)
     parts = torch.load(tmp_path / "parts" / train.CHECKPOINT, weights_only=True)
     assert parts["step"] == whole["step"] == 6
-    for key, value in whole["model"].items():
-        assert torch.equal(value, parts["model"][key]), key
+    for weights in ("model", "average"):
+        for key, value in whole[weights].items():
+            assert torch.equal(value, parts[weights][key]), (weights, key)
     assert [row[:2] for row in whole["history"]] == [row[:2] for row in parts["history"]]
+
+
+def test_weight_average_follows_early_steps_closely_and_averages_later_ones():
+    net = torch.nn.Linear(1, 1, bias=False)
+    with torch.no_grad():
+        net.weight.fill_(0.0)
+    average = train.WeightAverage(net, decay=0.5)
+    with torch.no_grad():
+        net.weight.fill_(1.0)
+    average.update(net)  # step 1 keeps min(0.5, 2/11) of the average
+    assert average.weights["weight"].item() == pytest.approx(9 / 11)
+    assert net.weight.item() == 1.0, "averaging must not touch the model's own weights"
+    late = train.WeightAverage(net, decay=0.9, updates=1000)  # later, the decay caps what a step keeps
+    with torch.no_grad():
+        net.weight.fill_(2.0)
+    late.update(net)
+    assert late.weights["weight"].item() == pytest.approx(0.9 * 1.0 + 0.1 * 2.0)
+    none = train.WeightAverage(net, decay=0.0)
+    with torch.no_grad():
+        net.weight.fill_(3.0)
+    none.update(net)
+    assert none.weights["weight"].item() == 3.0
+    with pytest.raises(ValueError, match="average_decay=1"):
+        train.TrainConfig(average_decay=1.0)
 
 
 def test_resume_refuses_other_settings(tmp_path):

@@ -25,7 +25,7 @@ from tsnvae_lite.models import DataShapeError, ModelConfig, WorldModel
 CHECKPOINT = "checkpoint.pt"
 METRICS = "metrics.json"
 FORMAT = "tsnvae-lite/checkpoint"
-FORMAT_VERSION = 3  # 2: keypoint camera encoder, pooled tactile encoder; 3: the latent origin parameter
+FORMAT_VERSION = 4  # 2: keypoint camera encoder, pooled tactile encoder; 3: the latent origin parameter; 4: the weight average
 LOG_EVERY = 10  # steps between rows of the loss history kept in the checkpoint (see history_columns)
 
 
@@ -39,6 +39,7 @@ class TrainConfig:
     time_budget_s: float = 0.0  # s of training wall time, summed over resumed runs; 0 = no limit
     seed: int = 0  # seeds the initial weights and, with the step number, every draw of every step
     checkpoint_every: int = 200  # steps between checkpoints (and one at the end)
+    average_decay: float = 0.995  # kit: most weight a step keeps in the trained model's running average (WeightAverage); 0 = none
     threads: int = 0  # CPU threads for torch; 0 = automatic, see cpu_threads
     device: str = "auto"  # "auto": CUDA when available, else the CPU
 
@@ -48,9 +49,47 @@ class TrainConfig:
         for name in ("batch_size", "steps", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}={getattr(self, name)!r}: it must be at least 1.")
+        if not 0 <= self.average_decay < 1:
+            raise ValueError(f"average_decay={self.average_decay!r}: from 0 (no average) up to, not including, 1.")
         if not self.learning_rate > 0 or self.time_budget_s < 0:
             raise ValueError(f"learning_rate={self.learning_rate!r} must be positive and "
                              f"time_budget_s={self.time_budget_s!r} zero (no limit) or positive.")
+
+
+class WeightAverage:
+    """A running (exponential) average of a model's weights, taken after every optimiser step.
+
+    The trained model that :func:`load_model` returns, and so every evaluation and every
+    controller, uses the average, not the last step's weights. Why: the decoder and the encoder
+    agree on where an image lies only up to an offset that Adam's noise keeps moving, and
+    p(x_g|z) follows the decoder (eq:Lz decodes I_g from x_g). Fine-tuning a 7-minute checkpoint,
+    the validation goals' E[p(x_g|z)] sat +0.42, +0.29, +0.05 and +0.27 mm (X) off the camera's
+    reading of I_g after 0, 200, 400 and 600 more steps, wherever the decoder sat. From the 7-minute
+    Table I checkpoint (2437 steps; ``bench/bench_average.py``), average against last step:
+    insertion-position error 0.39 against 0.58 mm, E[p(x_g|z)] against the camera's reading of the
+    goal images 0.47 / 0.23 against 0.68 / 0.42 mm (X / Y), and 39 against 36 of 40 insertions,
+    at 0.38 against 0.68 mm.
+    The coarse CFIL networks get the same from their cosine learning-rate decay.
+
+    Step k keeps ``min(decay, (1 + k) / (10 + k))`` of the average: early on it follows the
+    weights closely, later it averages over roughly the last tenth of the steps, at most
+    1 / (1 - decay) of them.
+    """
+
+    def __init__(self, model: torch.nn.Module, decay: float, updates: int = 0,
+                 weights: dict[str, torch.Tensor] | None = None):
+        self.decay, self.updates = decay, updates
+        self.weights = {k: v.detach().clone() for k, v in (weights or model.state_dict()).items()}
+
+    @torch.no_grad()
+    def update(self, model: torch.nn.Module) -> None:
+        self.updates += 1
+        keep = min(self.decay, (1 + self.updates) / (10 + self.updates))
+        for key, value in model.state_dict().items():
+            if value.dtype.is_floating_point:
+                self.weights[key].lerp_(value, 1.0 - keep)
+            else:
+                self.weights[key].copy_(value)
 
 
 def cpu_threads(requested: int = 0) -> int:
@@ -186,11 +225,17 @@ def step_generator(seed: int, step: int, device: torch.device) -> torch.Generato
 
 
 def save_checkpoint(path: str | os.PathLike, model: WorldModel, optimizer: torch.optim.Optimizer,
-                    train_config: TrainConfig, step: int, train_seconds: float, history: list[list[float]]) -> Path:
-    """Write a checkpoint atomically: a temporary file in the same folder, then os.replace."""
+                    average: WeightAverage, train_config: TrainConfig, step: int, train_seconds: float,
+                    history: list[list[float]]) -> Path:
+    """Write a checkpoint atomically: a temporary file in the same folder, then os.replace.
+
+    ``model`` holds the last step's weights (training resumes from them), ``average`` the weight
+    average (:class:`WeightAverage`), which is the trained model.
+    """
     state = {"format": FORMAT, "format_version": FORMAT_VERSION, "model_config": model.config.to_dict(),
              "train_config": asdict(train_config), "step": step, "train_seconds": train_seconds,
-             "model": model.state_dict(), "optimizer": optimizer.state_dict(), "history": history}
+             "model": model.state_dict(), "optimizer": optimizer.state_dict(), "history": history,
+             "average": average.weights, "average_updates": average.updates}
     with files.atomic_open(path) as handle:
         torch.save(state, handle)
     return Path(path)
@@ -208,14 +253,14 @@ def read_checkpoint(path: str | os.PathLike, device: torch.device | str = "cpu")
 
 
 def load_model(path: str | os.PathLike, device: str = "auto") -> WorldModel:
-    """The trained model of a checkpoint (or a run folder holding one), in eval mode."""
+    """The trained model of a checkpoint (or a run folder holding one), in eval mode: its weight average."""
     path = Path(path)
     if path.is_dir():
         path = path / CHECKPOINT
     dev = pick_device(device)
     state = read_checkpoint(path, dev)
     model = models.build(ModelConfig.from_dict(state["model_config"])).to(dev)
-    model.load_state_dict(state["model"])
+    model.load_state_dict(state["average"])
     return model.eval()
 
 
@@ -248,6 +293,7 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
     model.fit_normaliser(tactile)
     optimizer = torch.optim.Adam(model.parameters(), lr=train_config.learning_rate)
     step, train_seconds, history = 0, 0.0, []
+    average = WeightAverage(model, train_config.average_decay)
     checkpoint = out / CHECKPOINT
     if checkpoint.exists():
         state = read_checkpoint(checkpoint, device)
@@ -262,6 +308,7 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         step, train_seconds, history = state["step"], state["train_seconds"], state["history"]
+        average = WeightAverage(model, train_config.average_decay, state["average_updates"], state["average"])
 
     camera = torch.as_tensor(dataset.camera).to(device)
     action = np.asarray(dataset.action)
@@ -282,6 +329,7 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
+        average.update(model)
         step += 1
         train_seconds += time.perf_counter() - started
         if step % LOG_EVERY == 0 or step == stop_at:
@@ -291,16 +339,17 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
             bar.set_postfix({k: f"{v:.3g}" for k, v in values.items()}, refresh=False)
         bar.update(1)
         if step - last_save >= train_config.checkpoint_every:
-            save_checkpoint(checkpoint, model, optimizer, train_config, step, train_seconds, history)
+            save_checkpoint(checkpoint, model, optimizer, average, train_config, step, train_seconds, history)
             last_save = step
     bar.close()
     if step != last_save or not checkpoint.exists():
-        save_checkpoint(checkpoint, model, optimizer, train_config, step, train_seconds, history)
+        save_checkpoint(checkpoint, model, optimizer, average, train_config, step, train_seconds, history)
     result = {"variant": model_config.variant, "steps": step, "train_seconds": round(train_seconds, 3),
               "device": str(device), "history_columns": history_columns(model_config), "seed": train_config.seed}
     if validation is not None:
         from tsnvae_lite import metrics
 
+        model.load_state_dict(average.weights)
         result.update(metrics.evaluate(model.eval(), validation).summary())
         files.write_json(out / METRICS, result)
     return result
