@@ -1,6 +1,7 @@
 """What the weight average (``train.WeightAverage``) changes: validation metrics of each trained
 world model with the last step's weights and with the average, from one checkpoint, and for
-ts-nvae Table I's 40 insertion trials (seed 0) with each.
+ts-nvae (Table I's, and the study's other training seeds where there) Table I's 40 insertion
+trials (seed 0) with each.
 
 Prints ``name: value unit`` lines. Reads the checkpoints of a ``reproduce`` run:
 ``python bench/bench_average.py [RESULTS]`` (default: the kit's ``results/``; without one it says
@@ -42,15 +43,15 @@ def main() -> None:
         return
     torch.set_num_threads(1)
     validation = data.load(results / "data" / "val.npz")
-    for method in reproduce.WORLD_MODELS:
-        run = results / "runs" / method
+    runs = [results / "runs" / method for method in reproduce.WORLD_MODELS]
+    for run in runs + sorted((results / "study" / "runs").glob("ts-nvae-seed-*")):
         if not (run / train.CHECKPOINT).exists():
-            print(f"{method}: no checkpoint in {run}; run `python -m tsnvae_lite reproduce --out {results}` first")
+            print(f"{run.name}: no checkpoint in {run}; run `python -m tsnvae_lite reproduce --out {results}` first")
             continue
         model = train.load_model(run, device="cpu")
-        _report(f"{method} averaged", model, validation)
+        _report(f"{run.name} averaged", model, validation)
         model.load_state_dict(train.read_checkpoint(run / train.CHECKPOINT)["model"])
-        _report(f"{method} last step", model, validation)
+        _report(f"{run.name} last step", model, validation)
 
 
 if __name__ == "__main__":

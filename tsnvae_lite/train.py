@@ -68,7 +68,8 @@ class WeightAverage:
     Table I checkpoint (2437 steps; ``bench/bench_average.py``), average against last step:
     insertion-position error 0.39 against 0.58 mm, E[p(x_g|z)] against the camera's reading of the
     goal images 0.47 / 0.23 against 0.68 / 0.42 mm (X / Y), and 39 against 36 of 40 insertions,
-    at 0.38 against 0.68 mm.
+    at 0.38 against 0.68 mm. That seed is the best case: over the study's three training seeds,
+    39, 39, 36 of 40 at 0.38, 0.44, 0.57 mm against 36, 37, 38 at 0.68, 0.45, 0.53 mm.
     The coarse CFIL networks get the same from their cosine learning-rate decay.
 
     Step k keeps ``min(decay, (1 + k) / (10 + k))`` of the average: early on it follows the
