@@ -102,6 +102,9 @@ def test_resume_refuses_other_settings(tmp_path):
     with pytest.raises(ValueError, match="other model settings"):
         train.train(models.variant("ts-nvae-noaddkl"), train.TrainConfig(steps=2, **QUICK), dataset, tmp_path,
                     progress=False)
+    with pytest.raises(ValueError, match="average decay 0.995"):
+        train.train(models.variant("ts-nvae"), train.TrainConfig(steps=2, average_decay=0.9, **QUICK), dataset,
+                    tmp_path, progress=False)
 
 
 def test_metrics_json_has_the_documented_keys(tmp_path):

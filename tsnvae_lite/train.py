@@ -293,8 +293,7 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
     model = models.build(model_config).to(device)
     model.fit_normaliser(tactile)
     optimizer = torch.optim.Adam(model.parameters(), lr=train_config.learning_rate)
-    step, train_seconds, history = 0, 0.0, []
-    average = WeightAverage(model, train_config.average_decay)
+    step, train_seconds, history, average = 0, 0.0, [], None
     checkpoint = out / CHECKPOINT
     if checkpoint.exists():
         state = read_checkpoint(checkpoint, device)
@@ -302,14 +301,17 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
             raise ValueError(f"{checkpoint} was trained with other model settings ({state['model_config']['variant']}); "
                              f"give another --out, or delete the folder to start again.")
         saved = _train_config_from(state["train_config"])
-        if (saved.seed, saved.batch_size, saved.learning_rate) != (train_config.seed, train_config.batch_size,
-                                                                    train_config.learning_rate):
+        kept = ("seed", "batch_size", "learning_rate", "average_decay")
+        if [getattr(saved, k) for k in kept] != [getattr(train_config, k) for k in kept]:
             raise ValueError(f"{checkpoint} was trained with seed {saved.seed}, batch {saved.batch_size}, "
-                             f"learning rate {saved.learning_rate}; resume with the same, or use another --out.")
+                             f"learning rate {saved.learning_rate}, average decay {saved.average_decay}; "
+                             f"resume with the same, or use another --out.")
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         step, train_seconds, history = state["step"], state["train_seconds"], state["history"]
         average = WeightAverage(model, train_config.average_decay, state["average_updates"], state["average"])
+    if average is None:
+        average = WeightAverage(model, train_config.average_decay)
 
     camera = torch.as_tensor(dataset.camera).to(device)
     action = np.asarray(dataset.action)
