@@ -33,13 +33,16 @@ MAIN_METHODS = ("ts-nvae",) + CFIL_METHODS  # evaluated with the paper's 40 tria
 
 @dataclass(frozen=True)
 class ReproduceConfig:
-    """The pipeline's sizes. Defaults: the paper's protocol on the kit's time budget."""
+    """The pipeline's sizes. Defaults: the paper's protocol on the kit's step budget."""
 
     train_episodes: int = 30  # N (paper)
     val_episodes: int = 70  # held-out episodes for the latent metrics (paper)
-    world_model_minutes: float = 7.0  # kit: training budget of each world model, the same for all six,
-    #                                   so that the whole pipeline fits 60 minutes on a 2-core CPU
-    world_model_steps: int = 200_000  # the paper's step count; the time budget stops first on a CPU
+    world_model_steps: int = 2437  # kit: optimiser steps of each world model, the same for all six (paper: 200 000).
+    #                                Steps, not minutes, so that the table does not hang on the machine's speed:
+    #                                7 minutes had bought ts-nvae 3261, 2539 and 2437 steps in three sessions;
+    #                                2437 is the last of those, Table I's ts-nvae of commit 771be77.
+    world_model_minutes: float = 9.0  # kit: a cap on each, so the pipeline stays within 60 minutes on a 2-core CPU
+    #                                   on a slow day too; a run it stops says how far it got (steps, metrics.json)
     cfil_steps: int = 2000  # Adam steps of the CFIL coarse network (cfil.CFILConfig)
     tactile_steps: int = 600  # of the CFIL tactile CNN
     trials_main: int = 40  # ts-nvae and the CFILs (paper)
@@ -99,7 +102,7 @@ def train_all(out: Path, config: ReproduceConfig, train_data, val_data, threads:
 
     results = {}
     for method in WORLD_MODELS:
-        say(f"[train] {method}: {config.world_model_minutes:g} min budget", progress)
+        say(f"[train] {method}: {config.world_model_steps} steps, at most {config.world_model_minutes:g} min", progress)
         train_config = train.TrainConfig(steps=config.world_model_steps, time_budget_s=60 * config.world_model_minutes,
                                          seed=config.seed, threads=threads)
         results[method] = train.train(models.variant(method), train_config, train_data, out / "runs" / method,

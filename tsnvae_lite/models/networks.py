@@ -16,6 +16,17 @@ encoders were chosen by measurement, on the kit's data (30 training, 70 validati
   (1.02 and 1.01 mm), so it is not aliasing: X, along the hub's row of identical ports, is simply
   read less sharply than Y. Most of what the goal images lost in X was the robot itself: the fingers turn
   with the grasp, and the latent read them too, until the wrist camera blanked them (sim/camera.py).
+  Tried and not adopted: dilating the two 3x3 convolutions into three dilated 1, 2, 4, so that each
+  keypoint map sees 33 px of the image instead of 13, more than the 10 px or so between two of the
+  hub's identical ports. The probe (3000 steps, batch 64, Adam at 1e-3) read the validation X to
+  0.68 instead of 0.88 mm, and TS-NVAE's camera after 10 minutes reached r = 0.9982 / 0.9996, slope
+  0.978 / 0.997 and 0.07 / 0.05 mm at the goal images (undilated: 0.9945 / 0.9996, 0.959 / 0.997,
+  0.23 / 0.09 mm). But an encoder step costs a third more (175 against 131 ms for 168 images, one
+  thread), the 10-minute insertion-position error was no better (0.37 against 0.31 mm), and after
+  7 minutes (2389 steps) the tactile branch had not caught up: 1.0 mm, against 0.39 undilated. For
+  CFIL's coarse network the same change cut the validation error from 1.50 / 0.32 to 0.79 / 0.23 mm,
+  yet its 40 trials were no better (3, 15 and 13 insertions for the three variants, against 5, 17
+  and 16; four of cfil-template's trials ran to the step limit).
 - tactile, :class:`PooledEncoder`: standardised 8 x 8 block means. A linear (ridge) read-out of
   them finds the grasp offsets of the 70 validation grasps to 0.10 / 0.15 mm from 30 training
   grasps. In TS-NVAE the insertion-position error (validation, RMS X / Y) was 1.79 / 0.71 mm with the

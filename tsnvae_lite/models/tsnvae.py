@@ -43,7 +43,11 @@ class TactileBranch(nn.Module):
         self.config = config
         c = config.tactile_channels
         self.encoder = PooledEncoder(c, config.tactile_size)  # the paper's "simple CNN": pooling, not pretrained
-        self.posterior = GaussianHead(self.encoder.features, config.z_dim, config.hidden)  # q(z|I_z)
+        # q(z|I_z). Its std starts at 1, which drowns z's mean for the first ~1000 steps (eq:Lz has no KL on z,
+        # so only Adam shrinks it). Starting it at 0.01 sped those steps up with the camera frozen, as in
+        # bench/bench_tactile_branch.py (validation X, x_g against the reading, after 875 steps: 0.99 and 0.57 mm
+        # against 1.56 and 1.63, two seeds), but not a joint run (x_g error 0.46 against 0.39 mm, 2437 steps).
+        self.posterior = GaussianHead(self.encoder.features, config.z_dim, config.hidden)
         self.decoder = ConvDecoder(config.z_dim, c, config.tactile_size)  # p(I_z|z)
         sigma_g = config.sigma_g / config.internal_unit
         self.insertion = GaussianHead(config.z_dim, config.latent_dim, config.hidden, init_std=sigma_g)  # p(x_g|z)
