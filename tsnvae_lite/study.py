@@ -20,8 +20,9 @@ Stages, each kept so that a second run resumes:
 Seed 0 with all 30 episodes *is* Table I's run, so it is reused, not retrained. Every other
 world model trains for exactly the optimiser steps Table I's ts-nvae run took (read from its
 metrics.json; its step budget unless the time cap stopped it first), not for some minutes: then a
-busy machine cannot change a result, and the only differences between rows are the data and the seed. The trials of every
-model use the same seed as Table I's, so all of them face the same grasps and start positions.
+busy machine cannot change a result, and the only differences between rows are the data and the
+seed. The trials of every model use the same seed as Table I's, so all of them face the same
+grasps and start positions.
 """
 
 from __future__ import annotations
