@@ -12,6 +12,7 @@ from tests.test_train import QUICK, synthetic_dataset
 from tsnvae_lite import models, train
 from tsnvae_lite.models import DataShapeError
 from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
+from tsnvae_lite.models.networks import GaussianHead, KeypointEncoder
 from tsnvae_lite.models.transition import (acceleration_from_velocity, finite_velocity, newtonian_transition_mean,
                                            transition_mean)
 from tsnvae_lite.models.tsnvae import additional_kl
@@ -106,6 +107,8 @@ def test_variants_are_the_papers_table():
     assert models.variant("nvae-trainabc").trainable_abc and models.variant("nvae-tactile").tactile
     with pytest.raises(ValueError, match="use one of"):
         models.variant("ts-vae")
+    with pytest.raises(ValueError, match="keypoint_dilations=\\(0, 2\\)"):
+        models.variant("ts-nvae", keypoint_dilations=(0, 2))
 
 
 def test_units_convert_exactly_at_the_boundary():
@@ -203,3 +206,42 @@ def test_a_depth_model_refuses_rgb_tactile_images():
     model = models.build("ts-nvae")
     with pytest.raises(DataShapeError, match="tactile_channels=3"):
         model.tactile_tensor(np.zeros((2, 64, 64, 3), np.uint8))
+
+
+def _fit_head(linear_skip: bool, seed: int = 0) -> tuple[float, float]:
+    """A GaussianHead's mean fitted to a linear map of 30 points on a 3-d sheet in 64-d (like the tactile
+    features, which three grasp parameters drive); returns its RMS error at the start and on 70 new points."""
+    g = torch.Generator().manual_seed(seed)
+    sheet, w = torch.randn(3, 64, generator=g), torch.randn(64, 2, generator=g) / 8
+    x_train, x_val = torch.randn(30, 3, generator=g) @ sheet, torch.randn(70, 3, generator=g) @ sheet
+    torch.manual_seed(seed)
+    head = GaussianHead(64, 2, linear_skip=linear_skip)
+    rms = lambda x: ((head(x)[0] - x @ w) ** 2).mean().sqrt().item()
+    with torch.no_grad():
+        start = rms(x_val)
+    optimiser = torch.optim.Adam(head.parameters(), lr=3e-3)
+    for _ in range(500):
+        optimiser.zero_grad()
+        ((head(x_train)[0] - x_train @ w) ** 2).mean().backward()
+        optimiser.step()
+    with torch.no_grad():
+        return start, rms(x_val)
+
+
+def test_the_linear_skip_starts_as_the_plain_head_and_generalises_a_linear_map_better():
+    plain_start, plain = _fit_head(False)
+    skip_start, skip = _fit_head(True)
+    assert skip_start == pytest.approx(plain_start, rel=1e-6)  # the skip starts at zero: same model at step 0
+    assert skip < 0.5 * plain
+
+
+@pytest.mark.parametrize("dilations, field", [((1, 1), 13), ((1, 2, 4), 33)])
+def test_a_keypoint_map_sees_its_receptive_field_and_no_further(dilations, field):
+    """A pixel changes a keypoint map's value at its centre only within the stated field (the hub's ports are ~10 px apart)."""
+    torch.manual_seed(0)
+    encoder = KeypointEncoder(3, 64, dilations=dilations)
+    assert encoder.field_px == field
+    image = torch.zeros(1, 3, 64, 64, requires_grad=True)
+    encoder.net(image)[0, :, 16, 16].sum().backward()  # map pixel (16, 16) sits over image pixels 32..33
+    rows = image.grad.abs().sum((0, 1, 3)).nonzero().flatten()
+    assert rows.max() - rows.min() + 1 == field

@@ -56,6 +56,20 @@ def test_checkpoint_round_trip_loads_without_pickle(tmp_path):
     assert not list(tmp_path.glob("*.tmp")), "a temporary file was left behind"
 
 
+def test_a_checkpoint_from_before_the_skip_and_the_dilations_loads_as_it_was_trained(tmp_path):
+    dataset = synthetic_dataset()
+    config = models.variant("ts-nvae", linear_skip=False, keypoint_dilations=(1, 1))
+    train.train(config, train.TrainConfig(steps=2, **QUICK), dataset, tmp_path, progress=False)
+    path = tmp_path / train.CHECKPOINT
+    state = torch.load(path, weights_only=True)
+    for key in ("linear_skip", "keypoint_dilations"):  # what the kit wrote before these settings existed
+        del state["model_config"][key]
+    torch.save(state, path)
+    model = train.load_model(tmp_path, device="cpu")
+    assert model.config == config and model.camera_posterior.skip is None
+    assert model.predict_insertion(dataset.tactile).shape == (3, 2)
+
+
 def test_resumed_training_equals_one_uninterrupted_run(tmp_path):
     dataset = synthetic_dataset()
     config = train.TrainConfig(steps=6, **QUICK)

@@ -22,6 +22,8 @@ class ControlConfig:
     alpha: float = 1.0  # α, 1/s: proportional gain (paper: 1)
     period: float = 0.05  # Δt, s: 20 Hz control
     tolerance: float = 1e-4  # m: stop once the latent error |x_g − x_t| is below this (UR5e repeatability, 0.1 mm)
+    #                        (kit; 3e-5 m took a 10-minute ts-nvae from 0.206 to 0.189 mm in 40 trials, but
+    #                        at 5.4 s instead of 4.2: not adopted)
     max_steps: int = 200  # step limit: 10 s at 20 Hz
     max_speed: float = 0.05  # m/s: commands are scaled down to this speed
 

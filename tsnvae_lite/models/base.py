@@ -47,10 +47,11 @@ class WorldModel(nn.Module):
         super().__init__()
         self.config = config
         d = config.latent_dim
-        self.camera_encoder = KeypointEncoder(3, config.camera_size)
+        self.camera_encoder = KeypointEncoder(3, config.camera_size, dilations=config.keypoint_dilations)
         # A posterior std of about σ_x at the start keeps the first transition KLs near their optimum's scale.
         self.camera_posterior = GaussianHead(self.camera_encoder.features, d, config.hidden,
-                                             init_std=min(1.0, config.sigma_x / config.internal_unit))
+                                             init_std=min(1.0, config.sigma_x / config.internal_unit),
+                                             linear_skip=config.linear_skip)
         self.camera_decoder = ConvDecoder(d, 3, config.camera_size)  # p(I|x), shared by I_t and I_g (eq:Lz)
         # The latent's origin, a parameter of its own: q(x|I) adds it, p(I|x) subtracts it. L_x ties only
         # differences of latents to the actions, so a shift of encoder and decoder together changes no term

@@ -32,6 +32,8 @@ class ModelConfig:
     standard_normal_kl: bool = False  # NVAE's extra KL(q(x|I) ‖ N(0, 1)), σ = 1 m, on every frame
     z_dim: int = 8  # kit: dimensions of the tactile latent z (the paper does not say)
     hidden: int = 16  # units in each of the 2 hidden LeakyReLU layers of every MLP (paper)
+    keypoint_dilations: tuple[int, ...] = (1, 2, 4)  # kit: the camera encoder's 3x3 convolutions (networks.KeypointEncoder)
+    linear_skip: bool = True  # kit: every Gaussian head's mean adds a linear map of its input (networks.GaussianHead)
     sigma_image: float = 1.0  # kit: σ_I of the Gaussian p(I|x) over pixel values in [0, 1] (see below)
     sigma_tactile: float = 1.0  # kit: σ of the Gaussian p(I_z|z) over normalised tactile values
     decoded_frames: int = 4  # kit: transitions a sequence whose image term is computed each step (0 = all H);
@@ -52,6 +54,9 @@ class ModelConfig:
             raise ValueError(f"decoded_frames={self.decoded_frames!r}: 0 (all) or a positive number of transitions.")
         if self.unit < 0:
             raise ValueError(f"unit={self.unit!r} m: give a positive unit, or 0 for the automatic one.")
+        if not self.keypoint_dilations or any(not isinstance(d, int) or d < 1 for d in self.keypoint_dilations):
+            raise ValueError(f"keypoint_dilations={self.keypoint_dilations!r}: give one or more positive integers, "
+                             f"e.g. (1, 2, 4).")
         if self.tactile_channels not in (1, 3):
             raise ValueError(f"tactile_channels={self.tactile_channels!r}: 1 (gel depth) or 3 (RGB image).")
         if self.trainable_abc and self.transition != "newtonian":
@@ -85,10 +90,12 @@ class ModelConfig:
     @classmethod
     def from_dict(cls, values: dict) -> "ModelConfig":
         known = {f.name for f in fields(cls)}
+        # checkpoints from before these settings: undilated keypoints, heads without the skip
+        values = {"linear_skip": False, "keypoint_dilations": (1, 1), **values}
         unknown = sorted(set(values) - known)
         if unknown:
             raise ValueError(f"unknown model settings {unknown}; this kit knows {sorted(known)}.")
-        return cls(**values)
+        return cls(**{**values, "keypoint_dilations": tuple(values["keypoint_dilations"])})
 
 
 _NVAE = dict(transition="newtonian", sigma_x=1.0, tactile=False, additional_kl=False, standard_normal_kl=True)

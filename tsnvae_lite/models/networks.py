@@ -3,8 +3,9 @@
 The paper encodes 224x224 camera images with an ImageNet-pretrained ResNet18 and 64x64 tactile
 images with "a simple CNN", then infers each Gaussian with "fully connected networks with two
 hidden layers of 16 units and the LeakyReLU activation". The pretrained ResNet cannot be downloaded
-here and is far too slow for a 2-core CPU. The heads are the paper's 2x16 LeakyReLU MLPs; the
-encoders were chosen by measurement, on the kit's data (30 training, 70 validation episodes):
+here and is far too slow for a 2-core CPU. The heads are the paper's 2x16 LeakyReLU MLPs, each with a
+linear skip beside it (:class:`GaussianHead`, measured there); the encoders were chosen by measurement,
+on the kit's data (30 training, 70 validation episodes):
 
 - camera, :class:`KeypointEncoder` (spatial soft-argmax). A supervised probe (encoder + 2x16 head
   regressing the true TCP position, 3000 Adam steps, one thread) reached 1.09 / 0.30 mm RMS (X / Y)
@@ -16,17 +17,19 @@ encoders were chosen by measurement, on the kit's data (30 training, 70 validati
   (1.02 and 1.01 mm), so it is not aliasing: X, along the hub's row of identical ports, is simply
   read less sharply than Y. Most of what the goal images lost in X was the robot itself: the fingers turn
   with the grasp, and the latent read them too, until the wrist camera blanked them (sim/camera.py).
-  Tried and not adopted: dilating the two 3x3 convolutions into three dilated 1, 2, 4, so that each
-  keypoint map sees 33 px of the image instead of 13, more than the 10 px or so between two of the
-  hub's identical ports. The probe (3000 steps, batch 64, Adam at 1e-3) read the validation X to
-  0.68 instead of 0.88 mm, and TS-NVAE's camera after 10 minutes reached r = 0.9982 / 0.9996, slope
-  0.978 / 0.997 and 0.07 / 0.05 mm at the goal images (undilated: 0.9945 / 0.9996, 0.959 / 0.997,
-  0.23 / 0.09 mm). But an encoder step costs a third more (175 against 131 ms for 168 images, one
-  thread), the 10-minute insertion-position error was no better (0.37 against 0.31 mm), and after
-  7 minutes (2389 steps) the tactile branch had not caught up: 1.0 mm, against 0.39 undilated. For
-  CFIL's coarse network the same change cut the validation error from 1.50 / 0.32 to 0.79 / 0.23 mm,
-  yet its 40 trials were no better (3, 15 and 13 insertions for the three variants, against 5, 17
-  and 16; four of cfil-template's trials ran to the step limit).
+  So the world models' keypoint maps are dilated (``ModelConfig.keypoint_dilations``): three 3x3
+  convolutions, dilated 1, 2 and 4, instead of two undilated ones, so that each map sees 33 px of the
+  image instead of 13, more than the 10 px or so between two of the hub's identical ports. The probe
+  (3000 steps, batch 64, Adam at 1e-3) read the validation X to 0.68 instead of 0.88 mm. In TS-NVAE
+  (2437 steps, seed 0, with the heads' linear skip below) r = 0.9983 / 0.9998, slope 0.984 / 0.995 and
+  0.10 / 0.04 mm at the goal images, against 0.9920 / 0.9995, 0.935 / 0.993 and 0.26 / 0.08 mm
+  undilated without the skip; its 40 trials inserted 40 at 0.24 mm against 39 at 0.38 mm. An encoder
+  step costs a third more (175 against 131 ms for 168 images, one thread; 2437 steps took 422 against
+  360 s). Without the skip the dilated camera had not helped: after 2389 steps the tactile branch had
+  not caught up with it (insertion-position error 1.0 mm, against 0.39 undilated). CFIL's coarse
+  network keeps two undilated convolutions: dilated, its validation error fell from 1.50 / 0.32 to
+  0.79 / 0.23 mm, yet its 40 trials were no better (3, 15 and 13 insertions for the three variants,
+  against 5, 17 and 16; four of cfil-template's trials ran to the step limit).
 - tactile, :class:`PooledEncoder`: standardised 8 x 8 block means. A linear (ridge) read-out of
   them finds the grasp offsets of the 70 validation grasps to 0.10 / 0.15 mm from 30 training
   grasps. In TS-NVAE the insertion-position error (validation, RMS X / Y) was 1.79 / 0.71 mm with the
@@ -94,7 +97,8 @@ class ConvEncoder(nn.Module):
 
 
 class KeypointEncoder(nn.Module):
-    """Image (B, C, S, S) -> 2K keypoint coordinates: three convolutions at S/2 px, then a spatial soft-argmax.
+    """Image (B, C, S, S) -> 2K keypoint coordinates: a 5x5 stride-2 convolution, 3x3 ones at S/2 px
+    (``dilations``), then a spatial soft-argmax.
 
     Each of the K channels becomes a probability map over the image; its expected (u, v), in
     [-1, 1], moves linearly and with sub-pixel resolution when the scene slides across the view.
@@ -102,12 +106,15 @@ class KeypointEncoder(nn.Module):
     the positions the validation episodes reach; keypoints interpolate between them.
     """
 
-    def __init__(self, in_channels: int, image_size: int = 64, keypoints: int = 16, width: int = 16):
+    def __init__(self, in_channels: int, image_size: int = 64, keypoints: int = 16, width: int = 16,
+                 dilations: tuple[int, ...] = (1, 1)):
         super().__init__()
-        self.net = nn.Sequential(
-            nn.Conv2d(in_channels, width, 5, stride=2, padding=2), nn.LeakyReLU(),
-            nn.Conv2d(width, width, 3, padding=1), nn.LeakyReLU(),
-            nn.Conv2d(width, keypoints, 3, padding=1))
+        layers: list[nn.Module] = [nn.Conv2d(in_channels, width, 5, stride=2, padding=2)]
+        for i, d in enumerate(dilations):  # 3x3 convolutions at S/2 px; the last makes the K keypoint maps
+            layers += [nn.LeakyReLU(), nn.Conv2d(width, keypoints if i == len(dilations) - 1 else width, 3,
+                                                  padding=d, dilation=d)]
+        self.net = nn.Sequential(*layers)
+        self.field_px = 5 + 4 * sum(dilations)  # receptive field of a keypoint map, in input pixels
         side = image_size // 2
         grid = torch.linspace(-1.0, 1.0, side)
         self.register_buffer("grid_u", grid.repeat(side), persistent=False)  # column coordinate of each pixel
@@ -169,17 +176,39 @@ class MLP(nn.Module):
 
 
 class GaussianHead(nn.Module):
-    """Features -> (mean, std) of a diagonal Gaussian over ``dim`` values, through the paper's 2x16 MLP."""
+    """Features -> (mean, std) of a diagonal Gaussian over ``dim`` values, through the paper's 2x16 MLP.
 
-    def __init__(self, in_dim: int, dim: int, hidden: int = 16, layers: int = 2, init_std: float = 1.0):
+    With ``linear_skip`` the mean adds a linear map of the features, which starts at zero (so the head
+    starts as the plain MLP). Why: the maps these heads learn are nearly linear (keypoints and tactile
+    block means move in proportion to the position and the grasp offset), and from 30 grasps an MLP
+    alone interpolates them with bends that do not hold between the grasps. A least-squares line from
+    the tactile block means to the camera's readings of the 30 training goals read the 70 validation
+    goals to 0.24 / 0.14 mm (X / Y); the tactile branch without the skip, trained on the same frozen
+    camera (`bench/bench_tactile_branch.py`, 3500 steps, seeds 0 and 1), to 0.45 / 0.17 and 0.44 / 0.22
+    mm, with the skip 0.30 / 0.16 and 0.27 / 0.17 mm, and it got there sooner: its insertion-position
+    error was 0.36 and 0.35 mm after 875 steps against 1.15 and 2.12. In joint TS-NVAE runs with the
+    undilated camera (4000 steps, one thread, seed 0) the insertion-position error was 0.24 mm with the
+    skip in the tactile heads and 0.19 mm with it in every head, against 0.31 mm without (4274 steps);
+    the camera's r stayed at 0.994 (X). With it in every head the branch also keeps up with the dilated
+    camera (above): 0.30 mm after 2437 steps and 0.23 mm after 10 minutes (3483 steps).
+    """
+
+    def __init__(self, in_dim: int, dim: int, hidden: int = 16, layers: int = 2, init_std: float = 1.0,
+                 linear_skip: bool = False):
         super().__init__()
         self.dim = dim
         self.mlp = MLP(in_dim, 2 * dim, hidden, layers)
         with torch.no_grad():  # start every std near init_std (internal units), not near exp(0) = 1
             self.mlp.net[-1].bias[dim:] = math.log(init_std)
+        self.skip = None
+        if linear_skip:
+            self.skip = nn.Linear(in_dim, dim, bias=False)
+            nn.init.zeros_(self.skip.weight)
 
     def forward(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         mean, log_std = self.mlp(features).split(self.dim, dim=-1)
+        if self.skip is not None:
+            mean = mean + self.skip(features)
         return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
 
 

@@ -47,10 +47,11 @@ class TactileBranch(nn.Module):
         # so only Adam shrinks it). Starting it at 0.01 sped those steps up with the camera frozen, as in
         # bench/bench_tactile_branch.py (validation X, x_g against the reading, after 875 steps: 0.99 and 0.57 mm
         # against 1.56 and 1.63, two seeds), but not a joint run (x_g error 0.46 against 0.39 mm, 2437 steps).
-        self.posterior = GaussianHead(self.encoder.features, config.z_dim, config.hidden)
+        self.posterior = GaussianHead(self.encoder.features, config.z_dim, config.hidden, linear_skip=config.linear_skip)
         self.decoder = ConvDecoder(config.z_dim, c, config.tactile_size)  # p(I_z|z)
         sigma_g = config.sigma_g / config.internal_unit
-        self.insertion = GaussianHead(config.z_dim, config.latent_dim, config.hidden, init_std=sigma_g)  # p(x_g|z)
+        self.insertion = GaussianHead(config.z_dim, config.latent_dim, config.hidden, init_std=sigma_g,
+                                      linear_skip=config.linear_skip)  # p(x_g|z)
 
     def insertion_mean(self, tactile: torch.Tensor) -> torch.Tensor:
         """E[p(x_g|z)] at z = E[q(z|I_z)], internal units (N, D)."""
