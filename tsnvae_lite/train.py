@@ -64,8 +64,9 @@ class WeightAverage:
     agree on where an image lies only up to an offset that Adam's noise keeps moving, and
     p(x_g|z) follows the decoder (eq:Lz decodes I_g from x_g). Fine-tuning a 7-minute checkpoint,
     the validation goals' E[p(x_g|z)] sat +0.42, +0.29, +0.05 and +0.27 mm (X) off the camera's
-    reading of I_g after 0, 200, 400 and 600 more steps, wherever the decoder sat. From the 7-minute
-    Table I checkpoint (2437 steps; ``bench/bench_average.py``), average against last step:
+    reading of I_g after 0, 200, 400 and 600 more steps, wherever the decoder sat. From the Table I
+    checkpoint of commit 1323ca0 (2437 steps, before the heads' linear skip and the dilated keypoints;
+    ``bench/bench_average.py``), average against last step:
     insertion-position error 0.39 against 0.58 mm, E[p(x_g|z)] against the camera's reading of the
     goal images 0.47 / 0.23 against 0.68 / 0.42 mm (X / Y), and 39 against 36 of 40 insertions,
     at 0.38 against 0.68 mm. That seed is the best case: over the study's three training seeds,
