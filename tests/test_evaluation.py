@@ -14,6 +14,8 @@ from tsnvae_lite.sim import Cell, CellConfig, GraspPose
 
 from .conftest import run_kit
 
+QUICK1, QUICK2 = (train.TrainConfig(steps=n, batch_size=2, threads=1, device="cpu", tactile_phase_steps=2) for n in (1, 2))
+
 SHORT = ControlConfig(max_steps=4)
 
 
@@ -101,8 +103,7 @@ def test_summary_keys():
 @pytest.mark.parametrize("method", ["ts-nvae", "nvae"])
 def test_each_world_model_runs_a_trial(method, tiny, cell):
     dataset, folder = tiny
-    quick = train.TrainConfig(steps=2, batch_size=2, threads=1, device="cpu")
-    train.train(models.variant(method), quick, dataset, folder / method, progress=False)
+    train.train(models.variant(method), QUICK2, dataset, folder / method, progress=False)
     estimator = evaluation.load_method(method, folder / method, folder / "train.npz")
     record = evaluation.trial(cell, estimator, GraspPose(0.001, 0.0), cell.insertion_position(GraspPose()) + 0.002, SHORT)
     assert record["stopped"] in ("converged", "step limit", "left the workspace")
@@ -121,22 +122,19 @@ def test_each_cfil_variant_runs_a_trial(method, tiny, cell):
 
 def test_load_method_refuses_a_mismatch_and_names_the_choices(tiny):
     _, folder = tiny
-    train.train(models.variant("ts-nvae"), train.TrainConfig(steps=1, batch_size=2, threads=1, device="cpu"),
-                tiny[0], folder / "mismatch", progress=False)
+    train.train(models.variant("ts-nvae"), QUICK1, tiny[0], folder / "mismatch", progress=False)
     with pytest.raises(ValueError, match="holds a 'ts-nvae' model"):
         evaluation.load_method("ts-nvae-noaddkl", folder / "mismatch")
     with pytest.raises(ValueError, match="use one of ts-nvae"):
         evaluation.load_method("resnet", folder / "mismatch")
     with pytest.raises(ValueError, match="goal image"):
-        train.train(models.variant("nvae"), train.TrainConfig(steps=1, batch_size=2, threads=1, device="cpu"),
-                    tiny[0], folder / "nvae-goal", progress=False)
+        train.train(models.variant("nvae"), QUICK1, tiny[0], folder / "nvae-goal", progress=False)
         evaluation.load_method("nvae", folder / "nvae-goal")
 
 
 def test_evaluate_command_writes_trials_and_summary(tiny, tmp_path):
     dataset, folder = tiny
-    train.train(models.variant("ts-nvae"), train.TrainConfig(steps=2, batch_size=2, threads=1, device="cpu"),
-                dataset, folder / "cli", progress=False)
+    train.train(models.variant("ts-nvae"), QUICK2, dataset, folder / "cli", progress=False)
     out = tmp_path / "eval.json"
     done = run_kit("evaluate", "--method", "ts-nvae", "--checkpoint", str(folder / "cli"), "--trials", "2",
                    "--seed", "3", "--json", str(out), "--quiet")

@@ -35,7 +35,7 @@ def synthetic_dataset(episodes: int = 3, steps: int = 5, seed: int = 0, tactile:
     return data.Dataset(camera, tactile_images, action, position, offset.copy(), grasp, meta)
 
 
-QUICK = dict(batch_size=2, learning_rate=1e-3, checkpoint_every=2, threads=1, device="cpu")
+QUICK = dict(batch_size=2, learning_rate=1e-3, checkpoint_every=2, threads=1, device="cpu", tactile_phase_steps=3)
 
 
 def _params(model: torch.nn.Module) -> dict[str, torch.Tensor]:
@@ -49,8 +49,9 @@ def test_checkpoint_round_trip_loads_without_pickle(tmp_path):
     assert state["step"] == 3 and state["model_config"]["variant"] == "ts-nvae"
     model = train.load_model(tmp_path, device="cpu")
     assert not model.training and state["average_updates"] == 3
-    for key, value in model.state_dict().items():  # the trained model is the weight average
-        assert torch.equal(value, state["average"][key]), key
+    branch = {f"tactile_branch.{k}": v for k, v in state["tactile_phase"]["weights"].items()}
+    for key, value in model.state_dict().items():  # the trained model: the weight average, the tactile phase's branch
+        assert torch.equal(value, branch.get(key, state["average"][key])), key
     assert model.encode(dataset.camera).shape == (3, 6, 2)
     assert model.predict_insertion(dataset.tactile).shape == (3, 2)
     assert not list(tmp_path.glob("*.tmp")), "a temporary file was left behind"
@@ -83,7 +84,41 @@ def test_resumed_training_equals_one_uninterrupted_run(tmp_path):
     for weights in ("model", "average"):
         for key, value in whole[weights].items():
             assert torch.equal(value, parts[weights][key]), (weights, key)
+    for key, value in whole["tactile_phase"]["weights"].items():
+        assert torch.equal(value, parts["tactile_phase"]["weights"][key]), key
     assert [row[:2] for row in whole["history"]] == [row[:2] for row in parts["history"]]
+
+
+def _branch_disagreement_mm(model, dataset) -> float:
+    """RMS of E[p(x_g|z)] against the camera's reading E[q(x_g|I_g)] of the episodes' goal images (mm)."""
+    reading = model.encode(dataset.camera[:, 0])
+    return float(np.sqrt(np.mean((model.predict_insertion(dataset.tactile) - reading) ** 2)) * 1e3)
+
+
+def test_the_tactile_phase_trains_the_branch_alone_after_the_joint_steps(tmp_path):
+    dataset = synthetic_dataset(episodes=6)
+    joint_only = train.TrainConfig(steps=4, **{**QUICK, "tactile_phase_steps": 0})
+    train.train(models.variant("ts-nvae"), joint_only, dataset, tmp_path / "joint", progress=False)
+    with_phase = train.TrainConfig(steps=4, **{**QUICK, "tactile_phase_steps": 300})
+    train.train(models.variant("ts-nvae"), with_phase, dataset, tmp_path / "phase", progress=False,
+                max_steps_this_run=2)  # interrupted: no phase before the joint steps are done
+    assert "tactile_phase" not in torch.load(tmp_path / "phase" / train.CHECKPOINT, weights_only=True)
+    result = train.train(models.variant("ts-nvae"), with_phase, dataset, tmp_path / "phase", progress=False)
+    assert result["steps"] == 4 and result["tactile_phase_steps"] == 300 and result["tactile_phase_seconds"] > 0
+    assert torch.load(tmp_path / "joint" / train.CHECKPOINT, weights_only=True).get("tactile_phase") is None
+    before, after = train.load_model(tmp_path / "joint", device="cpu"), train.load_model(tmp_path / "phase", device="cpu")
+    for key, value in before.state_dict().items():
+        if not key.startswith("tactile_branch."):
+            assert torch.equal(value, after.state_dict()[key]), key  # the camera is the joint steps' one
+    assert not torch.equal(before.tactile_branch.insertion.skip.weight, after.tactile_branch.insertion.skip.weight)
+    assert _branch_disagreement_mm(after, dataset) < 0.5 * _branch_disagreement_mm(before, dataset)
+    state = torch.load(tmp_path / "phase" / train.CHECKPOINT, weights_only=True)
+    train.train(models.variant("ts-nvae"), train.TrainConfig(steps=6, **{**QUICK, "tactile_phase_steps": 300}),
+                dataset, tmp_path / "phase", progress=False)  # more joint steps: a new camera, so a new phase
+    again = torch.load(tmp_path / "phase" / train.CHECKPOINT, weights_only=True)
+    assert again["tactile_phase"]["at_step"] == 6 and state["tactile_phase"]["at_step"] == 4
+    with pytest.raises(ValueError, match="tactile_phase_steps=-1"):
+        train.TrainConfig(tactile_phase_steps=-1)
 
 
 def test_weight_average_follows_early_steps_closely_and_averages_later_ones():

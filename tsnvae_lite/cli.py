@@ -167,6 +167,7 @@ def _train(args: argparse.Namespace) -> int:
     try:
         model_config = models.variant(args.variant)
         train_config = train.TrainConfig(batch_size=args.batch, steps=args.steps, time_budget_s=args.minutes * 60,
+                                         tactile_phase_steps=args.tactile_phase_steps,
                                          seed=args.seed, threads=args.threads, device=args.device)
         out = args.out or f"runs/{args.variant}"
         dataset = data.load(args.data)
@@ -285,7 +286,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--val", default="", help="validation episodes for metrics.json (paper: 70, another seed)")
     p.add_argument("--out", default="", help="run folder for checkpoint.pt and metrics.json (default runs/VARIANT)")
     p.add_argument("--steps", type=int, default=200_000, help="optimiser steps in all (paper: 200000)")
-    p.add_argument("--minutes", type=float, default=10.0, help="training time budget, min, over resumed runs (0: none)")
+    p.add_argument("--minutes", type=float, default=10.0,
+                   help="time budget of the joint steps, min, over resumed runs (0: none); the tactile phase follows")
+    p.add_argument("--tactile-phase-steps", type=int, default=3500,
+                   help="steps of the closing phase that trains the tactile branch on the frozen camera (0: none)")
     p.add_argument("--batch", type=int, default=8, help="sequences a mini-batch (paper: 8)")
     p.add_argument("--seed", type=int, default=0, help="seeds the weights and every draw")
     p.add_argument("--threads", type=int, default=0, help="CPU threads for torch (0: the idle cores, 1 or 2)")

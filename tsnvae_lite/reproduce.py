@@ -41,6 +41,8 @@ class ReproduceConfig:
     #                                Steps, not minutes, so that the table does not hang on the machine's speed:
     #                                7 minutes had bought ts-nvae 3261, 2539 and 2437 steps in three sessions;
     #                                2437 is the last of those, Table I's ts-nvae of commit 771be77.
+    tactile_phase_steps: int = 3500  # kit: the closing tactile phase of the four world models with a tactile branch
+    #                                  (train.tactile_phase)
     world_model_minutes: float = 9.0  # kit: a cap on each, so the pipeline stays within 60 minutes on a 2-core CPU
     #                                   on a slow day too; a run it stops says how far it got (steps, metrics.json)
     cfil_steps: int = 2000  # Adam steps of the CFIL coarse network (cfil.CFILConfig)
@@ -55,6 +57,7 @@ class ReproduceConfig:
 def fast_config() -> ReproduceConfig:
     """A few minutes end to end, for CI: every stage runs, on tiny sizes (the figures mean little)."""
     return ReproduceConfig(train_episodes=4, val_episodes=3, world_model_minutes=0.0, world_model_steps=20,
+                           tactile_phase_steps=20,
                            cfil_steps=20, tactile_steps=10, trials_main=2, trials_other=1, alphas=(1.0, 4.0),
                            alpha_trials=1)
 
@@ -104,7 +107,8 @@ def train_all(out: Path, config: ReproduceConfig, train_data, val_data, threads:
     for method in WORLD_MODELS:
         say(f"[train] {method}: {config.world_model_steps} steps, at most {config.world_model_minutes:g} min", progress)
         train_config = train.TrainConfig(steps=config.world_model_steps, time_budget_s=60 * config.world_model_minutes,
-                                         seed=config.seed, threads=threads)
+                                         tactile_phase_steps=config.tactile_phase_steps, seed=config.seed,
+                                         threads=threads)
         results[method] = train.train(models.variant(method), train_config, train_data, out / "runs" / method,
                                       val_data, progress=progress)
     train.use_cpu(threads)

@@ -81,19 +81,19 @@ def train_one(method: str, folder: Path, train_data, val_data, seed: int, steps:
     from tsnvae_lite import models, train
     from tsnvae_lite.baselines import cfil
 
-    metrics_path = folder / train.METRICS
-    if metrics_path.exists():
-        done = json.loads(metrics_path.read_text())
-        if method in CFIL_METHODS or done["steps"] == steps:
-            say(f"[study] {folder.name}: already trained", progress)
-            return done
-    say(f"[study] {folder.name}: {train_data.episodes} episodes, seed {seed}", progress)
     if method in CFIL_METHODS:
+        if (folder / cfil.METRICS).exists():
+            say(f"[study] {folder.name}: already trained", progress)
+            return json.loads((folder / cfil.METRICS).read_text())
+        say(f"[study] {folder.name}: {train_data.episodes} episodes, seed {seed}", progress)
         train.use_cpu(threads)
         cfil_config = cfil.CFILConfig(coarse_steps=config.cfil_steps, tactile_steps=config.tactile_steps)
         return cfil.train(method, train_data, folder, seconds=3600.0, seed=seed, progress=progress,
                           validation=val_data, config=cfil_config)
-    train_config = train.TrainConfig(steps=steps, seed=seed, threads=threads)
+    # a finished run is checked and picked up by train.train itself
+    say(f"[study] {folder.name}: {train_data.episodes} episodes, seed {seed}", progress)
+    train_config = train.TrainConfig(steps=steps, tactile_phase_steps=config.tactile_phase_steps, seed=seed,
+                                     threads=threads)
     return train.train(models.variant(method), train_config, train_data, folder, val_data, progress=progress)
 
 

@@ -5,6 +5,9 @@ generators seeded with (seed, k) and nothing else, so a run resumed from its las
 replays exactly what one uninterrupted run would have done. Checkpoints hold tensors, numbers and
 strings only: they load with ``torch.load(weights_only=True)``, and are written atomically.
 
+Training ends with a short phase for the tactile branch alone, on the camera the joint steps
+trained (:func:`tactile_phase`).
+
 Training reads the camera images, the tactile images and the actions of the data file, never its
 ``eval_`` ground truth; :mod:`tsnvae_lite.metrics` uses that on the validation file afterwards.
 """
@@ -25,7 +28,8 @@ from tsnvae_lite.models import DataShapeError, ModelConfig, WorldModel
 CHECKPOINT = "checkpoint.pt"
 METRICS = "metrics.json"
 FORMAT = "tsnvae-lite/checkpoint"
-FORMAT_VERSION = 4  # 2: keypoint camera encoder, pooled tactile encoder; 3: the latent origin parameter; 4: the weight average
+FORMAT_VERSION = 5  # 2: keypoint camera encoder, pooled tactile encoder; 3: the latent origin parameter; 4: the weight average;
+#                    5: the closing tactile phase (tactile_phase)
 LOG_EVERY = 10  # steps between rows of the loss history kept in the checkpoint (see history_columns)
 
 
@@ -36,7 +40,8 @@ class TrainConfig:
     batch_size: int = 8  # sequences a mini-batch (paper: eight full sequences)
     learning_rate: float = 3e-4  # Adam's step size (paper)
     steps: int = 200_000  # optimiser steps (paper: 200 k, about 50 k epochs); the time budget may stop it first
-    time_budget_s: float = 0.0  # s of training wall time, summed over resumed runs; 0 = no limit
+    time_budget_s: float = 0.0  # s of the joint steps' wall time, summed over resumed runs; 0 = no limit
+    tactile_phase_steps: int = 3500  # kit: steps of the closing tactile phase (tactile_phase, about 50 s on one thread); 0 = none
     seed: int = 0  # seeds the initial weights and, with the step number, every draw of every step
     checkpoint_every: int = 200  # steps between checkpoints (and one at the end)
     average_decay: float = 0.995  # kit: most weight a step keeps in the trained model's running average (WeightAverage); 0 = none
@@ -49,6 +54,8 @@ class TrainConfig:
         for name in ("batch_size", "steps", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}={getattr(self, name)!r}: it must be at least 1.")
+        if self.tactile_phase_steps < 0:
+            raise ValueError(f"tactile_phase_steps={self.tactile_phase_steps!r}: 0 (no tactile phase) or a positive count.")
         if not 0 <= self.average_decay < 1:
             raise ValueError(f"average_decay={self.average_decay!r}: from 0 (no average) up to, not including, 1.")
         if not self.learning_rate > 0 or self.time_budget_s < 0:
@@ -214,30 +221,89 @@ def tactile_channels_of(tactile: np.ndarray | None) -> int:
     return 3 if tactile is not None and tactile.ndim == 4 else 1
 
 
-def batch_indices(seed: int, step: int, episodes: int, batch_size: int) -> np.ndarray:
-    """The episodes of step ``step``: without repeats when there are enough, seeded by (seed, step) alone."""
-    rng = np.random.default_rng([seed, step])
+JOINT, TACTILE_PHASE = 0, 1  # the two phases of training, whose draws come from separate streams
+
+
+def batch_indices(seed: int, step: int, episodes: int, batch_size: int, phase: int = JOINT) -> np.ndarray:
+    """The episodes of step ``step``: without repeats when there are enough, seeded by (seed, step, phase) alone."""
+    rng = np.random.default_rng([seed, step] + ([phase] if phase else []))
     return rng.choice(episodes, size=batch_size, replace=batch_size > episodes)
 
 
-def step_generator(seed: int, step: int, device: torch.device) -> torch.Generator:
-    """The reparameterisation noise of step ``step``, seeded by (seed, step) alone."""
-    seed_value = int(np.random.SeedSequence([seed, step, 1]).generate_state(1, np.uint64)[0] >> np.uint64(1))
-    return torch.Generator(device=device).manual_seed(seed_value)
+def _seed_value(words: list[int]) -> int:
+    return int(np.random.SeedSequence(words).generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
+def step_generator(seed: int, step: int, device: torch.device, phase: int = JOINT) -> torch.Generator:
+    """The reparameterisation noise of step ``step``, seeded by (seed, step, phase) alone."""
+    return torch.Generator(device=device).manual_seed(_seed_value([seed, step, 1] + ([phase] if phase else [])))
+
+
+def tactile_phase(model_config: ModelConfig, trained: dict[str, torch.Tensor], dataset, train_config: TrainConfig,
+                  device: torch.device, progress: bool = True) -> dict[str, torch.Tensor]:
+    """The closing tactile phase: the branch's weights (its state dict), trained afresh on a frozen camera.
+
+    After the joint steps, the tactile branch (q(z|I_z), p(I_z|z), p(x_g|z)) starts again from fresh
+    weights and trains for ``tactile_phase_steps`` steps by its own terms of eq:Lz and
+    eq:additional_kl, against ``trained`` (the weight average of the joint steps), whose camera
+    encoder, decoder and latent origin stay as they are. The objective is the paper's; only the
+    schedule is the kit's. Why: in the joint steps the branch's targets, the camera's readings
+    q(x_g|I_g) of the goal images, move until the last step, and 2437 steps leave the branch behind.
+    On commit a531ffe's Table I checkpoint (seed 0), E[p(x_g|z)] disagreed with the camera's reading of
+    the 70 validation goal images by 0.36 / 0.19 mm (X / Y), and of the 30 training goals by 0.28 /
+    0.09 mm. 3500 steps on its frozen camera (50 s, one thread), without the weight average: from fresh
+    weights 0.17 / 0.14 mm; continuing the joint steps' branch 0.27 / 0.32 mm, and further off in Y the
+    longer it ran (0.19, 0.24, 0.31, 0.38 mm after 0, 500, 1000 and 2000 steps). From fresh weights with
+    the average: 0.165 / 0.134 mm, insertion-position error 0.175 against 0.303 mm, and 40 insertion
+    trials (seed 0) 40 at 0.201 ± 0.091 against 40 at 0.244 ± 0.153 mm; a second phase seed 0.195 mm;
+    2437 phase steps instead of 3500, 0.214 and 0.214 mm.
+    """
+    from tqdm.auto import tqdm
+
+    from tsnvae_lite.models.tsnvae import TactileBranch
+
+    seed = train_config.seed
+    model = models.build(model_config).to(device)
+    model.load_state_dict(trained)
+    model.requires_grad_(False)  # the camera stays as the joint steps left it
+    torch.manual_seed(_seed_value([seed, TACTILE_PHASE]))
+    model.tactile_branch = branch = TactileBranch(model_config).to(device)
+    model.fit_normaliser(dataset.tactile)
+    goal = model.camera_tensor(np.asarray(dataset.camera)[:, 0])  # I_g: the first frame of each episode
+    tactile = model.tactile_tensor(dataset.tactile)
+    with torch.no_grad():
+        q_goal = model.camera_posterior_of(goal)  # q(x_g|I_g), fixed targets now
+    optimizer = torch.optim.Adam(branch.parameters(), lr=train_config.learning_rate)
+    average = WeightAverage(branch, train_config.average_decay)
+    for step in tqdm(range(train_config.tactile_phase_steps), desc=f"tactile phase {model_config.variant}",
+                     unit="step", disable=not progress, dynamic_ncols=True):
+        index = torch.as_tensor(batch_indices(seed, step, len(goal), train_config.batch_size, TACTILE_PHASE),
+                                device=device)
+        terms = branch.terms(tactile[index], goal[index], (q_goal[0][index], q_goal[1][index]), model,
+                             step_generator(seed, step, device, TACTILE_PHASE))
+        optimizer.zero_grad(set_to_none=True)
+        sum(terms.values()).backward()
+        optimizer.step()
+        average.update(branch)
+    return average.weights
 
 
 def save_checkpoint(path: str | os.PathLike, model: WorldModel, optimizer: torch.optim.Optimizer,
                     average: WeightAverage, train_config: TrainConfig, step: int, train_seconds: float,
-                    history: list[list[float]]) -> Path:
+                    history: list[list[float]], phase: dict | None = None) -> Path:
     """Write a checkpoint atomically: a temporary file in the same folder, then os.replace.
 
-    ``model`` holds the last step's weights (training resumes from them), ``average`` the weight
-    average (:class:`WeightAverage`), which is the trained model.
+    ``model`` holds the last joint step's weights (training resumes from them), ``average`` the weight
+    average (:class:`WeightAverage`), which is the trained model, its tactile branch replaced by the
+    closing tactile phase's (``phase``: at_step, steps, seconds, weights; :func:`tactile_phase`) where
+    there is one.
     """
     state = {"format": FORMAT, "format_version": FORMAT_VERSION, "model_config": model.config.to_dict(),
              "train_config": asdict(train_config), "step": step, "train_seconds": train_seconds,
              "model": model.state_dict(), "optimizer": optimizer.state_dict(), "history": history,
              "average": average.weights, "average_updates": average.updates}
+    if phase is not None:
+        state["tactile_phase"] = phase
     with files.atomic_open(path) as handle:
         torch.save(state, handle)
     return Path(path)
@@ -262,8 +328,15 @@ def load_model(path: str | os.PathLike, device: str = "auto") -> WorldModel:
     dev = pick_device(device)
     state = read_checkpoint(path, dev)
     model = models.build(ModelConfig.from_dict(state["model_config"])).to(dev)
-    model.load_state_dict(state["average"])
+    _load_trained(model, state["average"], state.get("tactile_phase"))
     return model.eval()
+
+
+def _load_trained(model: WorldModel, average: dict[str, torch.Tensor], phase: dict | None) -> None:
+    """The trained model's weights: the average, with the tactile phase's branch where there is one."""
+    model.load_state_dict(average)
+    if phase is not None:
+        model.tactile_branch.load_state_dict(phase["weights"])
 
 
 def _train_config_from(values: dict) -> TrainConfig:
@@ -294,7 +367,7 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
     model = models.build(model_config).to(device)
     model.fit_normaliser(tactile)
     optimizer = torch.optim.Adam(model.parameters(), lr=train_config.learning_rate)
-    step, train_seconds, history, average = 0, 0.0, [], None
+    step, train_seconds, history, average, phase = 0, 0.0, [], None, None
     checkpoint = out / CHECKPOINT
     if checkpoint.exists():
         state = read_checkpoint(checkpoint, device)
@@ -310,6 +383,7 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         step, train_seconds, history = state["step"], state["train_seconds"], state["history"]
+        phase = state.get("tactile_phase")
         average = WeightAverage(model, train_config.average_decay, state["average_updates"], state["average"])
     if average is None:
         average = WeightAverage(model, train_config.average_decay)
@@ -346,14 +420,26 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
             save_checkpoint(checkpoint, model, optimizer, average, train_config, step, train_seconds, history)
             last_save = step
     bar.close()
-    if step != last_save or not checkpoint.exists():
-        save_checkpoint(checkpoint, model, optimizer, average, train_config, step, train_seconds, history)
-    result = {"variant": model_config.variant, "steps": step, "train_seconds": round(train_seconds, 3),
+    stale = phase is not None and (phase["at_step"], phase["steps"]) != (step, train_config.tactile_phase_steps)
+    if stale:
+        phase = None  # trained on an earlier camera, or for another length: it is run again
+    if step != last_save or stale or not checkpoint.exists():  # also where an interrupted tactile phase restarts
+        save_checkpoint(checkpoint, model, optimizer, average, train_config, step, train_seconds, history, phase)
+    joint_done = step >= train_config.steps or train_seconds >= budget
+    if joint_done and phase is None and model.tactile_branch is not None and train_config.tactile_phase_steps:
+        started = time.perf_counter()
+        weights = tactile_phase(model_config, average.weights, dataset, train_config, device, progress)
+        phase = {"at_step": step, "steps": train_config.tactile_phase_steps,
+                 "seconds": time.perf_counter() - started, "weights": weights}
+        save_checkpoint(checkpoint, model, optimizer, average, train_config, step, train_seconds, history, phase)
+    phase_seconds = 0.0 if phase is None else phase["seconds"]
+    result = {"variant": model_config.variant, "steps": step, "tactile_phase_steps": 0 if phase is None else phase["steps"],
+              "train_seconds": round(train_seconds + phase_seconds, 3), "tactile_phase_seconds": round(phase_seconds, 3),
               "device": str(device), "history_columns": history_columns(model_config), "seed": train_config.seed}
     if validation is not None:
         from tsnvae_lite import metrics
 
-        model.load_state_dict(average.weights)
+        _load_trained(model, average.weights, phase)
         result.update(metrics.evaluate(model.eval(), validation).summary())
         files.write_json(out / METRICS, result)
     return result
@@ -400,7 +486,9 @@ def lesson_run(config: ModelConfig, datasets, steps: int, minutes: float = 0.0, 
         digest.update(np.ascontiguousarray(array).data)
     key = digest.hexdigest()[:8]
     out = LESSONS / f"{config.variant}-sigma_x{config.sigma_x:g}-{key}"
-    result = train(config, TrainConfig(steps=steps, time_budget_s=60 * minutes, seed=seed), train_data, out,
-                   val_data, progress=progress)
+    # a short (test-mode) run gets a tactile phase no longer than itself
+    train_config = TrainConfig(steps=steps, time_budget_s=60 * minutes, seed=seed,
+                               tactile_phase_steps=min(steps, TrainConfig.tactile_phase_steps))
+    result = train(config, train_config, train_data, out, val_data, progress=progress)
     model = load_model(out)
     return model, metrics.evaluate(model, val_data), result
