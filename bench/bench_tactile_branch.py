@@ -1,10 +1,10 @@
-"""The tactile branch alone: q(z|I_z), p(I_z|z) and p(x_g|z) trained afresh on a trained model's
-frozen camera, by the terms of eq:Lz and eq:additional_kl.
+"""The tactile phase alone (``train.tactile_phase``): q(z|I_z), p(I_z|z) and p(x_g|z) trained afresh
+on a trained model's frozen camera, by the terms of eq:Lz and eq:additional_kl, for several seeds.
 
-A joint training run takes 7 to 10 minutes and its figures hang on the seed; this takes about a
+A joint training run takes 6 to 10 minutes and its figures hang on the seed; this takes about a
 minute a seed on one thread, so a change to the tactile branch can be tried over several seeds
-before a joint run. It measures the branch's ceiling with that camera, not what a joint run of
-as many steps reaches (there the camera's readings, the branch's targets, still move).
+before a joint run. Training ends with this phase, so it measures the branch a trained model would
+get from that camera, phase seed aside.
 
 Prints ``name: value unit`` lines: every quarter of the steps, E[p(x_g|z)] against the camera's
 reading of the goal images (RMS, X / Y), on the training and the validation episodes, then the
@@ -22,9 +22,6 @@ from pathlib import Path
 import torch
 
 from tsnvae_lite import data, metrics, train
-from tsnvae_lite.models.tsnvae import TactileBranch
-
-BATCH = 8  # episodes a step, as in training
 
 
 def _xg_vs_reading(model, dataset: data.Dataset) -> tuple[str, dict]:
@@ -35,30 +32,19 @@ def _xg_vs_reading(model, dataset: data.Dataset) -> tuple[str, dict]:
 
 def run_seed(run: Path, train_data: data.Dataset, val_data: data.Dataset, steps: int, seed: int) -> None:
     model = train.load_model(run, device="cpu")
-    model.requires_grad_(False)  # the camera (encoder, decoder, latent origin) stays as trained
-    torch.manual_seed(seed)
-    model.tactile_branch = TactileBranch(model.config)
-    model.fit_normaliser(train_data.tactile)
-    branch = model.tactile_branch
-    camera = model.camera_tensor(train_data.camera[:, 0])  # I_g, the first frame of each episode
-    tactile = model.tactile_tensor(train_data.tactile)
-    with torch.no_grad():
-        q_goal = model.camera_posterior_of(camera)  # q(x_g|I_g), fixed targets here
-    optimiser = torch.optim.Adam(branch.parameters(), lr=3e-4)
-    generator = torch.Generator().manual_seed(seed)
+    summary = {}
+
+    def report(step: int, trained) -> None:
+        train_text, _ = _xg_vs_reading(trained, train_data)
+        val_text, summary["val"] = _xg_vs_reading(trained, val_data)
+        print(f"seed {seed} step {step} xg_vs_reading_train: {train_text}")
+        print(f"seed {seed} step {step} xg_vs_reading_val: {val_text}")
+
     started = time.perf_counter()
-    for step in range(1, steps + 1):
-        pick = torch.randint(len(camera), (BATCH,), generator=generator)
-        terms = branch.terms(tactile[pick], camera[pick], (q_goal[0][pick], q_goal[1][pick]), model, generator)
-        optimiser.zero_grad()
-        sum(terms.values()).backward()
-        optimiser.step()
-        if step % max(1, steps // 4) == 0 or step == steps:
-            train_text, _ = _xg_vs_reading(model, train_data)
-            val_text, summary = _xg_vs_reading(model, val_data)
-            print(f"seed {seed} step {step} xg_vs_reading_train: {train_text}")
-            print(f"seed {seed} step {step} xg_vs_reading_val: {val_text}")
-    print(f"seed {seed} xg_error_val: {summary['xg_error_mm']:.3f} mm")
+    train.tactile_phase(model.config, model.state_dict(), train_data,
+                        train.TrainConfig(seed=seed, tactile_phase_steps=steps), torch.device("cpu"), progress=False,
+                        report=report, report_every=max(1, steps // 4))
+    print(f"seed {seed} xg_error_val: {summary['val']['xg_error_mm']:.3f} mm")
     print(f"seed {seed} seconds: {time.perf_counter() - started:.0f} s")
 
 

@@ -21,12 +21,12 @@ class ControlConfig:
 
     alpha: float = 1.0  # α, 1/s: proportional gain (paper: 1)
     period: float = 0.05  # Δt, s: 20 Hz control
-    tolerance: float = 5e-5  # m: stop once the latent error |x_g − x_t| is below this (kit). The controller stops as
-    #                        soon as it enters this ball, so it leaves up to this much error. 40 trials of the Table I
-    #                        ts-nvae of this commit's data (2437 steps, tactile phase, seed 0): 1e-4 m (the UR5e's
-    #                        repeatability) 0.201 mm, 5e-5 m 0.177 mm, all converged in 4.1 and 5.0 s; 3e-5 m 0.175 mm,
-    #                        39 converged; 1e-5 m left 14 of 40 unconverged (a 10-minute model): the latent's
-    #                        frame-to-frame noise at rest
+    tolerance: float = 5e-5  # m: stop once the latent error |x_g − x_t| is below this (kit). The controller stops on
+    #                        entering this ball, so it leaves up to this much error behind. 40 trials (seed 0) of the
+    #                        2437-step ts-nvae of commit a531ffe with a tactile phase (train.tactile_phase): 1e-4 m, the
+    #                        UR5e's repeatability, 0.201 mm; 5e-5 m 0.177 mm, every trial converged (4.1 and 5.0 s);
+    #                        3e-5 m 0.175 mm, 39 converged. At 1e-5 m the latent's frame-to-frame noise at rest left
+    #                        14 of 40 trials of a 10-minute model unconverged.
     max_steps: int = 200  # step limit: 10 s at 20 Hz
     max_speed: float = 0.05  # m/s: commands are scaled down to this speed
 

@@ -18,6 +18,7 @@ import os
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import torch
@@ -240,7 +241,8 @@ def step_generator(seed: int, step: int, device: torch.device, phase: int = JOIN
 
 
 def tactile_phase(model_config: ModelConfig, trained: dict[str, torch.Tensor], dataset, train_config: TrainConfig,
-                  device: torch.device, progress: bool = True) -> dict[str, torch.Tensor]:
+                  device: torch.device, progress: bool = True,
+                  report: Callable[[int, WorldModel], None] | None = None, report_every: int = 0) -> dict[str, torch.Tensor]:
     """The closing tactile phase: the branch's weights (its state dict), trained afresh on a frozen camera.
 
     After the joint steps, the tactile branch (q(z|I_z), p(I_z|z), p(x_g|z)) starts again from fresh
@@ -252,16 +254,21 @@ def tactile_phase(model_config: ModelConfig, trained: dict[str, torch.Tensor], d
     On commit a531ffe's Table I checkpoint (seed 0), E[p(x_g|z)] disagreed with the camera's reading of
     the 70 validation goal images by 0.36 / 0.19 mm (X / Y), and of the 30 training goals by 0.28 /
     0.09 mm. 3500 steps on its frozen camera (50 s, one thread), without the weight average: from fresh
-    weights 0.17 / 0.14 mm; continuing the joint steps' branch 0.27 / 0.32 mm, and further off in Y the
-    longer it ran (0.19, 0.24, 0.31, 0.38 mm after 0, 500, 1000 and 2000 steps). From fresh weights with
+    weights 0.17 / 0.14 mm; continuing the joint steps' branch 0.27 / 0.32 mm, further off in Y the
+    longer it ran (0.19, 0.21, 0.28, 0.31, 0.32 mm after 0, 500, 1000, 2000, 3500 steps). From fresh weights with
     the average: 0.165 / 0.134 mm, insertion-position error 0.175 against 0.303 mm, and 40 insertion
     trials (seed 0) 40 at 0.201 ± 0.091 against 40 at 0.244 ± 0.153 mm; a second phase seed 0.195 mm;
     2437 phase steps instead of 3500, 0.214 and 0.214 mm.
+
+    ``report(step, model)``, if given, is called every ``report_every`` steps with the model as it
+    would be trained so far (the branch's running average), for `bench/bench_tactile_branch.py`.
     """
     from tqdm.auto import tqdm
 
     from tsnvae_lite.models.tsnvae import TactileBranch
 
+    if report is not None and report_every < 1:
+        raise ValueError(f"report_every={report_every!r}: give the steps between reports, at least 1.")
     seed = train_config.seed
     model = models.build(model_config).to(device)
     model.load_state_dict(trained)
@@ -285,6 +292,11 @@ def tactile_phase(model_config: ModelConfig, trained: dict[str, torch.Tensor], d
         sum(terms.values()).backward()
         optimizer.step()
         average.update(branch)
+        if report is not None and (step + 1) % report_every == 0:
+            live = {k: v.clone() for k, v in branch.state_dict().items()}
+            branch.load_state_dict(average.weights)
+            report(step + 1, model)
+            branch.load_state_dict(live)
     return average.weights
 
 
