@@ -44,8 +44,8 @@ def test_controller_converges_on_a_synthetic_latent():
     trajectory = run(plant, AxisAlignedLatent(), goal)
     assert trajectory.converged
     assert np.linalg.norm(plant.x - goal) < ControlConfig().tolerance
-    # α = 1 at 20 Hz shrinks the error by 0.95 a step: about 110 steps from 26 mm to 0.1 mm
-    assert 100 <= len(trajectory.commands) <= 120
+    # α = 1 at 20 Hz shrinks the error by 0.95 a step: about 123 steps from 27 mm to the 0.05 mm tolerance
+    assert 115 <= len(trajectory.commands) <= 130
     assert np.isclose(trajectory.seconds, len(trajectory.commands) * 0.05)
 
 

@@ -53,7 +53,7 @@ def test_a_perfect_estimator_inserts_every_time(cell):
     report = evaluation.run_trials(Oracle(cell), evaluation.TrialConfig(trials=3, seed=1), cell, progress=False)
     summary = report["summary"]
     assert summary["trials"] == 3 and summary["successes"] == 3
-    assert summary["error_mm_mean"] < 0.15  # the stopping tolerance is 0.1 mm
+    assert summary["error_mm_mean"] < 0.1  # the stopping tolerance is 0.05 mm
     assert summary["converged"] == 3 and 0 < summary["seconds_mean"] < 10
     assert [t["stopped"] for t in report["trials"]] == ["converged"] * 3
 
