@@ -112,13 +112,13 @@
                     <geom class="gripper" name="gripper_body" type="box" pos="0 0 0.062" size="0.035 0.046 0.05"/>
                     <!-- RealSense D435i on the tool mount (90 x 25 x 25 mm). Its colour camera sits 65 mm out
                          from the flange axis and 40 mm to the plain finger's side, 95 mm down the axis, and looks at
-                         the point under the plug (42 deg from the vertical). Looking past the fingers diagonally,
-                         it sees the hub (and often its LED or label) over the whole +-25 mm workspace, and the
-                         grain of the board all the time; the gripper body stays out of its 42 deg view. -->
+                         the point under the plug (42 deg from the vertical). Looking past the fingers diagonally
+                         with a 56 deg square field (sim/camera.py says why not 42), it sees the hub over the whole
+                         +-25 mm workspace, and the grain of the board (45% of the unmasked frame or more) all the time. -->
                     <body name="wrist_camera_mount" pos="-0.0764 -0.047 0.0801">
                       <geom type="box" size="0.0125 0.045 0.0125" rgba="0.12 0.12 0.13 1"/>
                     </body>
-                    <camera name="wrist" pos="-0.065 -0.04 0.095" xyaxes="-0.524097 0.851658 0 0.633693 0.389965 -0.668102" fovy="42"/>
+                    <camera name="wrist" pos="-0.065 -0.04 0.095" xyaxes="-0.524097 0.851658 0 0.633693 0.389965 -0.668102" fovy="56"/>
                     <!-- Pad finger (+y_f side): pivots at its knuckle, the grasp sets its angle (scene.py).
                          Its frame's origin is on the gel's free surface plane; the gel centre is 33 mm below. -->
                     <body name="pad_finger" pos="0 0.003 0.112">

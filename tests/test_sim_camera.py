@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import tsnvae_lite  # noqa: F401
+from tsnvae_lite.gl import mujoco
 from tsnvae_lite.sim import Cell, CellConfig, GraspPose, indentation
 
 
@@ -64,8 +65,22 @@ def test_gel_geometry_is_consistent(cell):
     fovy = np.radians(cell.model.camera("gel").fovy[0])
     assert 2 * cell.gel_surface_distance * np.tan(fovy / 2) == pytest.approx(cell.gel_field, rel=1e-3)
     assert 2 * cell.model.geom("gel").size[1] == pytest.approx(cell.gel_thickness)
-    wrist = cell.model.camera("wrist").fovy[0]
-    assert wrist == pytest.approx(42.0)  # the D435i colour camera's vertical field of view
+
+
+def test_wrist_camera_sees_the_board_at_the_workspace_edge():
+    """At the +Y edge (+25 mm) the hub's alike ports must not fill the frame: the board's grain,
+    which does not repeat, covers at least 45% of the unmasked pixels (a 42 deg field: 35%)."""
+    cell = Cell(CellConfig())
+    mask = cell.robot_mask()
+    for _ in range(5):
+        cell.step([0.0, 0.0099], 0.5)  # 5 x 4.95 mm, just inside the 25 mm box
+    renderer = mujoco.Renderer(cell.model, 64, 64)
+    renderer.enable_segmentation_rendering()
+    renderer.update_scene(cell.data, "wrist")
+    seen = renderer.render()[..., 0][~mask]
+    renderer.close()
+    cell.close()
+    assert (seen == cell.model.geom("board").id).mean() >= 0.45
 
 
 def test_tactile_image_is_the_gelsight_model_of_the_gel_depth(cell):

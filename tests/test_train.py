@@ -289,3 +289,13 @@ def test_cpu_training_flushes_subnormal_floats_on_every_thread(tmp_path):
     finally:
         train.flush_subnormals(True)
         torch.set_num_threads(threads)
+
+
+def test_device_is_cuda_when_torch_sees_a_gpu_else_the_cpu(monkeypatch):
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert train.pick_device("auto").type == "cpu"
+    with pytest.raises(ValueError, match="sees no CUDA GPU.*--device auto or cpu"):
+        train.pick_device("cuda")
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    assert train.pick_device("auto").type == "cuda"
+    assert train.pick_device("cpu").type == "cpu"

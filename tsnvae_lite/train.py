@@ -186,9 +186,14 @@ def history_columns(config: ModelConfig) -> list[str]:
 
 
 def pick_device(name: str = "auto") -> torch.device:
+    """"auto": CUDA when torch sees a GPU, else the CPU; or the device named, if this torch can use it."""
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
+    device = torch.device(name)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device={name!r}: this torch ({torch.__version__}) sees no CUDA GPU; "
+                         f"use --device auto or cpu (the kit trains on a CPU in minutes).")
+    return device
 
 
 def check_training_arrays(config: ModelConfig, camera: np.ndarray, action: np.ndarray,

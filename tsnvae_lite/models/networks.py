@@ -19,7 +19,8 @@ on the kit's data (30 training, 70 validation episodes):
   with the grasp, and the latent read them too, until the wrist camera blanked them (sim/camera.py).
   So the world models' keypoint maps are dilated (``ModelConfig.keypoint_dilations``): three 3x3
   convolutions, dilated 1, 2 and 4, instead of two undilated ones, so that each map sees 33 px of the
-  image instead of 13, more than the 10 px or so between two of the hub's identical ports. The probe
+  image instead of 13, more than the 10 px or so between two of the hub's identical ports (at the 42 deg
+  wrist camera all the figures here were measured with; the 56 deg one of today puts them 7 px apart). The probe
   (3000 steps, batch 64, Adam at 1e-3) read the validation X to 0.68 instead of 0.88 mm. In TS-NVAE
   (2437 steps, seed 0, with the heads' linear skip below) r = 0.9983 / 0.9998, slope 0.984 / 0.995 and
   0.10 / 0.04 mm at the goal images, against 0.9920 / 0.9995, 0.935 / 0.993 and 0.26 / 0.08 mm

@@ -1,9 +1,15 @@
 """The two cameras: the wrist RGB camera and the depth camera inside the GelSight finger.
 
-Wrist camera: the RealSense D435i's colour camera has a 69 x 42 deg field of view; a square image
-keeps the vertical 42 deg. It sits on the tool mount beside the gripper and looks diagonally past
-the fingers at the point under the plug, so the hub (often its LED end or label) and the wood
-grain stay in view over the whole workspace (see assets/cell.xml for the numbers). Its frames are
+Wrist camera: on the tool mount beside the gripper, it looks diagonally past the fingers at the
+point under the plug, so the hub and the wood grain stay in view over the whole workspace (see
+assets/cell.xml for the numbers). The RealSense D435i's colour camera has a 69 x 42 deg field; a
+square crop of it would keep 42 deg, but the kit's square image spans 56 deg. At 42 deg the board
+covered only 35% of the unmasked frame at the workspace's +Y edge (49% at 56 deg), the hub's alike
+ports filled the rest, and a validation episode that went there had X misread by up to 9 mm. r along
+X on the 70 validation episodes (ts-nvae, 2437 steps): 0.9983 and 0.9967 at 42 deg for training
+seeds 0 and 1, 0.9991 and 0.9992 at 56 deg. Colouring some of the ports' tongues to tell them apart
+did not help at 56 deg (0.9993 and 0.9991) or 42 deg (0.9983): the missing board did. A wider field
+has fewer pixels a millimetre: at 66 deg (with those tongues) r fell to 0.9989. Its frames are
 blanked (black) wherever the robot itself can appear: the gripper, the fingers and the held plug
 (:func:`robot_mask`). Those pixels say nothing about where the arm is, but they change with the
 grasp (the fingers turn with it); left in, the image loss made the latent read them, and since a

@@ -180,8 +180,10 @@ class Cell:
         """(R, R) bool, the wrist camera's pixels blanked (see :func:`tsnvae_lite.sim.camera.robot_mask`), or None."""
         if not self.config.mask_robot:
             return None
-        o = self.config.grasp_offset
-        grasps = [GraspPose(x, y) for x in (-o, 0.0, o) for y in (-o, 0.0, o)]
+        # A 5 x 5 grid over the grasp range: between the corners of a 3 x 3 one, a grasp could still
+        # show a finger's edge 1 px outside it (with the 56 deg wrist camera).
+        offsets = np.linspace(-self.config.grasp_offset, self.config.grasp_offset, 5)
+        grasps = [GraspPose(float(x), float(y)) for x in offsets for y in offsets]
         try:
             return robot_mask(self.model, self.data, grasps, self.config.camera_resolution)
         finally:  # put the plug and fingers back for the grasp in use
