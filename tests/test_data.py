@@ -78,6 +78,16 @@ def _rewrite(path, **changes):
     return path
 
 
+def test_a_file_is_reused_only_for_its_own_protocol_and_scene(small, saved, monkeypatch):
+    from tsnvae_lite.sim import scene
+
+    loaded = data.load(saved)
+    assert data.same_protocol(loaded, SMALL)
+    assert not data.same_protocol(loaded, CellConfig(episodes=2, steps=3, seed=8))
+    monkeypatch.setattr(scene, "fingerprint", lambda: "another scene")  # e.g. the wrist camera widened
+    assert not data.same_protocol(loaded, SMALL)
+
+
 def test_missing_file(tmp_path):
     with pytest.raises(data.DatasetError, match="no such file"):
         data.load(tmp_path / "absent.npz")

@@ -14,7 +14,7 @@ simulator, kept so that later lessons can score a latent space or a controller:
     eval_position            (N, H+1, 2) float64        true TCP XY, m
     eval_insertion_position  (N, 2) float64             x_g, the TCP XY that puts the plug over the socket, m
     eval_grasp               (N, 3) float64             (offset_x m, offset_y m, tilt rad)
-    meta                     0-d str                    JSON: format, config, seed, versions
+    meta                     0-d str                    JSON: format, config, seed, scene (scene.fingerprint), versions
 
 Files load with ``np.load(allow_pickle=False)`` and are written atomically.
 """
@@ -103,7 +103,7 @@ def collect(config: CellConfig = CellConfig(), progress: bool = True, cell=None)
     """
     from tqdm.auto import tqdm
 
-    from tsnvae_lite.sim import Cell, GraspPose
+    from tsnvae_lite.sim import Cell, GraspPose, scene
 
     started = time.perf_counter()
     cell = cell or Cell(config)
@@ -137,6 +137,7 @@ def collect(config: CellConfig = CellConfig(), progress: bool = True, cell=None)
             bar.update(1)
     bar.close()
     meta = {"format": FORMAT, "format_version": FORMAT_VERSION, "config": config.to_dict(), "seed": config.seed,
+            "scene": scene.fingerprint(),
             "versions": _versions(), "redrawn_actions": redraws, "units": {"action": "m/s", "eval_position": "m",
             "eval_insertion_position": "m", "eval_grasp": "m, m, rad", "tactile": "uint8 RGB (GelSight model)"},
             "sensor": asdict(cell.sensor.config), "collect_seconds": round(time.perf_counter() - started, 3)}
@@ -185,6 +186,14 @@ def load(path: str | os.PathLike) -> Dataset:
         raise _fail(path, f"missing {', '.join(missing)}")
     _check_arrays(path, arrays)
     return Dataset(**{k: arrays[k] for k in TRAINING_KEYS + EVAL_KEYS}, meta=meta)
+
+
+def same_protocol(dataset: Dataset, config: CellConfig) -> bool:
+    """Whether ``dataset`` was collected with ``config`` in this kit's scene (its cameras' fingerprint);
+    if not, collect it again rather than reuse it."""
+    from tsnvae_lite.sim import scene
+
+    return dataset.meta.get("config") == config.to_dict() and dataset.meta.get("scene") == scene.fingerprint()
 
 
 def _check_arrays(path: Path, a: dict[str, np.ndarray]) -> None:

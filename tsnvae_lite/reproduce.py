@@ -87,7 +87,7 @@ def datasets(out: Path, config: ReproduceConfig, progress: bool):
                                  ("val", config.val_episodes, config.seed + 1)):
         path = out / "data" / f"{name}.npz"
         cell_config = CellConfig(episodes=episodes, seed=seed)
-        if path.exists() and data.load(path).meta.get("config") == cell_config.to_dict():
+        if path.exists() and data.same_protocol(data.load(path), cell_config):
             say(f"[data] {path}: already collected", progress)
             loaded.append(data.load(path))
             continue

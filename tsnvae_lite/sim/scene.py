@@ -9,6 +9,7 @@ a wood grain that never repeats, and the hub a printed label and one LED.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -188,6 +189,15 @@ def _add_texture(spec, name: str, image: np.ndarray, repeat=(1.0, 1.0)) -> None:
     material = spec.add_material(name=name)
     material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = name
     material.texrepeat = list(repeat)
+
+
+def fingerprint() -> str:
+    """sha256 of what the cameras see: ``assets/cell.xml`` and the generated textures. Data files
+    record it, so that a file collected in another version of the scene is not taken for this one's."""
+    digest = hashlib.sha256(SCENE_XML.read_bytes())
+    for image in (wood_texture(), hub_label_texture()):
+        digest.update(np.ascontiguousarray(image).tobytes())
+    return digest.hexdigest()
 
 
 def build_model():
