@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import tsnvae_lite  # noqa: F401
-from tsnvae_lite.gl import mujoco
+from tsnvae_lite import gl
 from tsnvae_lite.sim import Cell, CellConfig, GraspPose, indentation
 
 
@@ -74,7 +74,7 @@ def test_wrist_camera_sees_the_board_at_the_workspace_edge():
     mask = cell.robot_mask()
     for _ in range(5):
         cell.step([0.0, 0.0099], 0.5)  # 5 x 4.95 mm, just inside the 25 mm box
-    renderer = mujoco.Renderer(cell.model, 64, 64)
+    renderer = gl.renderer(cell.model, 64, 64)
     renderer.enable_segmentation_rendering()
     renderer.update_scene(cell.data, "wrist")
     seen = renderer.render()[..., 0][~mask]

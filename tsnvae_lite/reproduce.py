@@ -87,9 +87,10 @@ def datasets(out: Path, config: ReproduceConfig, progress: bool):
                                  ("val", config.val_episodes, config.seed + 1)):
         path = out / "data" / f"{name}.npz"
         cell_config = CellConfig(episodes=episodes, seed=seed)
-        if path.exists() and data.same_protocol(data.load(path), cell_config):
+        existing = data.load(path) if path.exists() else None
+        if existing is not None and data.same_protocol(existing, cell_config):
             say(f"[data] {path}: already collected", progress)
-            loaded.append(data.load(path))
+            loaded.append(existing)
             continue
         say(f"[data] collecting {episodes} episodes (seed {seed}) into {path}", progress)
         dataset = data.collect(cell_config, progress=progress)
