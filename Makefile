@@ -5,8 +5,9 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 KERNEL := tsnvae-lite
-# Notebooks run in parallel on both cores; each may take minutes in test mode.
-PYTEST_ARGS ?= -n 2 --nbmake-timeout=900
+# Notebooks run in parallel on both cores; each may take minutes in test mode. Tests of one xdist group
+# (the reproduce and study pipelines) share a worker, so they share one fast Table I.
+PYTEST_ARGS ?= -n 2 --dist loadgroup --nbmake-timeout=900
 
 .DEFAULT_GOAL := help
 .PHONY: help lab test doctor notebooks bench reproduce study

@@ -15,14 +15,14 @@ from pathlib import Path
 
 import torch
 
-from tsnvae_lite import data, evaluation, metrics, reproduce, train
+from tsnvae_lite import data, insertion_trials, latent_metrics, methods, paths, train
 
 
 def _report(name: str, model, validation: data.Dataset) -> None:
-    _figures(name, metrics.evaluate(model, validation).summary())
+    _figures(name, latent_metrics.evaluate(model, validation).summary())
     if model.config.variant == "ts-nvae":
-        trials = evaluation.run_trials(evaluation.WorldModelEstimator(model, None),
-                                       evaluation.TrialConfig(trials=40, seed=0), progress=False)["summary"]
+        trials = insertion_trials.run_trials(insertion_trials.WorldModelEstimator(model, None),
+                                       insertion_trials.TrialConfig(trials=40, seed=0), progress=False)["summary"]
         print(f"{name} inserted: {trials['successes']}/{trials['trials']} trials")
         print(f"{name} error: {trials['error_mm_mean']:.2f} ± {trials['error_mm_std']:.2f} mm")
 
@@ -37,13 +37,13 @@ def _figures(name: str, summary: dict) -> None:
 
 
 def main() -> None:
-    results = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parents[1] / "results"
+    results = Path(sys.argv[1]) if len(sys.argv) > 1 else paths.ROOT / "results"
     if not (results / "data" / "val.npz").is_file():
         print(f"average: no reproduce run in {results}; run `python -m tsnvae_lite reproduce --out {results}` first")
         return
     torch.set_num_threads(1)
     validation = data.load(results / "data" / "val.npz")
-    runs = [results / "runs" / method for method in reproduce.WORLD_MODELS]
+    runs = [results / "runs" / method for method in methods.WORLD_MODELS]
     for run in runs + sorted((results / "study" / "runs").glob("ts-nvae-seed-*")):
         if not (run / train.CHECKPOINT).exists():
             print(f"{run.name}: no checkpoint in {run}; run `python -m tsnvae_lite reproduce --out {results}` first")

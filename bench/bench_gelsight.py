@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from tsnvae_lite import gelsight
+from tsnvae_lite.sim import gelsight
 
 BATCH = 256
 REPEATS = 5

@@ -1,7 +1,7 @@
 """Speed of a training step from trained checkpoints, with subnormal floats kept and flushed.
 
 Prints ``name: value unit`` lines. Trained weights and gradients drift below float32's normal range
-(1.2e-38), where the CPU's arithmetic takes a slow path; ``train.flush_subnormals`` flushes them to zero.
+(1.2e-38), where the CPU's arithmetic takes a slow path; ``compute.flush_subnormals`` flushes them to zero.
 Reads the checkpoints of a ``reproduce`` run: ``python bench/bench_subnormals.py [RESULTS]``
 (default: the kit's ``results/``; without one it says so and measures nothing).
 Set TSNVAE_LITE_BENCH_THREADS (default 2); run it on an idle machine.
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tsnvae_lite import data, train
+from tsnvae_lite import compute, data, paths, train
 
 VARIANTS = ("ts-nvae", "nvae", "nvae-tactile", "ts-nvae-sigma1")
 
@@ -45,7 +45,7 @@ def step_ms(run: Path, dataset: data.Dataset, steps: int = 12) -> float:
 
 
 def main() -> None:
-    results = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parents[1] / "results"
+    results = Path(sys.argv[1]) if len(sys.argv) > 1 else paths.ROOT / "results"
     if not (results / "data" / "train.npz").is_file():
         print(f"subnormals: no reproduce run in {results}; run `python -m tsnvae_lite reproduce --out {results}` first")
         return
@@ -58,7 +58,7 @@ def main() -> None:
             print(f"{name}: no checkpoint in {run}; run `python -m tsnvae_lite reproduce --out {results}` first")
             continue
         for flush in (False, True):
-            train.flush_subnormals(flush)
+            compute.flush_subnormals(flush)
             label = "flushed" if flush else "kept"
             print(f"train_step_{name.replace('-', '_')}_subnormals_{label}: {step_ms(run, dataset):.0f} ms")
 

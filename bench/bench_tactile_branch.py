@@ -21,11 +21,11 @@ from pathlib import Path
 
 import torch
 
-from tsnvae_lite import data, metrics, train
+from tsnvae_lite import data, latent_metrics, paths, train
 
 
 def _xg_vs_reading(model, dataset: data.Dataset) -> tuple[str, dict]:
-    summary = metrics.evaluate(model, dataset).summary()
+    summary = latent_metrics.evaluate(model, dataset).summary()
     x, y = summary["xg_vs_reading_rmse_mm"]
     return f"{x:.3f} / {y:.3f} mm X / Y", summary
 
@@ -49,7 +49,7 @@ def run_seed(run: Path, train_data: data.Dataset, val_data: data.Dataset, steps:
 
 
 def main() -> None:
-    results = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parents[1] / "results"
+    results = Path(sys.argv[1]) if len(sys.argv) > 1 else paths.ROOT / "results"
     steps = int(sys.argv[2]) if len(sys.argv) > 2 else 3500
     seeds = [int(s) for s in sys.argv[3:]] or [0, 1, 2]
     run = results / "runs" / "ts-nvae"

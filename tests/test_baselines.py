@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from tsnvae_lite import data, gelsight
+from tsnvae_lite import data
 from tsnvae_lite.baselines import cfil
 from tsnvae_lite.baselines import tactile_pose as tp
 from tsnvae_lite.sim import Cell, CellConfig, GraspPose
@@ -167,11 +167,11 @@ def test_mounting_error_changes_the_compensated_goal(trained):
     assert np.allclose(estimator.goal(estimator.demonstration.tactile), estimator.bottleneck[:2, 3], atol=1e-9)
 
 
-def test_ncc_map_agrees_with_gelsight_match_template(trained):
+def test_match_template_is_the_argmax_of_ncc_map(trained):
     expert = cfil.load(trained["cfil-template"][0]).demonstration.tactile
     template = expert[10:40, 12:44]
     image = shifted_columns(expert, 3)
-    row, col, score = gelsight.match_template(template, image)
+    row, col, score = tp.match_template(template, image)
     scores = tp.ncc_map(template, image)
     assert np.unravel_index(np.argmax(scores), scores.shape) == (row, col) == (10, 15)
     assert scores[row, col] == pytest.approx(score)
@@ -187,9 +187,9 @@ def test_unknown_variant_names_the_valid_ones(tiny, tmp_path):
 def test_foreign_checkpoint_says_what_it_is(tmp_path):
     path = tmp_path / "checkpoint.pt"
     torch.save({"format": "tsnvae-lite/checkpoint", "format_version": 1}, path)
-    with pytest.raises(ValueError, match="not a CFIL checkpoint"):
+    with pytest.raises(ValueError, match="a 'tsnvae-lite/checkpoint' file, not a 'tsnvae-lite/cfil-checkpoint'"):
         cfil.load(tmp_path)
-    with pytest.raises(FileNotFoundError, match="cfil.train"):
+    with pytest.raises(FileNotFoundError, match="train one with `python -m tsnvae_lite train --variant"):
         cfil.load(tmp_path / "missing")
 
 

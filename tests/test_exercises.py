@@ -1,14 +1,14 @@
 import re
-from pathlib import Path
 
 import nbformat
 import numpy as np
 import pytest
 
+from tsnvae_lite import paths
 from tsnvae_lite.teaching import exercises, notebooks
 from tsnvae_lite.teaching.exercises import evaluate
 
-SOLUTIONS = sorted(Path(notebooks.ROOT, "solutions").glob("*.ipynb"))
+SOLUTIONS = sorted(paths.SOLUTIONS.glob("*.ipynb"))
 
 
 def _solution_functions() -> dict[str, object]:

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from tsnvae_lite import gelsight
-from tsnvae_lite.gelsight import SensorConfig, TactileSensor, plug_depth
+from tsnvae_lite.sim import gelsight
+from tsnvae_lite.sim.gelsight import SensorConfig, TactileSensor, plug_depth
 
 CONFIG = SensorConfig()
 QUIET = {"noise": False}

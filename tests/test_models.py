@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 import torch
 
-from tests.test_train import QUICK, synthetic_dataset
+from tests.conftest import QUICK, synthetic_dataset
 from tsnvae_lite import models, train
 from tsnvae_lite.models import DataShapeError
 from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
 from tsnvae_lite.models.networks import GaussianHead, KeypointEncoder
 from tsnvae_lite.models.transition import (acceleration_from_velocity, finite_velocity, newtonian_transition_mean,
                                            transition_mean)
-from tsnvae_lite.models.tsnvae import additional_kl
+from tsnvae_lite.models.tactile import additional_kl
 
 torch.set_default_dtype(torch.float32)
 
@@ -95,8 +95,8 @@ def test_newtonian_transition_uses_a_b_c():
 
 
 def test_variants_are_the_papers_table():
-    assert list(models.VARIANTS) == ["nvae", "nvae-trainabc", "nvae-tactile", "ts-nvae", "ts-nvae-sigma1",
-                                     "ts-nvae-noaddkl"]
+    assert list(models.VARIANTS) == ["ts-nvae", "nvae", "nvae-trainabc", "nvae-tactile", "ts-nvae-sigma1",
+                                     "ts-nvae-noaddkl"]  # Table I's order
     ts = models.variant("ts-nvae")
     assert (ts.sigma_x, ts.sigma_g, ts.dt, ts.transition, ts.additional_kl) == (1e-4, 1.5e-3, 0.5, "velocity", True)
     assert ts.internal_unit == pytest.approx(1e-2)  # cm: σ_x is 0.01 internal units

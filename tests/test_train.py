@@ -3,40 +3,13 @@
 from __future__ import annotations
 
 import json
-import os
 
 import numpy as np
 import pytest
 import torch
 
-from tsnvae_lite import cli, data, metrics, models, train
-
-MM_PER_PX = 1.5  # synthetic camera: the scene moves one pixel per 1.5 mm
-
-
-def synthetic_dataset(episodes: int = 3, steps: int = 5, seed: int = 0, tactile: str | None = "depth") -> data.Dataset:
-    """Episodes in the data files' layout: a blob that moves with the arm, and a tactile square at the grasp offset."""
-    rng = np.random.default_rng(seed)
-    offset = rng.uniform(-0.003, 0.003, size=(episodes, 2))  # grasp offset, m
-    action = rng.uniform(-0.01, 0.01, size=(episodes, steps, 2)).astype(np.float32)  # m/s
-    position = offset[:, None] + np.concatenate([np.zeros((episodes, 1, 2)), np.cumsum(action * 0.5, axis=1)], axis=1)
-    grid = np.arange(64)
-    centre = 32 + position * 1e3 / MM_PER_PX  # px
-    blob = np.exp(-((grid[None, None, None, :] - centre[..., 0, None, None]) ** 2
-                    + (grid[None, None, :, None] - centre[..., 1, None, None]) ** 2) / 40.0)
-    camera = np.repeat((blob * 255).astype(np.uint8)[..., None], 3, axis=-1)
-    depth = np.full((episodes, 64, 64), 0.025, np.float32)
-    for e, (dx, dy) in enumerate(np.round(offset * 1e3 * 3).astype(int)):  # 3 px a mm
-        depth[e, 24 + dy:40 + dy, 24 + dx:40 + dx] = 0.019
-    tactile_images = {"depth": depth, "rgb": np.repeat(((0.025 - depth) * 4e4).astype(np.uint8)[..., None], 3, -1),
-                      None: None}[tactile]
-    grasp = np.concatenate([offset, np.zeros((episodes, 1))], axis=1)
-    meta = {"format": data.FORMAT, "format_version": data.FORMAT_VERSION, "seed": seed}
-    return data.Dataset(camera, tactile_images, action, position, offset.copy(), grasp, meta)
-
-
-QUICK = dict(batch_size=2, learning_rate=1e-3, checkpoint_every=2, threads=1, device="cpu", tactile_phase_steps=3)
-
+from tests.conftest import QUICK, synthetic_dataset
+from tsnvae_lite import cli, data, models, train
 
 def _params(model: torch.nn.Module) -> dict[str, torch.Tensor]:
     return {k: v.detach().clone() for k, v in model.state_dict().items()}
@@ -57,18 +30,15 @@ def test_checkpoint_round_trip_loads_without_pickle(tmp_path):
     assert not list(tmp_path.glob("*.tmp")), "a temporary file was left behind"
 
 
-def test_a_checkpoint_from_before_the_skip_and_the_dilations_loads_as_it_was_trained(tmp_path):
-    dataset = synthetic_dataset()
-    config = models.variant("ts-nvae", linear_skip=False, keypoint_dilations=(1, 1))
-    train.train(config, train.TrainConfig(steps=2, **QUICK), dataset, tmp_path, progress=False)
+def test_a_checkpoint_with_settings_this_kit_does_not_know_fails_clearly(tmp_path):
+    train.train(models.variant("ts-nvae"), train.TrainConfig(steps=2, **QUICK), synthetic_dataset(), tmp_path,
+                progress=False)
     path = tmp_path / train.CHECKPOINT
     state = torch.load(path, weights_only=True)
-    for key in ("linear_skip", "keypoint_dilations"):  # what the kit wrote before these settings existed
-        del state["model_config"][key]
+    state["model_config"]["resnet_depth"] = 18  # written by some other version
     torch.save(state, path)
-    model = train.load_model(tmp_path, device="cpu")
-    assert model.config == config and model.camera_posterior.skip is None
-    assert model.predict_insertion(dataset.tactile).shape == (3, 2)
+    with pytest.raises(ValueError, match=r"unknown ModelConfig settings \['resnet_depth'\].*another version"):
+        train.load_model(tmp_path, device="cpu")
 
 
 def test_resumed_training_equals_one_uninterrupted_run(tmp_path):
@@ -174,37 +144,6 @@ def test_no_insertion_error_without_a_tactile_branch(tmp_path):
     assert result["xg_error_mm"] is None and len(result["r"]) == 2
 
 
-def test_fit_axes_recovers_a_known_line():
-    rng = np.random.default_rng(0)
-    position = rng.uniform(-0.02, 0.02, size=(5, 7, 2))
-    latent = np.stack([2.0 * position[..., 0] + 0.1, -position[..., 1]], axis=-1)
-    r, slope, intercept = metrics.fit_axes(latent, position)
-    assert np.allclose(r, [1.0, -1.0]) and np.allclose(slope, [2.0, -1.0]) and np.allclose(intercept, [0.1, 0.0])
-
-
-def test_insertion_error_is_measured_through_the_fitted_line():
-    position = np.linspace(-0.01, 0.01, 12).reshape(2, 3, 2)
-    evaluation = metrics.Evaluation(latent=0.5 * position + 0.2, position=position,
-                                    insertion_true=np.array([[0.001, 0.0], [0.0, 0.0]]),
-                                    insertion_latent=np.array([[0.2005 + 0.0005, 0.2], [0.2, 0.2]]),
-                                    r=[1.0, 1.0], slope=[0.5, 0.5], intercept=[0.2, 0.2])
-    assert np.allclose(evaluation.xg_errors_mm, [1.0, 0.0])  # 1 mm too far along X in the first episode
-    assert evaluation.position_rmse_mm == pytest.approx(0.0, abs=1e-9)
-
-
-def test_goal_split_separates_the_camera_from_the_tactile_branch():
-    position = np.linspace(-0.01, 0.01, 12).reshape(2, 3, 2)
-    latent = position.copy()
-    latent[0, 0, 0] += 0.0004  # the camera reads episode 0's goal image 0.4 mm too far in X
-    insertion_true = position[:, 0]
-    evaluation = metrics.Evaluation(latent=latent, position=position, insertion_true=insertion_true,
-                                    insertion_latent=latent[:, 0] + [[0.0, 0.0], [0.0, 0.001]],  # 1 mm off in Y, ep. 1
-                                    r=[1.0, 1.0], slope=[1.0, 1.0], intercept=[0.0, 0.0])
-    split = evaluation.goal_split_mm()
-    assert np.allclose(split["goal_reading"], [0.4 / np.sqrt(2), 0.0])
-    assert np.allclose(split["xg_vs_reading"], [0.0, 1.0 / np.sqrt(2)])  # the camera's 0.4 mm is shared, so not here
-
-
 def test_train_command_trains_resumes_and_measures(tmp_path, capsys):
     data.save(synthetic_dataset(), tmp_path / "train.npz")
     data.save(synthetic_dataset(4, 5, seed=1), tmp_path / "val.npz")
@@ -247,55 +186,3 @@ def test_training_never_reads_the_true_positions(tmp_path):
         assert torch.equal(value, seen[key]), key
 
 
-def test_automatic_threads_count_other_processes_not_this_one():
-    import subprocess
-    import sys
-    import threading
-
-    assert train.cpu_threads(3) == 3
-    before = train.busy_cores_of_others()
-    if before > (os.cpu_count() or 1) - 0.7:
-        pytest.skip(f"other processes keep {before:.1f} cores busy: no core is left to see one more by")
-    stop = threading.Event()
-    spinner = threading.Thread(target=lambda: [None for _ in iter(stop.is_set, True)])
-    spinner.start()  # this process busy, as a notebook is just after training a model
-    try:
-        while_we_spin = train.busy_cores_of_others()
-    finally:
-        stop.set()
-        spinner.join()
-    other = subprocess.Popen([sys.executable, "-c", "while True: pass"])
-    try:
-        while_another_spins = train.busy_cores_of_others()
-    finally:
-        other.kill()
-        other.wait()
-    assert while_we_spin < before + 0.5
-    assert while_another_spins > before + 0.5
-
-
-def test_cpu_training_flushes_subnormal_floats_on_every_thread(tmp_path):
-    if not torch.set_flush_denormal(True):
-        pytest.skip("this CPU cannot flush subnormal floats")
-    threads = torch.get_num_threads()
-    torch.set_num_threads(2)
-    train.flush_subnormals(False)
-    try:
-        subnormal = torch.full((1 << 22,), 1e-39)  # large enough to be split between the threads
-        assert bool((subnormal * 1.0 != 0).all())  # kept by every thread, and computed on the slow path
-        config = train.TrainConfig(steps=1, **{**QUICK, "threads": 2})
-        train.train(models.variant("nvae"), config, synthetic_dataset(), tmp_path / "run", progress=False)
-        assert bool((subnormal * 1.0 == 0).all())  # flushed by the worker thread as well as this one
-    finally:
-        train.flush_subnormals(True)
-        torch.set_num_threads(threads)
-
-
-def test_device_is_cuda_when_torch_sees_a_gpu_else_the_cpu(monkeypatch):
-    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
-    assert train.pick_device("auto").type == "cpu"
-    with pytest.raises(ValueError, match="sees no CUDA GPU.*--device auto or cpu"):
-        train.pick_device("cuda")
-    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
-    assert train.pick_device("auto").type == "cuda"
-    assert train.pick_device("cpu").type == "cpu"

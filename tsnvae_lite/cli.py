@@ -10,9 +10,18 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-METHODS = ("ts-nvae", "nvae", "nvae-trainabc", "nvae-tactile", "ts-nvae-sigma1", "ts-nvae-noaddkl",
-           "cfil", "cfil-template", "cfil-tactilecnn")  # evaluation.METHODS, without importing torch for --help
+from tsnvae_lite import methods, paths, settings
+
+TRAIN_MINUTES = 10.0  # the `train` command's time cap by default: the paper's 200 k steps would take a CPU a day
+
+
+def _declared(p: argparse.ArgumentParser, module: str, cls: str, name: str, flag: str, scale: float = 1.0,
+              help: str | None = None, **kwargs) -> None:
+    """An option for field ``name`` of config ``cls``: its declared default (÷ ``scale``) and comment as help."""
+    field = settings.declared(module, cls)[name]
+    default = field.default / scale if scale != 1.0 else field.default
+    kind = float if scale != 1.0 else type(field.default)
+    p.add_argument(flag, type=kind, default=kwargs.pop("default", default), help=help or field.comment, **kwargs)
 
 
 def _doctor(args: argparse.Namespace) -> int:
@@ -50,7 +59,7 @@ def _lab(args: argparse.Namespace) -> int:
     import platform
 
     command = [sys.executable, "-m", "jupyterlab", "--ServerApp.ip=127.0.0.1", f"--ServerApp.port={args.port}",
-               f"--ServerApp.root_dir={ROOT}", "--LabApp.default_url=/lab/tree/notebooks/00_start_here.ipynb"]
+               f"--ServerApp.root_dir={paths.ROOT}", "--LabApp.default_url=/lab/tree/notebooks/00_start_here.ipynb"]
     headless = not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or platform.system() == "Darwin")
     if headless or args.no_browser:  # else Python's webbrowser may start a text browser in this terminal
         command.append("--no-browser")
@@ -62,11 +71,11 @@ def _lab(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    scripts = sorted((ROOT / "bench").glob("bench_*.py"))
+    scripts = sorted(paths.BENCH.glob("bench_*.py"))
     if args.only:
         scripts = [s for s in scripts if args.only in s.stem]
     if not scripts:
-        print(f"error: no benchmark in {ROOT / 'bench'} matches {args.only!r}", file=sys.stderr)
+        print(f"error: no benchmark in {paths.BENCH} matches {args.only!r}", file=sys.stderr)
         return 2
     failed = 0
     for script in scripts:
@@ -141,11 +150,11 @@ def _view(args: argparse.Namespace) -> int:
 
 
 def _train_cfil(args: argparse.Namespace) -> int:
-    from tsnvae_lite import data, train
+    from tsnvae_lite import compute, data
     from tsnvae_lite.baselines import cfil
 
     try:
-        train.use_cpu(args.threads)
+        compute.use_cpu(args.threads)
         out = args.out or f"runs/{args.variant}"
         result = cfil.train(args.variant, data.load(args.data), out, seconds=args.minutes * 60 or 3600.0,
                             seed=args.seed, progress=not args.quiet, validation=data.load(args.val) if args.val else None)
@@ -188,14 +197,14 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from tsnvae_lite import evaluation
+    from tsnvae_lite import insertion_trials
     from tsnvae_lite.control import ControlConfig
 
     try:
-        estimator = evaluation.load_method(args.method, args.checkpoint, args.goal_data or None)
-        config = evaluation.TrialConfig(trials=args.trials, seed=args.seed, start_range=args.start_range / 1000,
+        estimator = methods.load(args.method, args.checkpoint, args.goal_data or None)
+        config = insertion_trials.TrialConfig(trials=args.trials, seed=args.seed, start_range=args.start_range / 1000,
                                         control=ControlConfig(alpha=args.alpha))
-        report = evaluation.run_trials(estimator, config, progress=not args.quiet)
+        report = insertion_trials.run_trials(estimator, config, progress=not args.quiet)
     except (ValueError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -204,22 +213,34 @@ def _evaluate(args: argparse.Namespace) -> int:
     print(f"{args.method}: {s['successes']}/{s['trials']} inserted, positioning error "
           f"{s['error_mm_mean']:.3f} ± {s['error_mm_std']:.3f} mm")
     if args.json:
-        print(f"wrote {evaluation.write(report, args.json)}")
+        print(f"wrote {insertion_trials.write(report, args.json)}")
     return 0
 
 
 def _pipeline(args: argparse.Namespace) -> int:
     """`reproduce` and `study`: a pipeline into --out that resumes, with --fast for CI; prints its tables."""
-    from tsnvae_lite import reproduce, study
+    from tsnvae_lite.experiments import reproduce, study
 
-    module = {"reproduce": reproduce, "study": study}[args.command]
-    sizes = {"config": module.fast_config()} if args.fast else {}
+    module, config = {"reproduce": (reproduce, reproduce.ReproduceConfig), "study": (study, study.StudyConfig)}[args.command]
+    sizes = {"config": config.fast()} if args.fast else {}
     try:
         text = module.run(Path(args.out), threads=args.threads, progress=not args.quiet, **sizes)
     except (ValueError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(text)
+    return 0
+
+
+def _reference(args: argparse.Namespace) -> int:
+    from tsnvae_lite.experiments import reproduce
+
+    try:
+        path = reproduce.publish(Path(args.results), paths.REFERENCE_RESULTS / "table1.md", paths.ROOT / "README.md")
+    except (ValueError, FileNotFoundError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {path} and the README's copy of the table; commit both.")
     return 0
 
 
@@ -232,8 +253,8 @@ def parser() -> argparse.ArgumentParser:
 
     p = commands.add_parser("notebooks", help="generate the student notebooks from solutions/, or check they are fresh")
     p.add_argument("action", choices=("build", "check"), help="build: write notebooks/; check: exit 1 if stale")
-    p.add_argument("--solutions", default=str(ROOT / "solutions"), help="folder of complete notebooks")
-    p.add_argument("--notebooks", default=str(ROOT / "notebooks"), help="folder of student notebooks")
+    p.add_argument("--solutions", default=str(paths.SOLUTIONS), help="folder of complete notebooks")
+    p.add_argument("--notebooks", default=str(paths.NOTEBOOKS), help="folder of student notebooks")
     p.set_defaults(run=_notebooks)
 
     p = commands.add_parser("lab", help="start JupyterLab on 127.0.0.1 with a token, at notebooks/00_start_here.ipynb")
@@ -249,11 +270,12 @@ def parser() -> argparse.ArgumentParser:
                             description="Grasp with a random pose, observe I_0 and I_z at the insertion position, then "
                                         "random-walk (uniform +-0.01 m/s at 2 Hz). Writes camera, tactile and action "
                                         "arrays plus eval_* ground truth and metadata, atomically.")
-    p.add_argument("--episodes", type=int, default=30, help="N, episodes (paper: 30)")
-    p.add_argument("--steps", type=int, default=20, help="H, transitions an episode (paper: 20)")
-    p.add_argument("--seed", type=int, default=0, help="seeds every grasp and action; same seed, same arrays")
-    p.add_argument("--resolution", type=int, default=64, choices=(64, 128, 224), help="camera image size, px")
-    p.add_argument("--period", type=float, default=0.5, help="control period while collecting, s (paper: 0.5)")
+    cell = "tsnvae_lite.sim.config", "CellConfig"
+    _declared(p, *cell, "episodes", "--episodes")
+    _declared(p, *cell, "steps", "--steps")
+    _declared(p, *cell, "seed", "--seed")
+    _declared(p, *cell, "camera_resolution", "--resolution", choices=(64, 128, 224))
+    _declared(p, *cell, "collect_period", "--period")
     p.add_argument("--out", default="data/train.npz", help="the .npz file to write")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=_collect)
@@ -280,20 +302,20 @@ def parser() -> argparse.ArgumentParser:
                                         "every 200 steps in --out, and running the same command again resumes from it. "
                                         "With --val, ends by writing OUT/metrics.json (r, slope, xg_error_mm, ...). "
                                         "The CFIL baselines (cfil, cfil-template, cfil-tactilecnn) train their CNNs for a "
-                                        "fixed number of steps (about 80 s each), --minutes only caps them.")
-    p.add_argument("--variant", default="ts-nvae", choices=METHODS, help="Table I row")
+                                        "fixed number of steps, --minutes only caps them.")
+    p.add_argument("--variant", default="ts-nvae", choices=methods.NAMES, help="Table I row")
     p.add_argument("--data", default="data/train.npz", help="training episodes (python -m tsnvae_lite collect)")
     p.add_argument("--val", default="", help="validation episodes for metrics.json (paper: 70, another seed)")
     p.add_argument("--out", default="", help="run folder for checkpoint.pt and metrics.json (default runs/VARIANT)")
-    p.add_argument("--steps", type=int, default=200_000, help="optimiser steps in all (paper: 200000)")
-    p.add_argument("--minutes", type=float, default=10.0,
-                   help="time budget of the joint steps, min, over resumed runs (0: none); the tactile phase follows")
-    p.add_argument("--tactile-phase-steps", type=int, default=3500,
-                   help="steps of the closing phase that trains the tactile branch on the frozen camera (0: none)")
-    p.add_argument("--batch", type=int, default=8, help="sequences a mini-batch (paper: 8)")
-    p.add_argument("--seed", type=int, default=0, help="seeds the weights and every draw")
-    p.add_argument("--threads", type=int, default=0, help="CPU threads for torch (0: the idle cores, 1 or 2)")
-    p.add_argument("--device", default="auto", help="auto (CUDA if available), cpu or cuda")
+    training = "tsnvae_lite.train", "TrainConfig"
+    _declared(p, *training, "steps", "--steps")
+    _declared(p, *training, "time_budget_s", "--minutes", scale=60.0, default=TRAIN_MINUTES,
+              help="min of the joint steps' wall time, summed over resumed runs (0: no limit); the tactile phase follows")
+    _declared(p, *training, "tactile_phase_steps", "--tactile-phase-steps")
+    _declared(p, *training, "batch_size", "--batch")
+    _declared(p, *training, "seed", "--seed")
+    _declared(p, *training, "threads", "--threads")
+    _declared(p, *training, "device", "--device")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=_train)
 
@@ -301,12 +323,14 @@ def parser() -> argparse.ArgumentParser:
                             description="Each trial: a fresh random grasp (±3 mm) and start, P-control u = α(x_g - x_t) "
                                         "at 20 Hz from images only, then a straight descent; contact physics decides. "
                                         "Writes every trial and a summary (trials, successes, error_mm_mean, error_mm_std).")
-    p.add_argument("--method", required=True, choices=METHODS, help="Table I row")
+    p.add_argument("--method", required=True, choices=methods.NAMES, help="Table I row")
     p.add_argument("--checkpoint", required=True, help="the run folder (or checkpoint file) of that method")
-    p.add_argument("--trials", type=int, default=40, help="trials (paper: 40 for ts-nvae and the CFILs, 10 others)")
-    p.add_argument("--seed", type=int, default=0, help="seeds the grasps and start positions")
-    p.add_argument("--alpha", type=float, default=1.0, help="α, the proportional gain, 1/s (paper: 1)")
-    p.add_argument("--start-range", type=float, default=10.0, help="starts within ± this of the insertion position, mm")
+    trials = "tsnvae_lite.insertion_trials", "TrialConfig"
+    _declared(p, *trials, "trials", "--trials")
+    _declared(p, *trials, "seed", "--seed")
+    _declared(p, "tsnvae_lite.control", "ControlConfig", "alpha", "--alpha")
+    _declared(p, *trials, "start_range", "--start-range", scale=1e-3,
+              help="mm: starts uniform in ± this of the insertion position in X and Y")
     p.add_argument("--goal-data", default="data/train.npz",
                    help="for nvae and nvae-trainabc (no tactile branch): the goal image is this file's first frame")
     p.add_argument("--json", default="", help="write the trials and the summary here")
@@ -330,9 +354,14 @@ def parser() -> argparse.ArgumentParser:
                                 description=description + " Every stage is kept in OUT; running it again resumes.")
         p.add_argument("--out", default="results", help=out_help)
         p.add_argument("--fast", action="store_true", help=fast_help)
-        p.add_argument("--threads", type=int, default=0, help="CPU threads for torch (0: the idle cores)")
+        _declared(p, "tsnvae_lite.train", "TrainConfig", "threads", "--threads")
         p.add_argument("--quiet", action="store_true", help="no progress bars")
         p.set_defaults(run=_pipeline)
+    p = commands.add_parser("reference", help="make a finished reproduce folder's Table I the kit's reference",
+                            description="Writes docs/results/table1.md (the table, the command, the machine, the date) "
+                                        "and the README's copy of the table.")
+    p.add_argument("results", nargs="?", default="results", help="a finished `reproduce` folder")
+    p.set_defaults(run=_reference)
     return top
 
 

@@ -21,12 +21,7 @@ class ControlConfig:
 
     alpha: float = 1.0  # α, 1/s: proportional gain (paper: 1)
     period: float = 0.05  # Δt, s: 20 Hz control
-    tolerance: float = 5e-5  # m: stop once the latent error |x_g − x_t| is below this (kit). The controller stops on
-    #                        entering this ball, so it leaves up to this much error behind. 40 trials (seed 0) of the
-    #                        2437-step ts-nvae of commit a531ffe with a tactile phase (train.tactile_phase): 1e-4 m, the
-    #                        UR5e's repeatability, 0.201 mm; 5e-5 m 0.177 mm, every trial converged (4.1 and 5.0 s);
-    #                        3e-5 m 0.175 mm, 39 converged. At 1e-5 m the latent's frame-to-frame noise at rest left
-    #                        14 of 40 trials of a 10-minute model unconverged.
+    tolerance: float = 5e-5  # m: stop once the latent error |x_g − x_t| is below this (kit; docs/experiments.md#tolerance)
     max_steps: int = 200  # step limit: 10 s at 20 Hz
     max_speed: float = 0.05  # m/s: commands are scaled down to this speed
 

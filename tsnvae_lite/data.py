@@ -4,19 +4,9 @@ An episode: grasp the plug with a random pose, pull it out upward (the arm start
 insertion position for that grasp, the plug just above the socket), observe the camera image I_0
 and the tactile image I_z there, then random-walk above the hub with actions uniform in
 ±0.01 m/s in X and Y at 2 Hz for 20 steps. The paper collected 30 such episodes (600 transitions).
-
-File keys. TS-NVAE trains on the first three only; the ``eval_`` keys are ground truth from the
-simulator, kept so that later lessons can score a latent space or a controller:
-
-    camera                   (N, H+1, R, R, 3) uint8   I_0 ... I_H, the wrist camera
-    tactile                  (N, T, T, 3) uint8         I_z, one per episode: the GelSight finger's image
-    action                   (N, H, 2) float32          u_t, m/s in X and Y
-    eval_position            (N, H+1, 2) float64        true TCP XY, m
-    eval_insertion_position  (N, 2) float64             x_g, the TCP XY that puts the plug over the socket, m
-    eval_grasp               (N, 3) float64             (offset_x m, offset_y m, tilt rad)
-    meta                     0-d str                    JSON: format, config, seed, scene (scene.fingerprint), versions
-
-Files load with ``np.load(allow_pickle=False)`` and are written atomically.
+TS-NVAE trains on the camera, tactile and action arrays only; the ``eval_`` arrays are the
+simulator's ground truth, for scoring a latent space or a controller afterwards (:class:`Dataset`
+lists the keys). Files load with ``np.load(allow_pickle=False)`` and are written atomically.
 """
 
 from __future__ import annotations
@@ -54,7 +44,16 @@ def random_action(rng: np.random.Generator, action_range: float) -> np.ndarray:
 
 @dataclass
 class Dataset:
-    """A loaded (or freshly collected) data file. See the module docstring for the keys."""
+    """A loaded (or freshly collected) data file. Its keys:
+
+    camera                   (N, H+1, R, R, 3) uint8   I_0 ... I_H, the wrist camera
+    tactile                  (N, T, T, 3) uint8         I_z, one per episode: the GelSight finger's image
+    action                   (N, H, 2) float32          u_t, m/s in X and Y
+    eval_position            (N, H+1, 2) float64        true TCP XY, m
+    eval_insertion_position  (N, 2) float64             x_g, the TCP XY that puts the plug over the socket, m
+    eval_grasp               (N, 3) float64             (offset_x m, offset_y m, tilt rad)
+    meta                     0-d str                    JSON: format, config, seed, scene (scene.fingerprint), versions
+    """
 
     camera: np.ndarray
     tactile: np.ndarray

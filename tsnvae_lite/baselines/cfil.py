@@ -3,62 +3,32 @@
     from tsnvae_lite.baselines import cfil
     result = cfil.train("cfil-template", dataset, "runs/cfil-template", validation=val)
     estimator = cfil.load("runs/cfil-template")      # .position(camera) and .goal(tactile), metres
-    control.run(cell, estimator, cell.tactile_image()); cell.insert()
 
-**cfil** (coarse-to-fine imitation learning, Johns 2021). A CNN regresses the bottleneck pose
-relative to the current pose from the wrist-camera image. It trains self-supervised on the
-random-walk data, each image labelled by the robot's own pose (``eval_position``: the arm's
-forward kinematics, which CFIL may use; the world models never see it). The bottleneck is the end of
-one expert demonstration made with the expert grasp ``GraspPose(0, 0)`` at its insertion position,
-where the expert's tactile image mT_o^EX is also recorded. As an Estimator, ``position(camera)`` is
-the robot pose the CNN reads (bottleneck minus the regressed relative move, so that goal minus
-position *is* the regressed move) and ``goal(tactile)`` the bottleneck bT_g^CF: no grasp
-compensation, the tactile image is ignored. The evaluation re-queries the CNN each control step
-(closed-loop coarse stage, the strongest version of it); ``cell.insert()``'s straight descent is the
-fine stage, the demonstration's own motion.
-
-**cfil-template** and **cfil-tactilecnn** add the paper's compensation on the same coarse network:
-
-    bT_o = bT_g^CF  gT_m  mT_o^EX                    (eq:calc_bTo)
-    bT_g = bT_o  (mT_o)^-1  (gT_m)^-1                (eq:coordinate_transformation)
-
-with mT_o (and mT_o^EX, by the same estimator on the expert's image) from template matching or from
-a tactile CNN (:mod:`tsnvae_lite.baselines.tactile_pose`). The paper's three reasons why this loses
-accuracy are each present, and ``metrics.json`` measures each:
-
-1. the tactile CNN's labels carry an annotator's error (``annotation_sigma_mm``, seeded);
-2. gT_m comes from the CAD, and the sensor is mounted slightly otherwise (:class:`MountingError`);
-3. mT_o is a displacement in the sensor plane only, so the grasp's closing-axis offset (world X),
-   which the gel sees only as a tilt of the plug out of its plane, stays uncompensated.
-
-Measured (trained on data/train.npz with the defaults, seed 0, one CPU thread on a shared 2-core
-machine, 75-82 s a variant; measured on data/val.npz): coarse RMSE X 1.01, Y 0.28 mm over all frames,
-0.50 / 0.21 mm within 5 mm of the bottleneck; mT_o error (x_m, y_m) 0.05 / 0.11 mm by template
-matching, 0.49 / 0.20 mm by the tactile CNN (0.34 / 0.10 mm with exact labels); goal RMSE X stays
-1.67 mm for every variant (the uncompensated closing-axis offset), Y 1.76 -> 0.05 (template) and
-0.50 mm (tactile CNN). Over 40 closed-loop trials (±3 mm grasps, starts within ±5 mm): cfil 4/40,
-cfil-template 9/40, cfil-tactilecnn 10/40 inserted.
-
-Checkpoints hold tensors, numbers and strings only (``torch.load(weights_only=True)``) and are
-written atomically.
+**cfil** (coarse-to-fine imitation learning, Johns 2021): a CNN regresses the bottleneck pose
+relative to the current pose from the wrist-camera image, trained self-supervised on the random-walk
+data. **cfil-template** and **cfil-tactilecnn** add the paper's compensation on the same network,
+eq:calc_bTo and eq:coordinate_transformation, with the plug's pose on the gel mT_o from template
+matching or a tactile CNN (:mod:`tsnvae_lite.baselines.tactile_pose`); :class:`CFILEstimator` says
+how, and where each loses accuracy. Checkpoints load with ``torch.load(weights_only=True)``.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
 
-from tsnvae_lite import files
+from tsnvae_lite import checkpoints, files, methods, settings
 from tsnvae_lite.baselines import compensation
 from tsnvae_lite.baselines import tactile_pose as tp
+from tsnvae_lite.checkpoints import CHECKPOINT
+from tsnvae_lite.models.networks import MLP, KeypointEncoder, in_chunks
 
-VARIANTS = ("cfil", "cfil-template", "cfil-tactilecnn")
-CHECKPOINT = "checkpoint.pt"
+VARIANTS = methods.CFIL_METHODS
 METRICS = "metrics.json"
 FORMAT = "tsnvae-lite/cfil-checkpoint"
 FORMAT_VERSION = 1
@@ -67,9 +37,7 @@ NEAR_BOTTLENECK = 0.005  # m: the coarse error is also reported for frames this 
 
 
 def check_variant(variant: str) -> str:
-    if variant not in VARIANTS:
-        raise ValueError(f"unknown CFIL variant {variant!r}; the variants are {', '.join(VARIANTS)}.")
-    return variant
+    return methods.get(variant, methods.CFIL).name
 
 
 @dataclass(frozen=True)
@@ -90,9 +58,7 @@ class MountingError:
 
     rotation_sigma_deg: float = 2.0  # deg, per axis of the sensor frame
     translation_sigma_mm: float = 0.5  # mm, per axis (cancels, see above; kept so that it is shown to)
-    seed: int = 2022  # the robot's: one fixed draw. With the defaults it turns the sensor by 5.35, -1.69 and
-    #                   4.16 deg about x_m, y_m, z_m and shifts it by (-0.76, 0.20, -0.05) mm; the -1.69 deg about
-    #                   y_m is what leaks a world-Y correction into X (3 mm -> 0.09 mm)
+    seed: int = 2022  # the robot's: one fixed draw (its turn about y_m leaks a world-Y correction into X)
 
     def transform(self) -> np.ndarray:
         """δT (4x4, m): the draw."""
@@ -146,12 +112,8 @@ class CFILConfig:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, values: dict) -> "CFILConfig":
-        values = dict(values)
-        values["template"] = tp.TemplateConfig(**values.get("template", {}))
-        values["mounting"] = MountingError(**values.get("mounting", {}))
-        known = {f.name for f in fields(cls)}
-        return cls(**{k: v for k, v in values.items() if k in known})
+    def from_dict(cls, values: dict, source: str = "CFIL settings") -> "CFILConfig":
+        return settings.from_dict(cls, values, source)
 
 
 # ---------------------------------------------------------------- the expert demonstration
@@ -190,8 +152,7 @@ def _cell_config_of(dataset):
     from tsnvae_lite.sim import CellConfig
 
     saved = (getattr(dataset, "meta", None) or {}).get("config") or {}
-    known = {f.name for f in fields(CellConfig)}
-    return CellConfig(**{k: v for k, v in saved.items() if k in known})
+    return settings.from_dict(CellConfig, saved, "the data file's cell settings")
 
 
 # ---------------------------------------------------------------- networks
@@ -205,8 +166,6 @@ class CoarseNet(nn.Module):
 
     def __init__(self, keypoints: int = 16, hidden: int = 64):
         super().__init__()
-        from tsnvae_lite.models.networks import MLP, KeypointEncoder
-
         self.encoder = KeypointEncoder(3, CAMERA_SHAPE[0], keypoints=keypoints)
         self.head = MLP(self.encoder.features, 2, hidden, 2)
 
@@ -218,16 +177,32 @@ def _cosine(lr: float, step: int, steps: int) -> float:
     return lr * 0.5 * (1 + np.cos(np.pi * step / max(steps, 1)))
 
 
-def _predict(net: nn.Module, images: np.ndarray, chunk: int = 256) -> np.ndarray:
-    with torch.no_grad():
-        flat = np.asarray(images).reshape(-1, *np.asarray(images).shape[-3:])
-        return torch.cat([net(tp.to_tensor(flat[i:i + chunk])) for i in range(0, len(flat), chunk)]).numpy()
+def _predict(net: nn.Module, images: np.ndarray) -> np.ndarray:
+    return in_chunks(lambda chunk: net(tp.to_tensor(chunk)), images).numpy()
 
 
 # ---------------------------------------------------------------- the estimator
 
 class CFILEstimator:
-    """A trained CFIL variant as the controller's Estimator: ``position(camera)``, ``goal(tactile)``, metres."""
+    """A trained CFIL variant as the controller's Estimator: ``position(camera)``, ``goal(tactile)``, metres.
+
+    The CNN trains on images labelled by the robot's own pose (``eval_position``: the arm's forward
+    kinematics, which CFIL may use; the world models never see it). The bottleneck is the end of one
+    expert demonstration with the expert grasp ``GraspPose(0, 0)``, where the expert's tactile image
+    mT_o^EX is also recorded. ``position(camera)`` is the bottleneck minus the regressed relative move,
+    so goal minus position *is* that move; naive CFIL's ``goal`` is the bottleneck bT_g^CF, blind to
+    the grasp. The trials re-query the CNN each control step (a closed-loop coarse stage, its strongest
+    form); ``cell.insert()``'s straight descent is the fine stage. The compensated variants compute
+
+        bT_o = bT_g^CF  gT_m  mT_o^EX                    (eq:calc_bTo)
+        bT_g = bT_o  (mT_o)^-1  (gT_m)^-1                (eq:coordinate_transformation)
+
+    and lose accuracy for the paper's three reasons, each present here and measured by :func:`evaluate`:
+    the tactile CNN's labels carry an annotator's error (``annotation_sigma_mm``); gT_m comes from the
+    CAD while the sensor is mounted slightly otherwise (:class:`MountingError`); and mT_o is a
+    displacement in the sensor plane only, so the closing-axis offset (world X), which the gel sees
+    only as a tilt of the plug, stays uncompensated.
+    """
 
     def __init__(self, variant: str, config: CFILConfig, coarse: CoarseNet, demonstration: Demonstration,
                  tactile_net: tp.TactilePoseNet | None = None, tactile_scale_mm: float = 1.0):
@@ -402,8 +377,7 @@ def train(variant: str, dataset, out: str | Path, seconds: float = 120.0, seed: 
               "bottleneck_mm": [round(float(v) * 1000, 3) for v in demo.bottleneck[:2, 3]],
               "mounting_error": config.mounting_error}
     out.mkdir(parents=True, exist_ok=True)
-    with files.atomic_open(out / CHECKPOINT) as handle:
-        torch.save(_state(variant, config, seed, estimator, {"result": dict(result)}), handle)
+    checkpoints.write(out / CHECKPOINT, _state(variant, config, seed, estimator, {"result": dict(result)}))
     if validation is not None:
         result.update(evaluate(estimator, validation))
         files.write_json(out / METRICS, result)
@@ -415,28 +389,16 @@ def train(variant: str, dataset, out: str | Path, seconds: float = 120.0, seed: 
 # ---------------------------------------------------------------- loading
 
 def read_checkpoint(path: str | Path) -> dict:
-    """A CFIL checkpoint's contents, loaded without pickle, with its format checked."""
-    path = Path(path)
-    if path.is_dir():
-        path = path / CHECKPOINT
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no CFIL checkpoint there; train one with cfil.train(variant, dataset, out).")
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    if not isinstance(state, dict) or state.get("format") != FORMAT:
-        found = state.get("format") if isinstance(state, dict) else type(state).__name__
-        raise ValueError(f"{path}: not a CFIL checkpoint (format {found!r}, expected {FORMAT!r}); "
-                         f"world-model checkpoints load with tsnvae_lite.train.load_model, CFIL ones come from cfil.train.")
-    if state.get("format_version") != FORMAT_VERSION:
-        raise ValueError(f"{path}: CFIL checkpoint version {state.get('format_version')!r}, this kit reads "
-                         f"{FORMAT_VERSION}; train it again.")
-    return state
+    """A CFIL checkpoint's contents (a file or a run folder), loaded without pickle, its format checked."""
+    return checkpoints.read(path, FORMAT, FORMAT_VERSION,
+                            fix="train one with `python -m tsnvae_lite train --variant cfil-template --out FOLDER`")
 
 
 def load(path: str | Path) -> CFILEstimator:
     """The estimator of a CFIL checkpoint (or of a folder holding OUT/checkpoint.pt)."""
     state = read_checkpoint(path)
     variant = check_variant(state["variant"])
-    config = CFILConfig.from_dict(state["config"])
+    config = CFILConfig.from_dict(state["config"], f"{checkpoints.locate(path)}: CFIL settings")
     coarse = CoarseNet(config.coarse_keypoints, config.coarse_hidden)
     coarse.load_state_dict(state["coarse"])
     tactile_net = None
@@ -445,6 +407,11 @@ def load(path: str | Path) -> CFILEstimator:
         tactile_net.load_state_dict(state["tactile"])
     demo = Demonstration(state["bottleneck"].numpy(), state["expert_tactile"].numpy(), state["background"].numpy())
     return CFILEstimator(variant, config, coarse, demo, tactile_net, state["tactile_scale_mm"])
+
+
+def estimator(checkpoint: str | Path, goal_data=None) -> CFILEstimator:
+    """The estimator of a CFIL run (:data:`tsnvae_lite.methods.LOADERS`); CFIL needs no goal image."""
+    return load(checkpoint)
 
 
 # ---------------------------------------------------------------- measuring

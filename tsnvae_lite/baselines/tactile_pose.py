@@ -1,23 +1,15 @@
 """Where the plug sits on the gel, mT_o: the two sensor-pose estimators CFIL's compensation needs.
 
-The paper adds grasp compensation to CFIL by eq:coordinate_transformation,
-bT_g = bT_o (mT_o)^-1 (gT_m)^-1, with mT_o, "the current plug pose relative to the tactile sensor
-origin", from one of two estimators:
-
-* ``CFIL+Template``: template matching of a patch of the expert's tactile image inside the current
-  one (li2014localization); the pixel shift becomes millimetres by the "CAD" scale of the sensor,
-  24 mm over 64 px (:data:`MM_PER_PX`).
-* ``CFIL+TactileCNN``: a CNN that regresses the plug's in-plane pose from the tactile image,
-  trained supervised on labels a person annotated (:func:`annotate` adds their error).
-
-Both give a displacement in the sensor plane only (the paper: li2014localization assumes no
-displacement out of the sensor surface), so the closing-axis offset of the grasp, which the gel sees
-only as a tilt of the plug out of its plane, is not measured and not compensated.
+eq:coordinate_transformation needs mT_o, "the current plug pose relative to the tactile sensor
+origin", from one of two estimators: ``CFIL+Template``, template matching of a patch of the expert's
+tactile image in the current one (li2014localization; pixels become mm by the "CAD" scale,
+:data:`MM_PER_PX`), or ``CFIL+TactileCNN``, a CNN regressing the plug's in-plane pose, trained on
+labels a person annotated (:func:`annotate` adds their error). Both give a displacement in the sensor
+plane only, so the grasp's closing-axis offset, which the gel sees only as a tilt, is not compensated.
 
 The sensor frame m (:func:`sensor_in_gripper`): origin where the gel camera's optical axis meets the
-gel's free surface, x_m along the image columns (mX), y_m along the image rows (mY), z_m into the
-gel towards the plug. In this cell x_m is world +Y (across the finger) and y_m world -Z; an image
-column to the right is the plug 0.375 mm further along world +Y in the hand (tests check it).
+gel's free surface, x_m along the image columns, y_m along the rows, z_m into the gel. In this cell
+x_m is world +Y and y_m world -Z; a column to the right is the plug 0.375 mm further along world +Y.
 """
 
 from __future__ import annotations
@@ -125,14 +117,20 @@ def annotate(true_mm: np.ndarray, sigma_mm: float = ANNOTATION_SIGMA_MM, seed: i
 def ncc_map(template: np.ndarray, image: np.ndarray) -> np.ndarray:
     """Normalised cross-correlation of ``template`` (h, w, C) at every placement in ``image`` (H, W, C).
 
-    (H-h+1, W-w+1) scores in [-1, 1], the same as :func:`tsnvae_lite.gelsight.match_template` computes
-    (whose argmax it shares), kept whole here for the sub-pixel peak.
+    (H-h+1, W-w+1) scores in [-1, 1]; 1 is identical up to brightness and contrast.
     """
     windows = np.lib.stride_tricks.sliding_window_view(image.astype(float), template.shape)[..., 0, :, :, :]
     reference = template.astype(float)
     reference = (reference - reference.mean()) / max(reference.std(), 1e-12)
     centred = windows - windows.mean(axis=(-3, -2, -1), keepdims=True)
     return (centred * reference).mean(axis=(-3, -2, -1)) / np.maximum(centred.std(axis=(-3, -2, -1)), 1e-12)
+
+
+def match_template(template: np.ndarray, image: np.ndarray) -> tuple[int, int, float]:
+    """Best placement of ``template`` in ``image`` by :func:`ncc_map`: (row, column) of its top-left corner, and the score."""
+    score = ncc_map(template, image)
+    row, col = np.unravel_index(int(np.argmax(score)), score.shape)
+    return int(row), int(col), float(score[row, col])
 
 
 def subpixel_peak(score: np.ndarray) -> tuple[float, float, float]:
@@ -154,7 +152,7 @@ class TemplateConfig:
     """How the template is cut from the expert's tactile image and matched."""
 
     size: int = 40  # px, square template cut from the centre of the expert's print (a 12 px margin: ±4.5 mm of shift)
-    subtract_background: bool = False  # match (image - no-contact frame); off: on the 30 training images it was worse (0.08 vs 0.05 mm)
+    subtract_background: bool = False  # match (image - no-contact frame); off: worse on the training images (docs/experiments.md#tactile-cnn)
     subpixel: bool = True  # refine the NCC peak by a parabola (else whole pixels, 0.375 mm steps)
 
     def __post_init__(self) -> None:
@@ -190,11 +188,11 @@ class TemplateMatcher:
 
     def match(self, tactile_image: np.ndarray) -> tuple[float, float, float]:
         """(row, column) of the template's corner in ``tactile_image``, px (sub-pixel), and the NCC score."""
-        score = ncc_map(self.template, self._prepared(check_image(tactile_image)))
+        image = self._prepared(check_image(tactile_image))
         if self.config.subpixel:
-            return subpixel_peak(score)
-        row, col = np.unravel_index(int(np.argmax(score)), score.shape)
-        return float(row), float(col), float(score[row, col])
+            return subpixel_peak(ncc_map(self.template, image))
+        row, col, score = match_template(self.template, image)
+        return float(row), float(col), score
 
     def expert_pose_mm(self) -> np.ndarray:
         """mT_o^EX's in-plane part: the template's centre in the expert image, mm from the image centre (x_m, y_m)."""
@@ -221,11 +219,8 @@ class TactilePoseNet(nn.Module):
     """Tactile image (B, 3, 64, 64) in [0, 1] -> the plug's in-plane pose (x_m, y_m), in units of ``scale_mm``.
 
     A spatial soft-argmax encoder (:class:`~tsnvae_lite.models.networks.KeypointEncoder`) and an MLP:
-    the print's position is what is asked, and keypoints move linearly with it. Measured on the kit's
-    data (30 labelled training images, 70 validation grasps, x_m / y_m RMSE): 0.46 / 0.16 mm with the
-    1 px annotation error, 0.35 / 0.10 mm with exact labels; a ridge read-out of 4 x 4 block means
-    with its penalty picked by leave-one-out did 0.31 / 0.22 mm on the same noisy labels, so a better
-    shallow regressor exists (not adopted here: it is not the paper's CNN).
+    the print's position is what is asked, and keypoints move linearly with it. A better shallow
+    regressor may exist; this is the paper's kind of model (docs/experiments.md#tactile-cnn).
     """
 
     def __init__(self, keypoints: int = 8, width: int = 16, hidden: int = 32):

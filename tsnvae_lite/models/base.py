@@ -13,9 +13,8 @@ from torch import nn
 
 from tsnvae_lite.models.config import ModelConfig
 from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
-from tsnvae_lite.models.networks import ConvDecoder, GaussianHead, KeypointEncoder
-
-EVAL_CHUNK = 256  # images an encoder call at evaluation time
+from tsnvae_lite.models.networks import ConvDecoder, GaussianHead, KeypointEncoder, in_chunks
+from tsnvae_lite.models.tactile import TactileBranch
 
 
 @dataclass
@@ -54,18 +53,12 @@ class WorldModel(nn.Module):
                                              linear_skip=config.linear_skip)
         self.camera_decoder = ConvDecoder(d, 3, config.camera_size)  # p(I|x), shared by I_t and I_g (eq:Lz)
         # The latent's origin, a parameter of its own: q(x|I) adds it, p(I|x) subtracts it. L_x ties only
-        # differences of latents to the actions, so a shift of encoder and decoder together changes no term
-        # but eq:additional_kl (NVAE: the N(0, 1) KL), the only one that places the origin. Left to the head's
-        # bias and the decoder's first layer, the shift must be relearnt by both at once under the image
-        # terms' gradient noise: after 7 minutes the training goals still sat 3.1 / 3.8 mm (X / Y) from the
-        # origin, and eq:additional_kl's pull to N(0, σ_g²) shrank E[p(x_g|z)] towards that off-centre point.
-        # With this parameter, same data and steps: 0.2 / 0.8 mm, and 25 of 40 insertion trials instead of 18
-        # (0.93 against 1.29 mm). Same model, same optimum; a better-conditioned path to it.
+        # differences of latents to the actions, so only eq:additional_kl (NVAE: the N(0, 1) KL) places the
+        # origin; left to the head's bias and the decoder's first layer together, it moved far more slowly
+        # (docs/experiments.md#latent-origin). Same model, same optimum; a better-conditioned path to it.
         self.latent_origin = nn.Parameter(torch.zeros(d))
         self.tactile_branch = None
         if config.tactile:
-            from tsnvae_lite.models.tsnvae import TactileBranch
-
             self.tactile_branch = TactileBranch(config)
         # The nearest gel depth of the training set (m): fitted by fit_normaliser, saved with the weights.
         self.register_buffer("tactile_depth_near", torch.tensor(0.0, dtype=torch.float64))
@@ -174,7 +167,7 @@ class WorldModel(nn.Module):
             raise DataShapeError(f"variant {self.config.variant!r} trains a tactile branch, but the batch has no "
                                  f"tactile images; pass the data file's 'tactile' array.")
         q_goal = (posterior[0][:, 0], posterior[1][:, 0])  # q(x_g|I_g): I_0 is I_g ("Data collection")
-        return self.tactile_branch.terms(batch.tactile, batch.camera[:, 0], q_goal, self, generator)
+        return self.tactile_branch.terms(batch.tactile, batch.camera[:, 0], q_goal, self.camera_nll, generator)
 
     def loss(self, batch: Batch, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """The objective to minimise (nats a sequence) and its terms; subclasses implement it."""
@@ -185,10 +178,8 @@ class WorldModel(nn.Module):
     def encode(self, camera: np.ndarray) -> np.ndarray:
         """E[q(x|I)] of camera images (..., S, S, 3) uint8, in metres (..., D); the true positions are never used."""
         camera = np.asarray(camera)
-        flat = camera.reshape(-1, *camera.shape[-3:])
-        means = [self.camera_posterior_of(self.camera_tensor(flat[i:i + EVAL_CHUNK]))[0]
-                 for i in range(0, len(flat), EVAL_CHUNK)]
-        return self.to_metres(torch.cat(means).double().cpu().numpy()).reshape(*camera.shape[:-3], -1)
+        means = in_chunks(lambda images: self.camera_posterior_of(self.camera_tensor(images))[0], camera)
+        return self.to_metres(means.double().cpu().numpy()).reshape(*camera.shape[:-3], -1)
 
     @torch.no_grad()
     def predict_insertion(self, tactile: np.ndarray) -> np.ndarray:

@@ -1,17 +1,16 @@
-"""The world models' settings, and the six variants of the paper's Table I by name.
+"""The world models' settings, and the six world models of the paper's Table I by name.
 
 Defaults are the paper's values ("Induce domain knowledge", "Training"); what the paper does not
-say is marked "kit". One kit choice was measured: σ_I, the image likelihood's standard deviation.
-Summed over 64x64x3 pixels, σ_I = 0.1 makes the image term outweigh the transition KL by 100 to 1,
-and after 150 s of training (1 CPU thread) the latent's correlation with the true position on
-validation episodes was r = 0.69 / 0.998 (X / Y) with a slope of 0.23 along X; σ_I = 1 lets the
-transition prior shape the latent: r = 0.982 / 0.999, slopes 0.96 / 1.01, on the same budget. Lengths are in metres and times in seconds at this boundary; see
-:attr:`ModelConfig.internal_unit` for the unit the arithmetic runs in.
+say is marked "kit", and each kit choice that was measured has an entry in docs/experiments.md.
+Lengths are in metres and times in seconds at this boundary; the arithmetic runs in
+:attr:`ModelConfig.internal_unit`.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, replace
+
+from tsnvae_lite import methods, settings
 
 TRANSITIONS = ("velocity", "newtonian")
 
@@ -34,11 +33,11 @@ class ModelConfig:
     hidden: int = 16  # units in each of the 2 hidden LeakyReLU layers of every MLP (paper)
     keypoint_dilations: tuple[int, ...] = (1, 2, 4)  # kit: the camera encoder's 3x3 convolutions (networks.KeypointEncoder)
     linear_skip: bool = True  # kit: every Gaussian head's mean adds a linear map of its input (networks.GaussianHead)
-    sigma_image: float = 1.0  # kit: σ_I of the Gaussian p(I|x) over pixel values in [0, 1] (see below)
+    sigma_image: float = 1.0  # kit: σ_I of the Gaussian p(I|x) over pixel values in [0, 1] (docs/experiments.md#sigma-image)
     sigma_tactile: float = 1.0  # kit: σ of the Gaussian p(I_z|z) over normalised tactile values
     decoded_frames: int = 4  # kit: transitions a sequence whose image term is computed each step (0 = all H);
     #                          a uniform random subset, rescaled by H/k: the same objective in expectation, 1/5 of the decoder's cost
-    camera_size: int = 64  # px, square camera image (the paper feeds 224 px to a ResNet18; see networks.py)
+    camera_size: int = 64  # px, square camera image (the paper feeds 224 px to a ResNet18; docs/experiments.md#camera-encoder)
     tactile_size: int = 64  # px, square tactile image (paper: 64)
     tactile_channels: int = 1  # 1: raw gel depth, float metres; 3: RGB tactile image, uint8
     tactile_depth_window: float = 0.01  # m: depths this far beyond the nearest gel point read as "no contact"
@@ -68,19 +67,12 @@ class ModelConfig:
     def internal_unit(self) -> float:
         """Metres per internal latent unit: where the arithmetic is well-conditioned.
 
-        A latent in metres next to σ_x = 1e-4 m puts 1/σ_x² = 1e8 in every transition KL, and asks
-        the encoder's last layer for outputs of 1e-2 resolved to 1e-4. Every term of the objective is
-        a KL or a likelihood of images, and a KL between Gaussians is unchanged when all its means and
-        standard deviations are scaled alike, so the models compute in a unit of ``internal_unit``
-        metres: latents, σ_x, σ_g and actions are divided by it on the way in, latents multiplied by
-        it on the way out. Same model, same optimum; only the numbers the optimiser sees change.
-        Which unit: Adam moves every weight by about its learning rate (3e-4) a step, so the latent's
-        range should be O(1) internal units for the encoder to span it in a few thousand steps, while
-        σ_x must stay far from float32's resolution. Automatic choice: 100 σ_x, at most 1 m, so σ_x is
-        0.01 internal units. For TS-NVAE that is 1 cm: the ±25 mm workspace is ±2.5, σ_x 0.01 and
-        σ_g 0.15; the σ = 1 m baselines compute in metres. Measured on the kit's data (150 s of
-        training, 1 CPU thread): in mm the latent's origin moved so slowly that the insertion
-        error was 16 mm; in cm, 2.8 mm, with the same correlation (r = 0.98 / 0.999).
+        A KL between Gaussians is unchanged when all its means and standard deviations are scaled
+        alike, so the models divide latents, σ_x, σ_g and actions by this unit on the way in and
+        multiply latents by it on the way out: same model, same optimum, better numbers for the
+        optimiser. Automatic choice: 100 σ_x, at most 1 m, so σ_x is 0.01 internal units and the
+        ±25 mm workspace spans ±2.5 for TS-NVAE (1 cm); the σ = 1 m baselines compute in metres.
+        Measured in docs/experiments.md#internal-unit.
         """
         return self.unit or min(1.0, 100.0 * self.sigma_x)
 
@@ -88,29 +80,14 @@ class ModelConfig:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, values: dict) -> "ModelConfig":
-        known = {f.name for f in fields(cls)}
-        # checkpoints from before these settings: undilated keypoints, heads without the skip
-        values = {"linear_skip": False, "keypoint_dilations": (1, 1), **values}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"unknown model settings {unknown}; this kit knows {sorted(known)}.")
-        return cls(**{**values, "keypoint_dilations": tuple(values["keypoint_dilations"])})
+    def from_dict(cls, values: dict, source: str = "model settings") -> "ModelConfig":
+        return settings.from_dict(cls, values, source)
 
 
-_NVAE = dict(transition="newtonian", sigma_x=1.0, tactile=False, additional_kl=False, standard_normal_kl=True)
-VARIANTS: dict[str, dict] = {
-    "nvae": _NVAE,  # NVAE: NewtonianVAE, A = 0, B = 0, C = 1, acceleration actions, σ = 1
-    "nvae-trainabc": {**_NVAE, "trainable_abc": True},  # NVAE/trainABC: A, B, C trainable
-    "nvae-tactile": {**_NVAE, "tactile": True},  # NVAE+tactile: NVAE's objective plus L_z (eq:Lz)
-    "ts-nvae": {},  # TS-NVAE, the paper's method: all defaults
-    "ts-nvae-sigma1": {"sigma_x": 1.0},  # TS-NVAE/σx=1: no domain knowledge on transition uncertainty
-    "ts-nvae-noaddkl": {"additional_kl": False},  # TS-NVAE/NoAdditionalKL: without eq:additional_kl
-}
+VARIANTS: dict[str, dict] = {m.name: m.settings for m in methods.METHODS if m.kind == methods.WORLD_MODEL}
 
 
 def variant(name: str, **overrides) -> ModelConfig:
     """The settings of one of the paper's six models (Table I), with any field overridden."""
-    if name not in VARIANTS:
-        raise ValueError(f"variant={name!r}: use one of {', '.join(VARIANTS)}.")
-    return replace(ModelConfig(variant=name, **VARIANTS[name]), **overrides)
+    method = methods.get(name, methods.WORLD_MODEL)
+    return replace(ModelConfig(variant=name, **method.settings), **overrides)

@@ -1,76 +1,20 @@
 """The networks both world models share: image encoders, image decoders and small MLPs.
 
 The paper encodes 224x224 camera images with an ImageNet-pretrained ResNet18 and 64x64 tactile
-images with "a simple CNN", then infers each Gaussian with "fully connected networks with two
-hidden layers of 16 units and the LeakyReLU activation". The pretrained ResNet cannot be downloaded
-here and is far too slow for a 2-core CPU. The heads are the paper's 2x16 LeakyReLU MLPs, each with a
-linear skip beside it (:class:`GaussianHead`, measured there); the encoders were chosen by measurement,
-on the kit's data (30 training, 70 validation episodes):
-
-- camera, :class:`KeypointEncoder` (spatial soft-argmax). A supervised probe (encoder + 2x16 head
-  regressing the true TCP position, 3000 Adam steps, one thread) reached 1.09 / 0.30 mm RMS (X / Y)
-  on the validation episodes, against 1.23 / 0.35 mm for the "World Models" conv stack that public
-  NewtonianVAE re-implementations use (:class:`ConvEncoder`, four 4x4 stride-2 convolutions), at
-  58 against 77 ms a step. In TS-NVAE after 8 minutes: validation r = 0.990 / 0.9995 and position
-  RMS 1.16 / 0.29 mm, against r = 0.984 / 0.9997 and 1.46 / 0.24 mm after 10 minutes of the conv stack.
-  Rendering at 4x and averaging (anti-aliasing) or a more textured bench did not move the X figure
-  (1.02 and 1.01 mm), so it is not aliasing: X, along the hub's row of identical ports, is simply
-  read less sharply than Y. Most of what the goal images lost in X was the robot itself: the fingers turn
-  with the grasp, and the latent read them too, until the wrist camera blanked them (sim/camera.py).
-  So the world models' keypoint maps are dilated (``ModelConfig.keypoint_dilations``): three 3x3
-  convolutions, dilated 1, 2 and 4, instead of two undilated ones, so that each map sees 33 px of the
-  image instead of 13, more than the 10 px or so between two of the hub's identical ports (at the 42 deg
-  wrist camera all the figures here were measured with; the 56 deg one of today puts them 7 px apart). The probe
-  (3000 steps, batch 64, Adam at 1e-3) read the validation X to 0.68 instead of 0.88 mm. In TS-NVAE
-  (2437 steps, seed 0, with the heads' linear skip below) r = 0.9983 / 0.9998, slope 0.984 / 0.995 and
-  0.10 / 0.04 mm at the goal images, against 0.9920 / 0.9995, 0.935 / 0.993 and 0.26 / 0.08 mm
-  undilated without the skip; its 40 trials inserted 40 at 0.24 mm against 39 at 0.38 mm. An encoder
-  step costs a third more (175 against 131 ms for 168 images, one thread; 2437 steps took 422 against
-  360 s). Without the skip the dilated camera had not helped: after 2389 steps the tactile branch had
-  not caught up with it (insertion-position error 1.0 mm, against 0.39 undilated). CFIL's coarse
-  network keeps two undilated convolutions: dilated, its validation error fell from 1.50 / 0.32 to
-  0.79 / 0.23 mm, yet its 40 trials were no better (3, 15 and 13 insertions for the three variants,
-  against 5, 17 and 16; four of cfil-template's trials ran to the step limit).
-- tactile, :class:`PooledEncoder`: standardised 8 x 8 block means. A linear (ridge) read-out of
-  them finds the grasp offsets of the 70 validation grasps to 0.10 / 0.15 mm from 30 training
-  grasps. In TS-NVAE the insertion-position error (validation, RMS X / Y) was 1.79 / 0.71 mm with the
-  conv stack, 2.10 / 0.91 mm with unstandardised block means and 1.85 / 0.43 mm with standardised
-  ones. In the 7-minute `reproduce` run before two fixes, the camera read the validation goal images to
-  0.48 / 0.16 mm RMS, while E[p(x_g|z)] disagreed with that reading by 1.56 / 0.36 mm
-  (:meth:`tsnvae_lite.metrics.Evaluation.goal_split_mm`). Retrained alone on that run's frozen camera,
-  the branch fitted the 30 training grasps to 0.24-0.28 mm but reached only 0.67-1.07 mm on
-  validation, whatever block grid (4, 8, 16) or principal components it read. The encoder was not
-  the cause: those 30 grasps, drawn independently, held no closing-axis offset below −1.16 mm, and
-  the branch could not extrapolate there. With the grasps stratified
-  (:meth:`tsnvae_lite.sim.GraspPose.stratified`) and the latent's origin a parameter of its own
-  (:class:`tsnvae_lite.models.base.WorldModel`), the disagreement fell to 0.53 / 0.29 mm; with the
-  robot's pixels blanked in the camera images as well, to 0.48 / 0.22 mm (7-minute `reproduce` run, 3261 steps).
-
-Speed, forward + backward of one training step's 168 images (8 sequences x 21
-frames, 64x64 RGB) on the 2-core CPU, torch.set_num_threads(2), while other developers shared the
-machine (load about 1.2 to 1.6; the figures move by 2x with the load, their order did not):
-
-    encoder, 4 stride-2 4x4 convs, channels 16-32-64-128     47-61 ms   (181 k parameters)
-    encoder, 4 stride-2 4x4 convs, channels 32-64-128-256   176-542 ms  (707 k)
-    encoder, 3x3 stride-2 convs + GroupNorm, 5 layers       862 ms
-    decoder, transposed convs 4x4 -> 64x64, 128-64-32       198-219 ms  (702 k)
-    decoder, transposed convs 4x4 -> 64x64, 64-32-16         62-92 ms   (316 k)
-    decoder, spatial broadcast at 64x64, 3 convs of 32 ch   1587 ms     (21 k)
-    decoder, spatial broadcast at 16x16 + 2 upsamplings     1373 ms
-
-The spatial broadcast decoder disentangles position well, but every one of its convolutions runs
-at full resolution: eight times the cost of the whole step. TS-NVAE's accuracy comes from the
-transition prior (eq:transition_prior), which pins differences of latents to the commanded motion
-to 0.1 mm; the decoder only has to tie the same place to the same latent across episodes, so the
-cheap transposed-conv decoder, 64-32-16, is used, on 4 of the 20 transitions a sequence each step
-(``ModelConfig.decoded_frames``). A whole TS-NVAE step then takes about 250 ms on one thread
-(`bench/bench_train.py` prints these figures).
+images with "a simple CNN", then infers each Gaussian with "fully connected networks with two hidden
+layers of 16 units and the LeakyReLU activation". The pretrained ResNet cannot be downloaded here and
+is far too slow for a 2-core CPU, so the camera encoder is a keypoint network at 64 px
+(:class:`KeypointEncoder`), the tactile encoder standardised block means (:class:`PooledEncoder`),
+and each Gaussian head the paper's 2x16 MLP with a linear skip (:class:`GaussianHead`). Why each,
+measured: docs/experiments.md (#camera-encoder, #tactile-encoder, #linear-skip, #decoder).
 """
 
 from __future__ import annotations
 
 import math
+from typing import Callable
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -102,9 +46,9 @@ class KeypointEncoder(nn.Module):
     (``dilations``), then a spatial soft-argmax.
 
     Each of the K channels becomes a probability map over the image; its expected (u, v), in
-    [-1, 1], moves linearly and with sub-pixel resolution when the scene slides across the view.
-    A flattened conv feature map ties position to particular pixels, and 30 episodes do not cover
-    the positions the validation episodes reach; keypoints interpolate between them.
+    [-1, 1], moves linearly and with sub-pixel resolution when the scene slides across the view, so
+    keypoints interpolate between the positions 30 episodes cover. Dilations widen what each map
+    sees beyond the spacing of the hub's identical ports (docs/experiments.md#camera-encoder).
     """
 
     def __init__(self, in_channels: int, image_size: int = 64, keypoints: int = 16, width: int = 16,
@@ -133,12 +77,10 @@ class PooledEncoder(nn.Module):
     """Image (B, C, S, S) -> the mean of each channel over a ``grid`` x ``grid`` of blocks, standardised.
 
     For the tactile image: a grasp offset moves the plug's print across the gel and tilts it, which
-    shifts colour between blocks smoothly; on 30 training grasps a linear read-out of 8 x 8 block
-    means already finds both offsets to 0.1-0.15 mm on 70 held-out grasps, which the conv stack came
-    nowhere near (it did not even fit the 30). The shifts are a few grey levels, so each block mean
-    is standardised by the training set's mean and spread (:meth:`fit`, kept with the weights):
-    unscaled, the first layer's weights would have to grow by 50x at Adam's 3e-4 a step before the
-    read-out moved at all.
+    shifts colour between blocks smoothly. The shifts are a few grey levels, so each block mean is
+    standardised by the training set's mean and spread (:meth:`fit`, kept with the weights), or the
+    first layer's weights would have to grow for thousands of steps before the read-out moved
+    (docs/experiments.md#tactile-encoder).
     """
 
     def __init__(self, in_channels: int, image_size: int = 64, grid: int = 8):
@@ -180,18 +122,9 @@ class GaussianHead(nn.Module):
     """Features -> (mean, std) of a diagonal Gaussian over ``dim`` values, through the paper's 2x16 MLP.
 
     With ``linear_skip`` the mean adds a linear map of the features, which starts at zero (so the head
-    starts as the plain MLP). Why: the maps these heads learn are nearly linear (keypoints and tactile
-    block means move in proportion to the position and the grasp offset), and from 30 grasps an MLP
-    alone interpolates them with bends that do not hold between the grasps. A least-squares line from
-    the tactile block means to the camera's readings of the 30 training goals read the 70 validation
-    goals to 0.24 / 0.14 mm (X / Y); the tactile branch without the skip, trained on the same frozen
-    camera (`bench/bench_tactile_branch.py`, 3500 steps, seeds 0 and 1), to 0.45 / 0.17 and 0.44 / 0.22
-    mm, with the skip 0.30 / 0.16 and 0.27 / 0.17 mm, and it got there sooner: its insertion-position
-    error was 0.36 and 0.35 mm after 875 steps against 1.15 and 2.12. In joint TS-NVAE runs with the
-    undilated camera (4000 steps, one thread, seed 0) the insertion-position error was 0.24 mm with the
-    skip in the tactile heads and 0.19 mm with it in every head, against 0.31 mm without (4274 steps);
-    the camera's r stayed at 0.994 (X). With it in every head the branch also keeps up with the dilated
-    camera (above): 0.30 mm after 2437 steps and 0.23 mm after 10 minutes (3483 steps).
+    starts as the plain MLP). The maps these heads learn are nearly linear (keypoints and tactile block
+    means move in proportion to the position and the grasp offset), and from 30 grasps an MLP alone
+    bends between them (docs/experiments.md#linear-skip).
     """
 
     def __init__(self, in_dim: int, dim: int, hidden: int = 16, layers: int = 2, init_std: float = 1.0,
@@ -211,6 +144,14 @@ class GaussianHead(nn.Module):
         if self.skip is not None:
             mean = mean + self.skip(features)
         return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
+
+
+def in_chunks(encode: Callable[[np.ndarray], torch.Tensor], images: np.ndarray, chunk: int = 256) -> torch.Tensor:
+    """``encode`` applied to (..., S, S, C) images ``chunk`` at a time, without gradients: (N, F), N images in all."""
+    images = np.asarray(images)
+    flat = images.reshape(-1, *images.shape[-3:])
+    with torch.no_grad():
+        return torch.cat([encode(flat[i:i + chunk]) for i in range(0, len(flat), chunk)])
 
 
 class ConvDecoder(nn.Module):

@@ -12,8 +12,6 @@ Public API::
     cell.tcp_position(), cell.insertion_position()  # ground truth, for evaluation only
     cell.insert()                        # InsertionResult(success, error_mm, ...), judged by contact physics
     cell.model, cell.data                # MuJoCo, for viewers
-
-See :mod:`tsnvae_lite.sim.cell` for the details and the design notes in each module.
 """
 
 from tsnvae_lite.sim.arm import WorkspaceError, dh_forward

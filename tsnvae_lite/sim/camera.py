@@ -2,21 +2,12 @@
 
 Wrist camera: on the tool mount beside the gripper, it looks diagonally past the fingers at the
 point under the plug, so the hub and the wood grain stay in view over the whole workspace (see
-assets/cell.xml for the numbers). The RealSense D435i's colour camera has a 69 x 42 deg field; a
-square crop of it would keep 42 deg, but the kit's square image spans 56 deg. At 42 deg the board
-covered only 35% of the unmasked frame at the workspace's +Y edge (49% at 56 deg), the hub's alike
-ports filled the rest, and a validation episode that went there had X misread by up to 9 mm. r along
-X on the 70 validation episodes (ts-nvae, 2437 steps): 0.9983 and 0.9967 at 42 deg for training
-seeds 0 and 1, 0.9991 and 0.9992 at 56 deg. Colouring some of the ports' tongues to tell them apart
-did not help at 56 deg (0.9993 and 0.9991) or 42 deg (0.9983): the missing board did. A wider field
-has fewer pixels a millimetre: at 66 deg (with those tongues) r fell to 0.9989. Its frames are
-blanked (black) wherever the robot itself can appear: the gripper, the fingers and the held plug
-(:func:`robot_mask`). Those pixels say nothing about where the arm is, but they change with the
-grasp (the fingers turn with it); left in, the image loss made the latent read them, and since a
-constant offset within an episode costs the transition prior nothing, the camera's reading of the
-goal image followed the grasp by -0.43 mm per mm. Measured on the same data and 3332 training
-steps: the camera's error at the goal images fell from 0.96 / 0.14 mm to 0.25 / 0.08 mm RMS (X / Y)
-with the mask, and 40 insertion trials from 0.40 +- 0.21 to 0.30 +- 0.20 mm.
+assets/cell.xml for the numbers). Its square image spans 56 deg, wider than a square crop of the
+RealSense D435i's 42 deg, so the board stays in view at the workspace's edge
+(docs/experiments.md#camera-field). Its frames are blanked (black) wherever the robot itself can
+appear: the gripper, the fingers and the held plug (:func:`robot_mask`). Those pixels say nothing
+about where the arm is, but they turn with the grasp, and left in, the latent read them
+(docs/experiments.md#robot-mask).
 
 Gel camera: inside the pad finger, ``GEL_SURFACE_DISTANCE`` behind the gel's free surface. It is
 rendered with only the plug's geom group, so the gel pad and the finger housing are invisible to

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tsnvae_lite import gelsight
+from tsnvae_lite.sim import gelsight
 from tsnvae_lite.gl import mujoco
 from tsnvae_lite.sim import scene
 from tsnvae_lite.sim.arm import VelocityController, WorkspaceError

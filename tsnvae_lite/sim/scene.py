@@ -13,14 +13,13 @@ import hashlib
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 
+from tsnvae_lite import paths
 from tsnvae_lite.gl import mujoco
 
-ASSETS = Path(__file__).resolve().parents[2] / "assets"
-SCENE_XML = ASSETS / "cell.xml"
+SCENE_XML = paths.ASSETS / "cell.xml"
 
 # Geom groups (see assets/cell.xml): what each camera draws.
 GROUP_WORLD, GROUP_GEL, GROUP_HOUSING, GROUP_PLUG = 0, 1, 2, 3
@@ -86,10 +85,8 @@ class GraspPose:
         """``count`` grasps of a Latin hypercube over ±``offset`` m: each axis cut into ``count`` equal
         strata, one grasp in each, at a uniform point inside it, the two axes' strata paired at random.
 
-        Each offset is still uniform in ±``offset``, but a data set of 30 covers the range: the kit's
-        first training set, 30 independent draws (seed 0), held no closing-axis offset below
-        −1.16 mm, and TS-NVAE then inserted 1 of the 14 trials whose grasp lay outside its training
-        range against 24 of the 26 inside it. Trained on stratified grasps, it inserted all 40.
+        Each offset is still uniform in ±``offset``, but a data set of 30 covers the range, which 30
+        independent draws need not (docs/experiments.md#stratified-grasps).
         """
         if count < 1:
             raise ValueError(f"count={count!r}: ask for at least one grasp.")

@@ -1,5 +1,6 @@
 """Teaching tools: exercise checks and the student-notebook generator."""
 
-from tsnvae_lite.teaching.exercises import Exercise, check, register
+from tsnvae_lite.teaching.catalogue import EXERCISES, Exercise
+from tsnvae_lite.teaching.exercises import check
 
-__all__ = ["Exercise", "check", "register"]
+__all__ = ["EXERCISES", "Exercise", "check"]

@@ -1,10 +1,35 @@
-"""Every exercise of the kit, with the inputs its check draws. One entry an exercise."""
+"""Every exercise of the kit: where its reference lives and the seeded inputs its check draws.
+
+:data:`EXERCISES` lists them in the order the lessons teach them; :mod:`tsnvae_lite.teaching.exercises`
+checks a student's function against them.
+"""
 
 from __future__ import annotations
 
+import importlib
+from dataclasses import dataclass
+from typing import Any, Callable
+
 import numpy as np
 
-from tsnvae_lite.teaching.exercises import Exercise, register
+InputMaker = Callable[[np.random.Generator], dict[str, Any]]
+
+
+@dataclass(frozen=True)
+class Exercise:
+    """One exercise: where its reference lives, and how to draw test inputs for it."""
+
+    name: str
+    reference: str  # "module:function", imported only when checked
+    make_inputs: InputMaker  # seeded generator -> keyword arguments
+    cases: int = 20
+    rtol: float = 1e-6
+    atol: float = 1e-9
+    hint: str = ""
+
+    def reference_function(self) -> Callable[..., Any]:
+        module, _, attr = self.reference.partition(":")
+        return getattr(importlib.import_module(module), attr)
 
 
 def _latent_and_velocity(rng: np.random.Generator) -> dict:
@@ -16,12 +41,12 @@ def _latent_and_velocity(rng: np.random.Generator) -> dict:
     }
 
 
-register(Exercise(
+TRANSITION_MEAN = Exercise(
     name="transition_mean",
     reference="tsnvae_lite.models.transition:transition_mean",
     make_inputs=_latent_and_velocity,
     hint="the plug moves at velocity u for dt seconds.",
-))
+)
 
 
 def _height_map(rng: np.random.Generator) -> dict:
@@ -33,12 +58,12 @@ def _height_map(rng: np.random.Generator) -> dict:
     }
 
 
-register(Exercise(
+SURFACE_NORMALS = Exercise(
     name="surface_normals",
-    reference="tsnvae_lite.gelsight:surface_normals",
+    reference="tsnvae_lite.sim.gelsight:surface_normals",
     make_inputs=_height_map,
     hint="np.gradient over axes (-2, -1) returns the slope along rows (y) first, then along columns (x), each with its own pixel size.",
-))
+)
 
 
 def _normals_and_leds(rng: np.random.Generator) -> dict:
@@ -59,12 +84,12 @@ def _normals_and_leds(rng: np.random.Generator) -> dict:
     }
 
 
-register(Exercise(
+SHADE = Exercise(
     name="shade",
-    reference="tsnvae_lite.gelsight:shade",
+    reference="tsnvae_lite.sim.gelsight:shade",
     make_inputs=_normals_and_leds,
     hint="normals @ light_dirs.T gives n.l for every light at once; clip n.l and r.v at zero before the power.",
-))
+)
 
 
 def _socket_tcp_and_tip(rng: np.random.Generator) -> dict:
@@ -77,12 +102,12 @@ def _socket_tcp_and_tip(rng: np.random.Generator) -> dict:
     }
 
 
-register(Exercise(
+INSERTION_POSITION = Exercise(
     name="insertion_position",
     reference="tsnvae_lite.sim.cell:insertion_position",
     make_inputs=_socket_tcp_and_tip,
     hint="move the TCP by the vector that carries the tip onto the socket; the tip moves with the TCP.",
-))
+)
 
 
 def _two_gaussians(rng: np.random.Generator) -> dict:
@@ -94,12 +119,12 @@ def _two_gaussians(rng: np.random.Generator) -> dict:
             "mean_p": tensor(rng.normal(0, 2, shape)), "std_p": tensor(rng.uniform(0.05, 3, shape))}
 
 
-register(Exercise(
+GAUSSIAN_KL = Exercise(
     name="gaussian_kl",
     reference="tsnvae_lite.models.distributions:gaussian_kl",
     make_inputs=_two_gaussians,
     hint="KL = log(std_p / std_q) + (std_q² + (mean_q − mean_p)²) / (2 std_p²) − 1/2, element by element, with torch.log.",
-))
+)
 
 
 def _newtonian_state(rng: np.random.Generator) -> dict:
@@ -116,12 +141,12 @@ def _newtonian_state(rng: np.random.Generator) -> dict:
     }
 
 
-register(Exercise(
+NEWTONIAN_TRANSITION_MEAN = Exercise(
     name="newtonian_transition_mean",
     reference="tsnvae_lite.models.transition:newtonian_transition_mean",
     make_inputs=_newtonian_state,
     hint="first the new velocity v + dt (a x + b v + c u), then the position moves by dt times the *new* velocity; return both.",
-))
+)
 
 
 def _goal_gaussians(rng: np.random.Generator) -> dict:
@@ -130,12 +155,12 @@ def _goal_gaussians(rng: np.random.Generator) -> dict:
     return inputs
 
 
-register(Exercise(
+ADDITIONAL_KL = Exercise(
     name="additional_kl",
-    reference="tsnvae_lite.models.tsnvae:additional_kl",
+    reference="tsnvae_lite.models.tactile:additional_kl",
     make_inputs=_goal_gaussians,
     hint="two KLs to N(0, sigma_g²), one of q and one of p, added, then summed over the last axis (.sum(-1)).",
-))
+)
 
 
 def _goal_and_latent(rng: np.random.Generator) -> dict:
@@ -147,12 +172,12 @@ def _goal_and_latent(rng: np.random.Generator) -> dict:
     }
 
 
-register(Exercise(
+P_CONTROL = Exercise(
     name="p_control",
     reference="tsnvae_lite.control:p_control",
     make_inputs=_goal_and_latent,
     hint="u_t = α (x_g − x_t): the gain times the way still to go, goal minus now.",
-))
+)
 
 
 def _rigid(rng: np.random.Generator, reach: float) -> np.ndarray:
@@ -176,10 +201,22 @@ def _compensation_frames(rng: np.random.Generator) -> dict:
     }
 
 
-register(Exercise(
+COMPENSATED_GOAL = Exercise(
     name="compensated_goal",
     reference="tsnvae_lite.baselines.compensation:compensated_goal",
     make_inputs=_compensation_frames,
     hint="first bTo = bTg_cf @ gTm @ mTo_expert (eq:calc_bTo), then bTg = bTo @ inv(mTo_current) @ inv(gTm); "
          "the order of the products matters.",
-))
+)
+
+EXERCISES: tuple[Exercise, ...] = (
+    TRANSITION_MEAN,
+    SURFACE_NORMALS,
+    SHADE,
+    INSERTION_POSITION,
+    GAUSSIAN_KL,
+    NEWTONIAN_TRANSITION_MEAN,
+    ADDITIONAL_KL,
+    P_CONTROL,
+    COMPENSATED_GOAL,
+)

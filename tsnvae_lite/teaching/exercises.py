@@ -12,46 +12,17 @@ otherwise, and it says so, so an unsolved notebook still runs to the end.
 
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
 
-InputMaker = Callable[[np.random.Generator], dict[str, Any]]
-
-
-@dataclass(frozen=True)
-class Exercise:
-    """One exercise: where its reference lives, and how to draw test inputs for it."""
-
-    name: str
-    reference: str  # "module:function", imported only when checked
-    make_inputs: InputMaker  # seeded generator -> keyword arguments
-    cases: int = 20
-    rtol: float = 1e-6
-    atol: float = 1e-9
-    hint: str = ""
-
-    def reference_function(self) -> Callable[..., Any]:
-        module, _, attr = self.reference.partition(":")
-        return getattr(importlib.import_module(module), attr)
-
-
-_REGISTRY: dict[str, Exercise] = {}
-
-
-def register(exercise: Exercise) -> Exercise:
-    """Add an exercise to the registry (library modules do this for their own exercises)."""
-    _REGISTRY[exercise.name] = exercise
-    return exercise
+from tsnvae_lite.teaching.catalogue import EXERCISES, Exercise
 
 
 def registered() -> dict[str, Exercise]:
-    """Every registered exercise, by name (imports the modules that define them)."""
-    from tsnvae_lite.teaching import catalogue  # noqa: F401  (registers on import)
-
-    return dict(_REGISTRY)
+    """Every exercise of the catalogue, by name."""
+    return {exercise.name: exercise for exercise in EXERCISES}
 
 
 def get(name: str) -> Exercise:

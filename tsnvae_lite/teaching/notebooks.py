@@ -14,13 +14,12 @@ from pathlib import Path
 
 import nbformat
 
-from tsnvae_lite import files
+from tsnvae_lite import files, paths
 
 BEGIN = "### BEGIN SOLUTION"
 END = "### END SOLUTION"
 CODE_STUB = ("# YOUR CODE HERE", "raise NotImplementedError()")
 MARKDOWN_STUB = "YOUR ANSWER HERE"
-ROOT = Path(__file__).resolve().parents[2]
 
 
 class NotebookError(ValueError):
@@ -78,8 +77,8 @@ def student_version(solution_path: Path) -> str:
 class Layout:
     """Where the two sets of notebooks live."""
 
-    solutions: Path = ROOT / "solutions"
-    notebooks: Path = ROOT / "notebooks"
+    solutions: Path = paths.SOLUTIONS
+    notebooks: Path = paths.NOTEBOOKS
 
     def sources(self) -> list[Path]:
         found = sorted(self.solutions.glob("*.ipynb"))

@@ -9,7 +9,9 @@ Stages, each kept in the output folder so that a second run resumes where the fi
     OUT/table1.md, OUT/table1.json     the paper's numbers beside ours
     OUT/latent_maps.png, errors.png    the figures
 
-Every number in the table is measured here; only the paper's column is copied, from its Table I.
+Every number in the table is measured here; only the paper's column is copied, from its Table I
+(:mod:`tsnvae_lite.methods`). The committed reference table, docs/results/table1.md, is this
+command's output (``python -m tsnvae_lite reference results`` copies it there).
 """
 
 from __future__ import annotations
@@ -21,14 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from tsnvae_lite import files
-from tsnvae_lite.evaluation import CFIL_METHODS, METHODS, WORLD_MODELS
-
-# The paper's Table I: successes, trials and accuracy (mm, mean ± std; "≫50" where it failed).
-PAPER = {"ts-nvae": (40, 40, "0.3 ± 0.1"), "nvae": (0, 10, "≫50"), "nvae-trainabc": (0, 10, "≫50"),
-         "nvae-tactile": (0, 10, "≫50"), "ts-nvae-noaddkl": (0, 10, "≫50"), "ts-nvae-sigma1": (0, 10, "≫50"),
-         "cfil-tactilecnn": (26, 40, "0.9 ± 0.5"), "cfil-template": (11, 40, "1.8 ± 1.2"), "cfil": (12, 40, "1.7 ± 0.9")}
-MAIN_METHODS = ("ts-nvae",) + CFIL_METHODS  # evaluated with the paper's 40 trials; the rest with 10
+from tsnvae_lite import files, methods, settings
+from tsnvae_lite.experiments.common import cached_trials, say, train_method
+from tsnvae_lite.methods import MAIN_METHODS, NAMES, WORLD_MODELS
 
 
 @dataclass(frozen=True)
@@ -37,10 +34,9 @@ class ReproduceConfig:
 
     train_episodes: int = 30  # N (paper)
     val_episodes: int = 70  # held-out episodes for the latent metrics (paper)
-    world_model_steps: int = 2437  # kit: optimiser steps of each world model, the same for all six (paper: 200 000).
-    #                                Steps, not minutes, so that the table does not hang on the machine's speed:
-    #                                7 minutes had bought ts-nvae 3261, 2539 and 2437 steps in three sessions;
-    #                                2437 is the last of those, Table I's ts-nvae of commit 771be77.
+    world_model_steps: int = 2437  # kit: optimiser steps of each world model, the same for all six (paper: 200 000);
+    #                                steps, not minutes, so the table does not hang on the machine's speed
+    #                                (docs/experiments.md#step-budget)
     tactile_phase_steps: int = 3500  # kit: the closing tactile phase of the four world models with a tactile branch
     #                                  (train.tactile_phase)
     world_model_minutes: float = 9.0  # kit: a cap on each, so the pipeline stays within 60 minutes on a 2-core CPU
@@ -53,13 +49,12 @@ class ReproduceConfig:
     alpha_trials: int = 10
     seed: int = 0  # seeds the training data (validation uses seed + 1), the weights and the trials
 
-
-def fast_config() -> ReproduceConfig:
-    """A few minutes end to end, for CI: every stage runs, on tiny sizes (the figures mean little)."""
-    return ReproduceConfig(train_episodes=4, val_episodes=3, world_model_minutes=0.0, world_model_steps=20,
-                           tactile_phase_steps=20,
-                           cfil_steps=20, tactile_steps=10, trials_main=2, trials_other=1, alphas=(1.0, 4.0),
-                           alpha_trials=1)
+    @classmethod
+    def fast(cls) -> "ReproduceConfig":
+        """A few minutes end to end, for CI: every stage runs, on tiny sizes (the figures mean little)."""
+        return cls(train_episodes=4, val_episodes=3, world_model_minutes=0.0, world_model_steps=20,
+                   tactile_phase_steps=20, cfil_steps=20, tactile_steps=10, trials_main=2, trials_other=1,
+                   alphas=(1.0, 4.0), alpha_trials=1)
 
 
 def saved_config(out: Path) -> ReproduceConfig:
@@ -68,13 +63,7 @@ def saved_config(out: Path) -> ReproduceConfig:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no finished reproduce run there; run `python -m tsnvae_lite reproduce "
                                 f"--out {out}` first.")
-    values = json.loads(path.read_text())["config"]
-    return ReproduceConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
-
-
-def say(message: str, progress: bool) -> None:
-    if progress:
-        print(message, flush=True)
+    return settings.from_dict(ReproduceConfig, json.loads(path.read_text())["config"], f"{path}: config")
 
 
 def datasets(out: Path, config: ReproduceConfig, progress: bool):
@@ -101,47 +90,10 @@ def datasets(out: Path, config: ReproduceConfig, progress: bool):
 
 def train_all(out: Path, config: ReproduceConfig, train_data, val_data, threads: int, progress: bool) -> dict:
     """Train (or resume) every method; returns each method's training metrics."""
-    from tsnvae_lite import models, train
-    from tsnvae_lite.baselines import cfil
-
-    results = {}
-    for method in WORLD_MODELS:
-        say(f"[train] {method}: {config.world_model_steps} steps, at most {config.world_model_minutes:g} min", progress)
-        train_config = train.TrainConfig(steps=config.world_model_steps, time_budget_s=60 * config.world_model_minutes,
-                                         tactile_phase_steps=config.tactile_phase_steps, seed=config.seed,
-                                         threads=threads)
-        results[method] = train.train(models.variant(method), train_config, train_data, out / "runs" / method,
-                                      val_data, progress=progress)
-    train.use_cpu(threads)
-    cfil_config = cfil.CFILConfig(coarse_steps=config.cfil_steps, tactile_steps=config.tactile_steps)
-    for method in CFIL_METHODS:
-        folder = out / "runs" / method
-        if (folder / cfil.METRICS).exists():
-            say(f"[train] {method}: already trained", progress)
-            results[method] = json.loads((folder / cfil.METRICS).read_text())
-            continue
-        say(f"[train] {method}", progress)
-        results[method] = cfil.train(method, train_data, folder, seconds=3600.0, seed=config.seed, progress=progress,
-                                     validation=val_data, config=cfil_config)
-    return results
-
-
-def cached_trials(method: str, run: Path, path: Path, trials: int, seed: int, goal_data: Path, cell,
-                  progress: bool) -> dict:
-    """The insertion trials of the model in ``run``, kept in ``path`` (run unless that holds as many)."""
-    from tsnvae_lite import evaluation
-
-    if path.exists():
-        report = json.loads(path.read_text())
-        if report["summary"]["trials"] == trials:
-            say(f"[trials] {path.stem}: already run", progress)
-            return report
-    estimator = evaluation.load_method(method, run, goal_data)
-    report = evaluation.run_trials(estimator, evaluation.TrialConfig(trials=trials, seed=seed), cell,
-                                   progress=progress)
-    report["method"] = method
-    evaluation.write(report, path)
-    return report
+    return {method: train_method(method, out / "runs" / method, train_data, val_data, config.seed,
+                                 config.world_model_steps, config.tactile_phase_steps, config.cfil_steps,
+                                 config.tactile_steps, threads, progress, minutes=config.world_model_minutes)
+            for method in NAMES}
 
 
 def trials_of(method: str, out: Path, config: ReproduceConfig, cell, progress: bool) -> dict:
@@ -153,15 +105,15 @@ def trials_of(method: str, out: Path, config: ReproduceConfig, cell, progress: b
 
 def alpha_sweep(out: Path, config: ReproduceConfig, cell, progress: bool) -> list[dict]:
     """Beyond the paper: ts-nvae's error and time to converge for each α (same grasps and starts for every α)."""
-    from tsnvae_lite import evaluation
+    from tsnvae_lite import insertion_trials
     from tsnvae_lite.control import ControlConfig
 
-    estimator = evaluation.load_method("ts-nvae", out / "runs" / "ts-nvae")
+    estimator = methods.load("ts-nvae", out / "runs" / "ts-nvae")
     rows = []
     for alpha in config.alphas:
-        trial_config = evaluation.TrialConfig(trials=config.alpha_trials, seed=config.seed + 100,
+        trial_config = insertion_trials.TrialConfig(trials=config.alpha_trials, seed=config.seed + 100,
                                               control=ControlConfig(alpha=alpha))
-        summary = evaluation.run_trials(estimator, trial_config, cell, progress=progress)["summary"]
+        summary = insertion_trials.run_trials(estimator, trial_config, cell, progress=progress)["summary"]
         rows.append({"alpha": alpha, **summary})
         say(f"[alpha] α = {alpha:g}/s: {summary['successes']}/{summary['trials']} inserted, "
              f"{summary['error_mm_mean']:.3f} mm, " + ("none converged" if summary["seconds_mean"] is None else
@@ -174,11 +126,11 @@ def table_markdown(summaries: dict[str, dict], seconds: float, runs: int = 1) ->
     """Table I with the paper's column beside ours."""
     lines = ["| Method | paper: success | paper: accuracy [mm] | kit: success | kit: accuracy [mm] | kit: converged, time [s] |",
              "|---|---|---|---|---|---|"]
-    for method in METHODS:
-        wins, n, accuracy = PAPER[method]
-        s = summaries[method]
+    for method in methods.METHODS:
+        wins, n, accuracy = method.paper_successes, method.paper_trials, method.paper_accuracy_mm
+        s = summaries[method.name]
         converged = f"{s['converged']}/{s['trials']}" + ("" if s["seconds_mean"] is None else f", {s['seconds_mean']:.2f}")
-        lines.append(f"| `{method}` | {100 * wins / n:.0f}% ({wins}/{n}) | {accuracy} | "
+        lines.append(f"| `{method.name}` | {100 * wins / n:.0f}% ({wins}/{n}) | {accuracy} | "
                      f"{100 * s['successes'] / s['trials']:.0f}% ({s['successes']}/{s['trials']}) | "
                      f"{s['error_mm_mean']:.2f} ± {s['error_mm_std']:.2f} | {converged} |")
     lines += ["", f"Accuracy: the positioning error (plug axis to socket axis when the controller stops), mean ± std "
@@ -194,22 +146,23 @@ def figures(out: Path, reports: dict[str, dict], val_data, sweep: list[dict]) ->
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from tsnvae_lite import metrics, train
+    from tsnvae_lite import train
+    from tsnvae_lite import latent_metrics
 
-    evaluations = {m: metrics.evaluate(train.load_model(out / "runs" / m), val_data) for m in WORLD_MODELS}
-    fig = metrics.latent_figure(evaluations, "Latent maps on the validation episodes")
+    evaluations = {m: latent_metrics.evaluate(train.load_model(out / "runs" / m), val_data) for m in WORLD_MODELS}
+    fig = latent_metrics.latent_figure(evaluations, "Latent maps on the validation episodes")
     fig.savefig(out / "latent_maps.png", dpi=100)
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(8, 3.6))
-    for i, method in enumerate(METHODS):
+    for i, method in enumerate(NAMES):
         errors = np.array([t["error_mm"] for t in reports[method]["trials"]])
         wins = np.array([t["success"] for t in reports[method]["trials"]])
         jitter = np.random.default_rng(i).uniform(-0.2, 0.2, len(errors))  # spread the dots; no effect on figures
         ax.scatter(i + jitter[wins], errors[wins], s=10, c="tab:green", label="inserted" if i == 0 else None)
         ax.scatter(i + jitter[~wins], errors[~wins], s=10, c="tab:red", label="failed" if i == 0 else None)
     ax.set_yscale("log")
-    ax.set_xticks(range(len(METHODS)), METHODS, rotation=30, ha="right")
+    ax.set_xticks(range(len(NAMES)), NAMES, rotation=30, ha="right")
     ax.set_ylabel("positioning error [mm]")
     ax.legend(loc="upper left")
     fig.tight_layout()
@@ -238,7 +191,7 @@ def run(out: Path, config: ReproduceConfig = ReproduceConfig(), threads: int = 0
     train_data, val_data = datasets(out, config, progress)
     training = train_all(out, config, train_data, val_data, threads, progress)
     cell = Cell()
-    reports = {method: trials_of(method, out, config, cell, progress) for method in METHODS}
+    reports = {method: trials_of(method, out, config, cell, progress) for method in NAMES}
     sweep = alpha_sweep(out, config, cell, progress)
     figures(out, reports, val_data, sweep)
     this_run = time.perf_counter() - started
@@ -247,7 +200,7 @@ def run(out: Path, config: ReproduceConfig = ReproduceConfig(), threads: int = 0
         before = json.loads((out / "reproduce.json").read_text())
         if before["config"] == json.loads(json.dumps(asdict(config))):
             runs, seconds = before.get("runs", 1) + 1, before["seconds"] + this_run
-    summaries = {method: reports[method]["summary"] for method in METHODS}
+    summaries = {method: reports[method]["summary"] for method in NAMES}
     files.write_json(out / "table1.json", summaries)
     table = table_markdown(summaries, seconds, runs)
     files.write_text(out / "table1.md", table)
@@ -255,3 +208,52 @@ def run(out: Path, config: ReproduceConfig = ReproduceConfig(), threads: int = 0
                                               "last_run_seconds": round(this_run, 1), "training": training})
     return table
 
+
+
+BEGIN_TABLE, END_TABLE = "<!-- table1: begin -->", "<!-- table1: end -->"  # README's copy of the reference table
+
+
+def machine() -> str:
+    """This machine in a few words: its CPU model and core count."""
+    import os
+    import platform
+
+    model = platform.processor() or platform.machine()
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.is_file():
+        names = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines() if line.startswith("model name")]
+        model = names[0] if names else model
+    return f"{model}, {os.cpu_count()} cores"
+
+
+def publish(results: Path, reference: Path, readme: Path) -> Path:
+    """Make ``results``' Table I the kit's reference: ``reference`` (its table, the command, the machine,
+    the date) and the README's copy between its table markers, so a rerun replaces files, not prose."""
+    import datetime
+
+    record = json.loads((results / "reproduce.json").read_text())
+    config = settings.from_dict(ReproduceConfig, record["config"], f"{results / 'reproduce.json'}: config")
+    if config != ReproduceConfig(**{**asdict(config), "world_model_minutes": ReproduceConfig.world_model_minutes}):
+        raise ValueError(f"{results} was made with other sizes than the defaults; the reference is the paper's protocol.")
+    table = (results / "table1.md").read_text().strip()
+    text = (f"# Table I, reproduced\n\nMade by `python -m tsnvae_lite reproduce --out {results.name}` (seed {config.seed}) "
+            f"on {machine()}, {datetime.date.today().isoformat()}, in {record['seconds'] / 60:.1f} min; copied here by "
+            f"`python -m tsnvae_lite reference {results.name}`.\n\n{table}\n")
+    files.write_text(reference, text)
+    splice_readme(readme, table)
+    return reference
+
+
+def splice_readme(readme: Path, table: str) -> None:
+    """Put ``table`` between the README's table markers."""
+    text = readme.read_text()
+    if BEGIN_TABLE not in text or END_TABLE not in text:
+        raise ValueError(f"{readme} has no {BEGIN_TABLE} ... {END_TABLE} markers for Table I.")
+    head, rest = text.split(BEGIN_TABLE, 1)
+    files.write_text(readme, f"{head}{BEGIN_TABLE}\n{table}\n{END_TABLE}{rest.split(END_TABLE, 1)[1]}")
+
+
+def reference_table(reference: Path) -> str:
+    """The table part of the committed reference (what the README must show)."""
+    text = reference.read_text()
+    return text[text.index("| Method |"):].strip()

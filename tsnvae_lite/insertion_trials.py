@@ -7,8 +7,8 @@ whether the plug went in. Every method, world model or CFIL baseline, is an
 :class:`~tsnvae_lite.control.Estimator` (images in, positions in metres out) driven by the same
 loop, so the table compares what the methods *see*, nothing else.
 
-    estimator = evaluation.load_method("ts-nvae", "runs/ts-nvae")
-    report = evaluation.run_trials(estimator, TrialConfig(trials=40, seed=0))
+    estimator = methods.load("ts-nvae", "runs/ts-nvae")
+    report = insertion_trials.run_trials(estimator, TrialConfig(trials=40, seed=0))
     report["summary"]   # {"trials": 40, "successes": ..., "error_mm_mean": ..., "error_mm_std": ...}
 """
 
@@ -20,12 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tsnvae_lite import control
+from tsnvae_lite import control, files
 from tsnvae_lite.control import ControlConfig, Estimator
-
-WORLD_MODELS = ("ts-nvae", "nvae", "nvae-trainabc", "nvae-tactile", "ts-nvae-sigma1", "ts-nvae-noaddkl")
-CFIL_METHODS = ("cfil", "cfil-template", "cfil-tactilecnn")
-METHODS = WORLD_MODELS + CFIL_METHODS
 
 
 @dataclass(frozen=True)
@@ -72,32 +68,21 @@ class WorldModelEstimator:
         return self.model.predict_insertion(np.asarray(tactile_image)[None])[0]
 
 
-def load_method(method: str, checkpoint: str | os.PathLike, goal_data: str | os.PathLike | None = None) -> Estimator:
-    """The estimator of ``method`` from its run folder (or checkpoint file).
+def world_model_estimator(checkpoint: str | os.PathLike, goal_data: str | os.PathLike | None = None) -> WorldModelEstimator:
+    """A trained world model's estimator, from its run folder or checkpoint (:data:`tsnvae_lite.methods.LOADERS`).
 
-    ``goal_data`` is a data file whose episode 0 starts at the demonstration's insertion position;
-    the world models without a tactile branch take their goal image from it.
+    The world models without a tactile branch take their goal image from ``goal_data``'s episode 0,
+    which starts at the demonstration's insertion position.
     """
-    if method in CFIL_METHODS:
-        from tsnvae_lite.baselines import cfil
-
-        estimator = cfil.load(checkpoint)
-        if estimator.variant != method:
-            raise ValueError(f"{checkpoint} holds a {estimator.variant!r} model, not {method!r}.")
-        return estimator
-    if method not in WORLD_MODELS:
-        raise ValueError(f"method={method!r}: use one of {', '.join(METHODS)}.")
     from tsnvae_lite import data, train
 
     model = train.load_model(checkpoint)
-    if model.config.variant != method:
-        raise ValueError(f"{checkpoint} holds a {model.config.variant!r} model, not {method!r}; "
-                         f"give --method {model.config.variant} or another --checkpoint.")
     goal_image = None
     if model.tactile_branch is None:
         if goal_data is None:
-            raise ValueError(f"{method} reads no tactile image, so it needs a goal image: give the training data "
-                             f"(--goal-data data/train.npz), whose first episode starts at its insertion position.")
+            raise ValueError(f"{model.config.variant} reads no tactile image, so it needs a goal image: give the "
+                             f"training data (--goal-data data/train.npz), whose first episode starts at its "
+                             f"insertion position.")
         goal_image = data.load(goal_data).camera[0, 0]
     return WorldModelEstimator(model, goal_image)
 
@@ -123,7 +108,7 @@ def trial(cell, estimator: Estimator, grasp, start_xy: np.ndarray, config: Contr
 
     The cell's reset reseeds the tactile sensor's noise with ``noise_seed``: otherwise its draws
     would depend on every image the cell took before, and the same trial run after other trials
-    would read a different tactile image (measured: 0.20 became 0.22 mm, 91 steps became 98).
+    would read a different tactile image.
     """
     from tsnvae_lite.sim import WorkspaceError
 
@@ -206,6 +191,4 @@ def run_trials(estimator: Estimator, config: TrialConfig = TrialConfig(), cell=N
 
 def write(report: dict, path: str | os.PathLike) -> Path:
     """Write a :func:`run_trials` report as JSON, atomically."""
-    from tsnvae_lite import files
-
     return files.write_json(path, report)

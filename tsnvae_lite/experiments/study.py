@@ -1,41 +1,29 @@
 """`python -m tsnvae_lite study`: three questions beyond the paper, asked of a `reproduce` folder.
 
-- **Sample efficiency.** How does ts-nvae's insertion error grow as the training data shrinks
-  from the paper's 30 episodes to 20, 10 and 5 (the first N episodes of the same file)?
-- **Seeds.** Table I is one trained model per row. How much do the 40-trial rows (ts-nvae and
-  the three CFILs) move when the training is seeded differently (seeds 0, 1, 2)?
+- **Sample efficiency.** How does ts-nvae's insertion error grow as the training data shrinks from
+  the paper's 30 episodes to 20, 10 and 5 (the first N episodes of the same file)?
+- **Seeds.** How much do the 40-trial rows (ts-nvae and the three CFILs) move over training seeds 0, 1, 2?
 - **Error sources.** How much of each 40-trial row's error follows the grasp offset, per axis
-  (:func:`tsnvae_lite.evaluation.error_against_grasp` on Table I's trials)?
+  (:func:`tsnvae_lite.insertion_trials.error_against_grasp` on Table I's trials)?
 
-Stages, each kept so that a second run resumes:
-
-    OUT/study/runs/ts-nvae-episodes-N/        ts-nvae on the first N training episodes (seed 0)
-    OUT/study/runs/METHOD-seed-S/             each 40-trial method trained with seed S
-    OUT/study/trials/*.json                   their insertion trials
-    OUT/study/sample_efficiency.json, .png    error and successes against N
-    OUT/study/seeds.json                      per method: each seed's summary, and mean ± std over seeds
-    OUT/study/error_sources.json              Table I's 40-trial rows: error against the grasp offset
-    OUT/study/study.md                        the three tables
-
-Seed 0 with all 30 episodes *is* Table I's run, so it is reused, not retrained. Every other
-world model trains for exactly the optimiser steps Table I's ts-nvae run took (read from its
-metrics.json; its step budget unless the time cap stopped it first), not for some minutes: then a
-busy machine cannot change a result, and the only differences between rows are the data and the
-seed. The trials of every model use the same seed as Table I's, so all of them face the same
-grasps and start positions.
+Everything lands in OUT/study/ (runs/, trials/, sample_efficiency.json and .png, seeds.json,
+error_sources.json, study.md) and a second run resumes. Seed 0 on all episodes *is* Table I's run and
+is reused; every other world model trains exactly the steps Table I's ts-nvae took, so a busy machine
+cannot change a result, and every model faces Table I's grasps and starts.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from tsnvae_lite import evaluation, files
-from tsnvae_lite.evaluation import CFIL_METHODS
-from tsnvae_lite.reproduce import MAIN_METHODS, ReproduceConfig, cached_trials, saved_config, say
+from tsnvae_lite import files, insertion_trials
+from tsnvae_lite.experiments.common import cached_trials, say, train_method
+from tsnvae_lite.experiments.reproduce import ReproduceConfig, saved_config
+from tsnvae_lite.methods import CFIL_METHODS, MAIN_METHODS
 
 
 @dataclass(frozen=True)
@@ -52,10 +40,10 @@ class StudyConfig:
         if not self.seeds or self.trials < 1:
             raise ValueError(f"seeds={self.seeds!r}, trials={self.trials!r}: give one or more seeds and trials >= 1.")
 
-
-def fast_config() -> StudyConfig:
-    """For CI, on a `reproduce --fast` folder (4 training episodes): every stage, tiny sizes."""
-    return StudyConfig(episode_counts=(2, 4), seeds=(0, 1), trials=2)
+    @classmethod
+    def fast(cls) -> "StudyConfig":
+        """For CI, on a `reproduce --fast` folder (4 training episodes): every stage, tiny sizes."""
+        return cls(episode_counts=(2, 4), seeds=(0, 1), trials=2)
 
 
 def table_steps(out: Path) -> int:
@@ -75,28 +63,6 @@ def run_folder(out: Path, method: str, episodes: int, seed: int, config: Reprodu
     return out / "study" / "runs" / f"{method}-{tag}"
 
 
-def train_one(method: str, folder: Path, train_data, val_data, seed: int, steps: int, config: ReproduceConfig,
-              threads: int, progress: bool) -> dict:
-    """Train (or resume) ``method`` on ``train_data`` with ``seed`` into ``folder``; returns its metrics."""
-    from tsnvae_lite import models, train
-    from tsnvae_lite.baselines import cfil
-
-    if method in CFIL_METHODS:
-        if (folder / cfil.METRICS).exists():
-            say(f"[study] {folder.name}: already trained", progress)
-            return json.loads((folder / cfil.METRICS).read_text())
-        say(f"[study] {folder.name}: {train_data.episodes} episodes, seed {seed}", progress)
-        train.use_cpu(threads)
-        cfil_config = cfil.CFILConfig(coarse_steps=config.cfil_steps, tactile_steps=config.tactile_steps)
-        return cfil.train(method, train_data, folder, seconds=3600.0, seed=seed, progress=progress,
-                          validation=val_data, config=cfil_config)
-    # a finished run is checked and picked up by train.train itself
-    say(f"[study] {folder.name}: {train_data.episodes} episodes, seed {seed}", progress)
-    train_config = train.TrainConfig(steps=steps, tactile_phase_steps=config.tactile_phase_steps, seed=seed,
-                                     threads=threads)
-    return train.train(models.variant(method), train_config, train_data, folder, val_data, progress=progress)
-
-
 def measure(out: Path, method: str, episodes: int, seed: int, steps: int, datasets, config: ReproduceConfig,
             study: StudyConfig, cell, threads: int, progress: bool) -> dict:
     """One (method, N, seed) cell of the study: its training metrics and its trials' summary."""
@@ -105,10 +71,11 @@ def measure(out: Path, method: str, episodes: int, seed: int, steps: int, datase
     if folder == out / "runs" / method:  # Table I's run, trained by reproduce
         metrics = json.loads((folder / "metrics.json").read_text())
     else:
-        metrics = train_one(method, folder, train_data.head(episodes), val_data, seed, steps, config, threads,
-                            progress)
+        metrics = train_method(method, folder, train_data.head(episodes), val_data, seed, steps,
+                               config.tactile_phase_steps, config.cfil_steps, config.tactile_steps, threads, progress,
+                               tag="study")
     if method not in CFIL_METHODS:  # measured again, so that runs made before a new metric have it too
-        from tsnvae_lite import metrics as latent_metrics
+        from tsnvae_lite import latent_metrics
         from tsnvae_lite.train import load_model
 
         metrics = {**metrics, **latent_metrics.evaluate(load_model(folder), val_data).summary()}
@@ -147,7 +114,7 @@ def tables(efficiency: list[dict], seeds: dict[str, dict], sources: dict[str, di
     spread = lambda mean, std, digits=2: f"{mean:.{digits}f} ± {std:.{digits}f}"
     lines = markdown_section(
         "ts-nvae against the number of training episodes (seed 0)",
-        "Validation figures (metrics.py): x_g error |E[p(x_g|z)] − x_g|; camera at the goal, the reading of I_g "
+        "Validation figures (latent_metrics.py): x_g error |E[p(x_g|z)] − x_g|; camera at the goal, the reading of I_g "
         "against the true TCP; x_g against the reading, where control stops short (RMS, X / Y).",
         ["episodes", "steps", "r (X, Y)", "x_g error [mm]", "camera at the goal [mm]", "x_g against the reading [mm]",
          "inserted", "error [mm]"],
@@ -214,7 +181,7 @@ def run(out: Path, config: StudyConfig = StudyConfig(), threads: int = 0, progre
                                  for seed in config.seeds]) for method in MAIN_METHODS}
     sources = {}
     if table.trials_main >= 4:  # the fit needs 4 trials
-        sources = {method: evaluation.error_against_grasp(json.loads((out / "trials" / f"{method}.json").read_text())["trials"])
+        sources = {method: insertion_trials.error_against_grasp(json.loads((out / "trials" / f"{method}.json").read_text())["trials"])
                    for method in MAIN_METHODS}
     folder = out / "study"
     files.write_json(folder / "sample_efficiency.json", efficiency)

@@ -1,11 +1,8 @@
 """A GelSight-type tactile sensor, modelled from its physics: from a depth image to an RGB tactile image.
 
-A GelSight finger is a camera behind a clear elastomer whose outer face carries an opaque coating, lit
-from the side by red, green and blue LEDs (the paper's GelSight preliminaries). An object pressed into
-the gel bends the coating; the camera sees the coating's shading, which encodes the surface normals of
-the imprint. The model follows the published depth-map simulators (Gomes et al., RA-L 2021; Taxim, Si &
-Yuan 2022) in seven steps, each a small public function:
-
+A camera behind a clear elastomer with an opaque coating, lit from the side by red, green and blue LEDs
+(the paper's GelSight preliminaries): the coating's shading encodes the imprint's surface normals. The
+model follows published depth-map simulators (Gomes et al., RA-L 2021; Taxim, Si & Yuan 2022):
 1. :func:`indentation_map`   depth behind the gel -> how far the gel is pushed in, clipped to its thickness
 2. :func:`smooth_elastomer`  difference of Gaussians: the coating rounds edges, displaced gel bulges as a rim
 3. :func:`surface_normals`   normals of the height map by central differences
@@ -13,18 +10,8 @@ Yuan 2022) in seven steps, each a small public function:
 5. :func:`illumination_map`  LEDs close to the gel light it unevenly: colour and brightness vary with position
 6. :func:`distortion_map`    radial (barrel) lens distortion, growing toward the periphery
 7. :func:`to_uint8`          camera noise (:func:`gaussian_noise`), then 8-bit quantisation
-
-Steps 5 and 6 are what made template matching fail in the paper's Experiment 2 (fig:tactile_images):
-the same plug looks different at the centre and at the periphery of the image.
-
-:class:`TactileSensor` composes the steps, vectorised over a batch; steps 2 and 4 to 7 can be switched off
-in :class:`SensorConfig` or per call. :func:`plug_depth` is an analytic geometry source: the depth image the
-camera sees when a USB-A plug shell is pressed into the gel with an in-hand offset and tilt. The simulated
-cell renders the same kind of depth image with MuJoCo.
-
-Image axes are the paper's ^mX (columns, to the right) and ^mY (rows, downward), in mm from the centre
-of the gel field; z points from the gel toward the camera, so a height (indentation) is positive when the
-gel is pushed in, and the LEDs, which sit on the camera's side of the coating, have positive z.
+Steps 5 and 6 made template matching fail in the paper's Experiment 2 (fig:tactile_images).
+:class:`TactileSensor` composes the steps; :func:`plug_depth` is an analytic depth source.
 """
 
 from __future__ import annotations
@@ -419,12 +406,19 @@ def _blas() -> ThreadpoolController:
 
 def _one_blas_thread():
     """The model's matrix products are small: threaded BLAS only fights the pool (and other processes)
-    for the cores. Measured on 2 busy cores: 220 images/s with it, 1200 to 1800 with one BLAS thread."""
+    for the cores (`bench/bench_gelsight.py` prints the images a second)."""
     return _blas().limit(limits=1, user_api="blas")
 
 
 class TactileSensor:
     """The seven steps composed: ``render(depth)`` -> uint8 RGB, (H, W, 3) or (B, H, W, 3).
+
+    Vectorised over a batch; steps 2 and 4 to 7 can be switched off in :class:`SensorConfig` or per
+    call. Image axes are the paper's ^mX (columns, to the right) and ^mY (rows, downward), in mm from
+    the centre of the gel field; z points from the gel toward the camera, so a height (indentation) is
+    positive when the gel is pushed in, and the LEDs, on the camera's side of the coating, have positive z.
+    :func:`plug_depth` gives the depth image of a USB-A plug shell pressed into the gel with an in-hand
+    offset and tilt; the simulated cell renders the same kind of depth image with MuJoCo.
 
     What depends only on the config (the falloff gains, the distortion taps, the flat-gel colour) is
     computed once here. The noise generator is ``rng`` or one built from ``config.seed``, so two sensors
@@ -531,20 +525,3 @@ class TactileSensor:
              rng: np.random.Generator | None = None, **switches: bool) -> np.ndarray:
         """The tactile image of the USB-A plug shell at an in-hand pose (arguments as :func:`plug_depth`)."""
         return self.render(plug_depth(self.config, x_mm, y_mm, tilt_deg, press_mm, yaw_deg), rng=rng, **switches)
-
-
-# ---------------------------------------------------------------- why template matching suffers
-
-def match_template(template: np.ndarray, image: np.ndarray) -> tuple[int, int, float]:
-    """Best placement of ``template`` (h, w, C) in ``image`` (H, W, C) by normalised cross-correlation.
-
-    Returns (row, column) of the template's top-left corner and the score (1: identical up to brightness
-    and contrast). This is the CFIL+Template baseline's localisation, brute force over every shift.
-    """
-    windows = np.lib.stride_tricks.sliding_window_view(image.astype(float), template.shape)[..., 0, :, :, :]
-    reference = template.astype(float)
-    reference = (reference - reference.mean()) / max(reference.std(), 1e-12)
-    centred = windows - windows.mean(axis=(-3, -2, -1), keepdims=True)
-    score = (centred * reference).mean(axis=(-3, -2, -1)) / np.maximum(centred.std(axis=(-3, -2, -1)), 1e-12)
-    row, col = np.unravel_index(np.argmax(score), score.shape)
-    return int(row), int(col), float(score[row, col])

@@ -1,0 +1,38 @@
+"""docs/experiments.md#tolerance: ts-nvae's positioning error and convergence against the controller's
+stopping tolerance, on Table I's trained model, the same 40 trials (seed 0) for each tolerance.
+
+``python record/tolerance.py [RESULTS] [TOLERANCES_M...]`` (defaults: the kit's ``results/`` and
+1e-4 5e-5 3e-5 m). Prints ``name: value unit`` lines; a few minutes a tolerance on one core.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import torch
+
+from tsnvae_lite import insertion_trials, methods, paths
+from tsnvae_lite.control import ControlConfig
+
+
+def main() -> None:
+    results = Path(sys.argv[1]) if len(sys.argv) > 1 else paths.ROOT / "results"
+    tolerances = [float(v) for v in sys.argv[2:]] or [1e-4, 5e-5, 3e-5]
+    run = results / "runs" / "ts-nvae"
+    if not (run / "checkpoint.pt").is_file():
+        print(f"tolerance: no ts-nvae run in {results}; run `python -m tsnvae_lite reproduce --out {results}` first")
+        return
+    torch.set_num_threads(1)
+    estimator = methods.load("ts-nvae", run)
+    for tolerance in tolerances:
+        config = insertion_trials.TrialConfig(trials=40, seed=0, control=ControlConfig(tolerance=tolerance))
+        s = insertion_trials.run_trials(estimator, config, progress=False)["summary"]
+        name = f"tolerance {tolerance:g} m"
+        print(f"{name} inserted: {s['successes']}/{s['trials']} trials")
+        print(f"{name} error: {s['error_mm_mean']:.3f} ± {s['error_mm_std']:.3f} mm")
+        print(f"{name} converged: {s['converged']}/{s['trials']} trials")
+
+
+if __name__ == "__main__":
+    main()

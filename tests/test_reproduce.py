@@ -1,0 +1,31 @@
+"""`reproduce`: Table I from nothing, on the fast sizes, and its resume."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from tests.conftest import run_kit
+from tsnvae_lite import methods
+
+
+@pytest.mark.xdist_group("fast_results")
+def test_reproduce_fast_writes_table1_and_resumes(fast_results):
+    out = fast_results
+    table = json.loads((out / "table1.json").read_text())
+    assert set(table) == set(methods.NAMES)
+    for summary in table.values():
+        assert {"trials", "successes", "error_mm_mean", "error_mm_std"} <= set(summary)
+    assert table["ts-nvae"]["trials"] == 2 and table["nvae"]["trials"] == 1  # ReproduceConfig.fast(): 2 main, 1 other
+    markdown = (out / "table1.md").read_text()
+    assert all(f"`{m}`" in markdown for m in methods.NAMES) and "100% (40/40)" in markdown  # the paper's column
+    for figure in ("errors.png", "latent_maps.png", "alpha_sweep.png"):
+        assert (out / figure).stat().st_size > 1000
+    trials_before = (out / "trials" / "ts-nvae.json").stat().st_mtime_ns
+    again = run_kit("reproduce", "--fast", "--out", str(out), "--threads", "1")
+    assert again.returncode == 0 and "already run" in again.stdout
+    assert (out / "trials" / "ts-nvae.json").stat().st_mtime_ns == trials_before
+    timing = json.loads((out / "reproduce.json").read_text())
+    assert timing["runs"] == 2 and timing["seconds"] > timing["last_run_seconds"]  # the resumed run adds its time
+    assert "summed over the 2 runs" in (out / "table1.md").read_text()

@@ -1,0 +1,60 @@
+"""Checkpoints: written atomically, read without pickle, one policy for a file that is not what it should be.
+
+A checkpoint is a dict of tensors, numbers and strings with a ``format`` and a ``format_version``,
+so it loads with ``torch.load(weights_only=True)``. World models (:mod:`tsnvae_lite.train`) and the
+CFIL baselines (:mod:`tsnvae_lite.baselines.cfil`) each have their own format.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import zipfile
+from pathlib import Path
+
+import torch
+
+from tsnvae_lite import files
+
+CHECKPOINT = "checkpoint.pt"  # the file's name inside a run folder
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be used; the message names the file and the fix."""
+
+
+def locate(path: str | os.PathLike) -> Path:
+    """A run folder's checkpoint, or ``path`` itself if it is a file."""
+    path = Path(path)
+    return path / CHECKPOINT if path.is_dir() else path
+
+
+def write(path: str | os.PathLike, state: dict) -> Path:
+    """Save ``state`` to ``path`` atomically: a temporary file in the same folder, then a rename."""
+    with files.atomic_open(path) as handle:
+        torch.save(state, handle)
+    return Path(path)
+
+
+def read(path: str | os.PathLike, format: str, version: int, fix: str,
+         device: torch.device | str = "cpu") -> dict:
+    """The contents of the ``format`` ``version`` checkpoint at ``path`` (a file or a run folder).
+
+    ``fix`` says how to make one (e.g. the command that trains it). A missing, damaged or foreign
+    file, or another version, is a :class:`CheckpointError` (FileNotFoundError for a missing one).
+    """
+    path = locate(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no checkpoint there; {fix}.")
+    try:
+        state = torch.load(path, map_location=device, weights_only=True)
+    except (RuntimeError, EOFError, OSError, pickle.UnpicklingError, zipfile.BadZipFile, ValueError) as err:
+        raise CheckpointError(f"{path}: not a readable checkpoint ({type(err).__name__}); it is damaged or not "
+                              f"the kit's: {fix}.") from None
+    found = state.get("format") if isinstance(state, dict) else type(state).__name__
+    if found != format:
+        raise CheckpointError(f"{path}: a {found!r} file, not a {format!r} checkpoint; {fix}.")
+    if state.get("format_version") != version:
+        raise CheckpointError(f"{path}: {format} version {state.get('format_version')!r}, and this kit reads "
+                              f"version {version}; {fix}.")
+    return state

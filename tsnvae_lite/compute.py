@@ -1,0 +1,95 @@
+"""Where the arithmetic runs: the torch device, and on a CPU its threads and subnormal floats.
+
+Training on a 2-core machine that JupyterLab and a browser share needs three things torch does not
+do by itself: a thread count that leaves other processes' cores alone (:func:`cpu_threads`),
+subnormal floats flushed on every worker thread (:func:`flush_subnormals`), and a measure of how
+busy the other processes keep the machine (:func:`busy_cores_of_others`). The measurements behind
+each are in docs/experiments.md (#thread-choice, #subnormal-flushing).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import torch
+
+
+def pick_device(name: str = "auto") -> torch.device:
+    """"auto": CUDA when torch sees a GPU, else the CPU; or the device named, if this torch can use it."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    device = torch.device(name)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device={name!r}: this torch ({torch.__version__}) sees no CUDA GPU; "
+                         f"use --device auto or cpu (the kit trains on a CPU in minutes).")
+    return device
+
+
+def cpu_threads(requested: int = 0) -> int:
+    """Torch threads to use: ``requested``, or for 0 the cores other processes leave idle, 1 or 2.
+
+    Two threads that fight another process for the cores are slower than one (docs/experiments.md#thread-choice).
+    """
+    if requested:
+        return requested
+    idle = (os.cpu_count() or 1) - round(busy_cores_of_others())
+    return max(1, min(2, idle))
+
+
+def use_cpu(threads: int = 0) -> int:
+    """Set torch up for CPU training: ``cpu_threads(threads)`` threads, subnormal floats flushed. Returns the count."""
+    count = cpu_threads(threads)
+    torch.set_num_threads(count)
+    flush_subnormals(True)
+    return count
+
+
+def flush_subnormals(on: bool = True) -> None:
+    """Flush subnormal floats (below 1.2e-38 in float32) to zero, on this thread and torch's worker threads.
+
+    Subnormals take a slow path through the CPU's arithmetic, and trained weights and gradients drift
+    into that range; a value that small is zero to every term of every objective here
+    (docs/experiments.md#subnormal-flushing). The flag lives in each thread's control register and
+    ``torch.set_flush_denormal`` sets only the caller's, so each OpenMP worker of the runtime torch
+    loaded sets its own too, in one parallel region.
+    """
+    torch.set_flush_denormal(on)
+    maps = Path("/proc/self/maps")
+    lines = maps.read_text().splitlines() if maps.exists() else []
+    loaded = {line.split()[-1] for line in lines if "/libgomp" in line}
+    if not loaded:
+        return
+    import ctypes
+
+    torch_dir = Path(torch.__file__).parent.as_posix()
+    runtime = min(loaded, key=lambda path: (torch_dir not in path, path))  # torch's own, if another is loaded too
+    each_thread = ctypes.CFUNCTYPE(None, ctypes.c_void_p)(lambda _: torch.set_flush_denormal(on))
+    parallel = ctypes.CDLL(runtime).GOMP_parallel
+    parallel.argtypes = [type(each_thread), ctypes.c_void_p, ctypes.c_uint, ctypes.c_uint]
+    parallel(each_thread, None, torch.get_num_threads(), 0)
+
+
+def busy_cores_of_others(window_s: float = 0.5) -> float:
+    """Cores kept busy by other processes, measured over ``window_s`` from /proc/stat.
+
+    Not the load average: that decays over minutes, so in a notebook that trains models back to back
+    it still counts the previous model's training. This process's own CPU time is taken off. Where
+    /proc/stat is missing (not Linux), the 1-minute load average stands in.
+    """
+    def busy_and_total() -> tuple[int, int]:
+        jiffies = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+        idle = jiffies[3] + (jiffies[4] if len(jiffies) > 4 else 0)  # idle + iowait
+        return sum(jiffies[:8]) - idle, sum(jiffies[:8])
+
+    try:
+        busy0, total0 = busy_and_total()
+    except (OSError, ValueError, IndexError):
+        return os.getloadavg()[0]
+    own0, wall0 = time.process_time(), time.perf_counter()
+    time.sleep(window_s)
+    busy1, total1 = busy_and_total()
+    own = (time.process_time() - own0) / (time.perf_counter() - wall0)
+    cores = (os.cpu_count() or 1) * (busy1 - busy0) / max(total1 - total0, 1)
+    return max(0.0, cores - own)

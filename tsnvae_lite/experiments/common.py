@@ -1,0 +1,58 @@
+"""What `reproduce` and `study` share: printing progress, training a method, and cached insertion trials."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from tsnvae_lite import methods
+
+
+def say(message: str, progress: bool) -> None:
+    if progress:
+        print(message, flush=True)
+
+
+def train_method(method: str, folder: Path, train_data, val_data, seed: int, world_model_steps: int,
+                 tactile_phase_steps: int, cfil_steps: int, cfil_tactile_steps: int, threads: int, progress: bool,
+                 minutes: float = 0.0, tag: str = "train") -> dict:
+    """Train (or resume, or pick up) one of Table I's methods into ``folder``; returns its metrics.
+
+    World models train for ``world_model_steps`` (capped at ``minutes`` of wall time if given) and
+    resume from their checkpoint; a CFIL baseline with a metrics.json is already trained.
+    """
+    from tsnvae_lite import compute, models, train
+    from tsnvae_lite.baselines import cfil
+
+    if methods.get(method).kind == methods.CFIL:
+        if (folder / cfil.METRICS).exists():
+            say(f"[{tag}] {folder.name}: already trained", progress)
+            return json.loads((folder / cfil.METRICS).read_text())
+        say(f"[{tag}] {folder.name}: {train_data.episodes} episodes, seed {seed}", progress)
+        compute.use_cpu(threads)
+        cfil_config = cfil.CFILConfig(coarse_steps=cfil_steps, tactile_steps=cfil_tactile_steps)
+        return cfil.train(method, train_data, folder, seconds=3600.0, seed=seed, progress=progress,
+                          validation=val_data, config=cfil_config)
+    cap = f", at most {minutes:g} min" if minutes else ""
+    say(f"[{tag}] {folder.name}: {train_data.episodes} episodes, seed {seed}, {world_model_steps} steps{cap}", progress)
+    train_config = train.TrainConfig(steps=world_model_steps, time_budget_s=60 * minutes,
+                                     tactile_phase_steps=tactile_phase_steps, seed=seed, threads=threads)
+    return train.train(models.variant(method), train_config, train_data, folder, val_data, progress=progress)
+
+
+def cached_trials(method: str, run: Path, path: Path, trials: int, seed: int, goal_data: Path, cell,
+                  progress: bool) -> dict:
+    """The insertion trials of the model in ``run``, kept in ``path`` (run unless that holds as many)."""
+    from tsnvae_lite import insertion_trials
+
+    if path.exists():
+        report = json.loads(path.read_text())
+        if report["summary"]["trials"] == trials:
+            say(f"[trials] {path.stem}: already run", progress)
+            return report
+    estimator = methods.load(method, run, goal_data)
+    report = insertion_trials.run_trials(estimator, insertion_trials.TrialConfig(trials=trials, seed=seed), cell,
+                                         progress=progress)
+    report["method"] = method
+    insertion_trials.write(report, path)
+    return report

@@ -1,0 +1,73 @@
+"""The tactile branch (the paper's section "Tactile-Sensitive NewtonianVAE"): L_z and eq:additional_kl.
+
+q(z|I_z) encodes the tactile image of the grasp, p(I_z|z) decodes it, and p(x_g|z) is the insertion
+position in the camera's latent space. x_g drawn from p(x_g|z) must decode to I_g through the camera
+decoder (passed in as its likelihood), and q(x_g|I_g) must agree with p(x_g|z) (eq:Lz); with
+eq:additional_kl both are pulled to N(0, σ_g²), σ_g the grasp pose variation. TS-NVAE, its ablations
+and NVAE+tactile share this branch.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import torch
+from torch import nn
+
+from tsnvae_lite.models.config import ModelConfig
+from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
+from tsnvae_lite.models.networks import ConvDecoder, GaussianHead, PooledEncoder
+
+# −log p(I|x) of images (B, 3, S, S) decoded from latents (B, D): the camera decoder's likelihood
+CameraNLL = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+
+
+def additional_kl(mean_q: torch.Tensor, std_q: torch.Tensor, mean_p: torch.Tensor, std_p: torch.Tensor,
+                  sigma_g: float) -> torch.Tensor:
+    """eq:additional_kl: KL(q(x_g|I_g) ‖ N(0, σ_g²)) + KL(p(x_g|z) ‖ N(0, σ_g²)), summed over the last axis.
+
+    ``mean_q, std_q`` are q(x_g|I_g), ``mean_p, std_p`` are p(x_g|z), all (..., D) in one unit with σ_g.
+    """
+    zero, sigma = torch.zeros_like(mean_q), torch.full_like(std_q, sigma_g)
+    return (gaussian_kl(mean_q, std_q, zero, sigma) + gaussian_kl(mean_p, std_p, zero, sigma)).sum(-1)
+
+
+class TactileBranch(nn.Module):
+    """q(z|I_z), p(I_z|z) and p(x_g|z); its :meth:`terms` are L_z (eq:Lz) and eq:additional_kl."""
+
+    def __init__(self, config: ModelConfig):
+        super().__init__()
+        self.config = config
+        c = config.tactile_channels
+        self.encoder = PooledEncoder(c, config.tactile_size)  # the paper's "simple CNN" (docs/experiments.md#tactile-encoder)
+        self.posterior = GaussianHead(self.encoder.features, config.z_dim, config.hidden,
+                                      linear_skip=config.linear_skip)  # q(z|I_z)
+        self.decoder = ConvDecoder(config.z_dim, c, config.tactile_size)  # p(I_z|z)
+        sigma_g = config.sigma_g / config.internal_unit
+        self.insertion = GaussianHead(config.z_dim, config.latent_dim, config.hidden, init_std=sigma_g,
+                                      linear_skip=config.linear_skip)  # p(x_g|z)
+
+    def insertion_mean(self, tactile: torch.Tensor) -> torch.Tensor:
+        """E[p(x_g|z)] at z = E[q(z|I_z)], internal units (N, D)."""
+        z_mean, _ = self.posterior(self.encoder(tactile))
+        return self.insertion(z_mean)[0]
+
+    def terms(self, tactile: torch.Tensor, image_goal: torch.Tensor, q_goal: tuple[torch.Tensor, torch.Tensor],
+              camera_nll: CameraNLL, generator: torch.Generator | None) -> dict[str, torch.Tensor]:
+        """The terms of eq:Lz (and eq:additional_kl if configured), each averaged over the episodes.
+
+        tactile (B, C, S, S) is I_z, image_goal (B, 3, S, S) is I_g, q_goal is q(x_g|I_g) (B, D).
+        """
+        z_mean, z_std = self.posterior(self.encoder(tactile))
+        z = rsample(z_mean, z_std, generator)  # E_{q(z|I_z)}
+        tactile_mean = self.decoder(z)
+        tactile_nll = -gaussian_log_likelihood(tactile, tactile_mean, self.config.sigma_tactile).sum((1, 2, 3))
+        g_mean, g_std = self.insertion(z)  # p(x_g|z)
+        x_goal = rsample(g_mean, g_std, generator)  # E_{p(x_g|z)}
+        terms = {"z_nll": tactile_nll.mean(),  # −log p(I_z|z)
+                 "g_nll": camera_nll(image_goal, x_goal).mean(),  # −log p(I_g|x_g)
+                 "g_kl": gaussian_kl(*q_goal, g_mean, g_std).sum(-1).mean()}  # KL(q(x_g|I_g) ‖ p(x_g|z))
+        if self.config.additional_kl:
+            sigma_g = self.config.sigma_g / self.config.internal_unit
+            terms["add_kl"] = additional_kl(*q_goal, g_mean, g_std, sigma_g).mean()
+        return terms
