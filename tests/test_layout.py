@@ -61,6 +61,29 @@ def test_no_module_of_the_library_imports_itself_through_others():
             visit(module, [module])
 
 
+# The pipeline's layers, bottom up: a module imports only its own layer and those below.
+LAYERS = (
+    ("tsnvae_lite", "paths", "files", "gl", "runmode", "methods", "settings", "compute", "control", "latent_metrics"),
+    ("sim", "data", "checkpoints", "models"),  # the cell and its sensors, the data protocol, the world models
+    ("train", "baselines"),  # training the world models; the CFIL baselines
+    ("insertion_trials",),  # Experiment 2, over any method
+    ("experiments", "teaching", "viz", "doctor"),  # the pipelines, the lessons' tools, the browser
+    ("cli", "__main__"),
+)
+
+
+def layer(module: str) -> int:
+    parts = module.split(".")
+    name = parts[1] if len(parts) > 1 else parts[0]
+    return next(i for i, names in enumerate(LAYERS) if name in names)
+
+
+def test_no_import_runs_back_up_the_layers():
+    upward = [f"{module_name(p)} imports {dep}" for p in MODULES for dep in imported(p)
+              if layer(dep) > layer(module_name(p))]
+    assert not upward, upward
+
+
 def test_the_checking_code_imports_the_catalogue_at_the_top():
     tree = ast.parse((LIBRARY / "teaching" / "exercises.py").read_text())
     top = {node.module for node in tree.body if isinstance(node, ast.ImportFrom)}

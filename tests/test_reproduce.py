@@ -29,3 +29,17 @@ def test_reproduce_fast_writes_table1_and_resumes(fast_results):
     timing = json.loads((out / "reproduce.json").read_text())
     assert timing["runs"] == 2 and timing["seconds"] > timing["last_run_seconds"]  # the resumed run adds its time
     assert "summed over the 2 runs" in (out / "table1.md").read_text()
+
+
+@pytest.mark.xdist_group("fast_results")
+def test_only_a_full_size_table_becomes_the_reference_and_the_readme_copy_is_spliced(fast_results, tmp_path):
+    from tsnvae_lite.experiments import reproduce
+
+    readme = tmp_path / "README.md"
+    readme.write_text(f"intro\n{reproduce.BEGIN_TABLE}\nold\n{reproduce.END_TABLE}\nrest\n")
+    with pytest.raises(ValueError, match="other sizes than the defaults"):
+        reproduce.publish(fast_results, tmp_path / "table1.md", readme)
+    reproduce.splice_readme(readme, "| Method | new |")
+    assert readme.read_text() == f"intro\n{reproduce.BEGIN_TABLE}\n| Method | new |\n{reproduce.END_TABLE}\nrest\n"
+    done = run_kit("reference", str(tmp_path / "nothing"))
+    assert done.returncode == 2 and "reproduce.json" in done.stderr and "Traceback" not in done.stderr

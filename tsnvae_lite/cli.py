@@ -203,7 +203,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     try:
         estimator = methods.load(args.method, args.checkpoint, args.goal_data or None)
         config = insertion_trials.TrialConfig(trials=args.trials, seed=args.seed, start_range=args.start_range / 1000,
-                                        control=ControlConfig(alpha=args.alpha))
+                                              control=ControlConfig(alpha=args.alpha))
         report = insertion_trials.run_trials(estimator, config, progress=not args.quiet)
     except (ValueError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -119,13 +119,13 @@ class _Run:
     device: torch.device
     model: WorldModel
     optimizer: torch.optim.Optimizer
-    average: "WeightAverage"
     tactile: np.ndarray | None
+    average: WeightAverage | None = None
     step: int = 0
     train_seconds: float = 0.0
-    history: list = None
+    history: list[list[float]] = field(default_factory=list)  # rows of history_columns
     phase: dict | None = None  # the closing tactile phase: at_step, steps, seconds, weights
-    saved_at: int = 0
+    saved_at: int = 0  # the step of the last checkpoint
 
     @classmethod
     def start(cls, model_config: ModelConfig, train_config: TrainConfig, dataset, out: Path) -> "_Run":
@@ -140,7 +140,7 @@ class _Run:
         model = models.build(model_config).to(device)
         model.fit_normaliser(tactile)
         optimizer = torch.optim.Adam(model.parameters(), lr=train_config.learning_rate)
-        run = cls(model_config, train_config, out, device, model, optimizer, None, tactile, history=[])
+        run = cls(model_config, train_config, out, device, model, optimizer, tactile)
         if (out / CHECKPOINT).exists():
             run._resume()
         if run.average is None:

@@ -205,6 +205,7 @@ def run(out: Path, config: ReproduceConfig = ReproduceConfig(), threads: int = 0
     table = table_markdown(summaries, seconds, runs)
     files.write_text(out / "table1.md", table)
     files.write_json(out / "reproduce.json", {"config": asdict(config), "seconds": round(seconds, 1), "runs": runs,
+                                              "threads": threads,
                                               "last_run_seconds": round(this_run, 1), "training": training})
     return table
 
@@ -236,7 +237,8 @@ def publish(results: Path, reference: Path, readme: Path) -> Path:
     if config != ReproduceConfig(**{**asdict(config), "world_model_minutes": ReproduceConfig.world_model_minutes}):
         raise ValueError(f"{results} was made with other sizes than the defaults; the reference is the paper's protocol.")
     table = (results / "table1.md").read_text().strip()
-    text = (f"# Table I, reproduced\n\nMade by `python -m tsnvae_lite reproduce --out {results.name}` (seed {config.seed}) "
+    threads = f" --threads {record['threads']}" if record.get("threads") else ""
+    text = (f"# Table I, reproduced\n\nMade by `python -m tsnvae_lite reproduce --out {results.name}{threads}` (seed {config.seed}) "
             f"on {machine()}, {datetime.date.today().isoformat()}, in {record['seconds'] / 60:.1f} min; copied here by "
             f"`python -m tsnvae_lite reference {results.name}`.\n\n{table}\n")
     files.write_text(reference, text)

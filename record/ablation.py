@@ -1,0 +1,89 @@
+"""A design choice switched off (or changed), judged on several data seeds: the script behind the entries
+of docs/experiments.md that compare a setting of ``ModelConfig``, ``TrainConfig`` or ``CellConfig``.
+
+For each data seed k it collects new training (30 episodes, seed 2k) and validation (70 episodes,
+seed 2k + 1) data, trains ts-nvae as the kit does and with the change, both for ``--steps``, and
+prints each one's validation figures and its insertion trials (seed k), as ``name: value unit``
+lines. Data seed 0 is Table I's data. Runs are kept in ``--out`` and picked up when run again.
+
+    python record/ablation.py --set model.linear_skip=False --data-seeds 0 1
+    python record/ablation.py --set train.average_decay=0 --set cell.mask_robot=False
+
+Each training takes 6 to 8 minutes on the 2-core CPU (2437 steps); the trials about 2 minutes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+from dataclasses import replace
+from pathlib import Path
+
+from tsnvae_lite import data, insertion_trials, methods, models, paths, train
+from tsnvae_lite.sim import CellConfig
+
+CONFIGS = {"model": "the world model (ModelConfig)", "train": "training (TrainConfig)",
+           "cell": "the data protocol (CellConfig)"}
+
+
+def parse_changes(pairs: list[str]) -> dict[str, dict]:
+    """``model.linear_skip=False`` ... -> {"model": {"linear_skip": False}, ...}, values as Python literals."""
+    changes = {name: {} for name in CONFIGS}
+    for pair in pairs:
+        key, _, value = pair.partition("=")
+        config, _, field = key.partition(".")
+        if config not in CONFIGS or not field or not value:
+            raise SystemExit(f"--set {pair!r}: give CONFIG.FIELD=VALUE, CONFIG one of {', '.join(CONFIGS)}.")
+        changes[config][field] = ast.literal_eval(value)
+    return changes
+
+
+def tag(changes: dict[str, dict]) -> str:
+    return "-".join(f"{c}.{f}={v}" for c, fields in changes.items() for f, v in fields.items()).replace(" ", "") or "kit"
+
+
+def datasets(out: Path, seed: int, cell_changes: dict) -> tuple[data.Dataset, data.Dataset]:
+    loaded = []
+    for name, episodes, data_seed in (("train", 30, 2 * seed), ("val", 70, 2 * seed + 1)):
+        config = replace(CellConfig(episodes=episodes, seed=data_seed), **cell_changes)
+        path = out / f"data-{tag({'cell': cell_changes})}" / f"{name}-{data_seed}.npz"
+        if path.is_file() and data.same_protocol(data.load(path), config):
+            loaded.append(data.load(path))
+        else:
+            loaded.append(data.collect(config, progress=False))
+            data.save(loaded[-1], path)
+    return loaded[0], loaded[1]
+
+
+def measure(name: str, out: Path, changes: dict, seed: int, steps: int, trials: int, threads: int) -> None:
+    train_data, val_data = datasets(out, seed, changes["cell"])
+    config = models.variant("ts-nvae", **changes["model"])
+    train_config = replace(train.TrainConfig(steps=steps, threads=threads), **changes["train"])
+    run = out / "runs" / f"{tag(changes)}-data-{seed}"
+    result = train.train(config, train_config, train_data, run, val_data, progress=False)
+    print(f"{name} data {seed} r: {result['r'][0]:.4f} / {result['r'][1]:.4f} X / Y")
+    print(f"{name} data {seed} slope: {result['slope'][0]:.3f} / {result['slope'][1]:.3f} X / Y")
+    print(f"{name} data {seed} xg_error: {result['xg_error_mm']:.3f} mm")
+    report = insertion_trials.run_trials(methods.load("ts-nvae", run), insertion_trials.TrialConfig(trials=trials, seed=seed),
+                                         progress=False)["summary"]
+    print(f"{name} data {seed} inserted: {report['successes']}/{report['trials']} trials")
+    print(f"{name} data {seed} error: {report['error_mm_mean']:.3f} ± {report['error_mm_std']:.3f} mm", flush=True)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE", help="the change (repeatable)")
+    p.add_argument("--data-seeds", type=int, nargs="+", default=[0, 1], help="data seeds k (0 is Table I's data)")
+    p.add_argument("--steps", type=int, default=2437, help="optimiser steps of every run (Table I's budget)")
+    p.add_argument("--trials", type=int, default=40, help="insertion trials a run")
+    p.add_argument("--threads", type=int, default=0, help="CPU threads for torch (0: the idle cores)")
+    p.add_argument("--out", default=str(paths.ROOT / "runs" / "record"), help="where data and runs are kept")
+    args = p.parse_args()
+    changes = parse_changes(args.set)
+    for seed in args.data_seeds:
+        measure("kit", Path(args.out), {name: {} for name in CONFIGS}, seed, args.steps, args.trials, args.threads)
+        measure(tag(changes), Path(args.out), changes, seed, args.steps, args.trials, args.threads)
+
+
+if __name__ == "__main__":
+    main()

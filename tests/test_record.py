@@ -1,0 +1,39 @@
+"""The scripts behind the experiments record: they start, refuse what they cannot do, and parse their changes."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+
+import pytest
+
+from tsnvae_lite import paths
+
+
+def _script(name: str):
+    spec = importlib.util.spec_from_file_location(name, paths.RECORD / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_ablation_parses_changes_to_each_config_and_refuses_others():
+    ablation = _script("ablation")
+    changes = ablation.parse_changes(["model.linear_skip=False", "train.average_decay=0", "cell.mask_robot=False"])
+    assert changes == {"model": {"linear_skip": False}, "train": {"average_decay": 0}, "cell": {"mask_robot": False}}
+    assert ablation.tag(changes) == "model.linear_skip=False-train.average_decay=0-cell.mask_robot=False"
+    with pytest.raises(SystemExit, match="CONFIG.FIELD=VALUE"):
+        ablation.parse_changes(["linear_skip=False"])
+
+
+def test_same_result_leaves_out_wall_times_and_places():
+    same = _script("same_result")
+    record = {"steps": 20, "train_seconds": 3.2, "run": "/tmp/x", "rows": [{"seconds": 1.0, "error_mm": 0.2}]}
+    assert same.stripped(record) == {"steps": 20, "rows": [{"error_mm": 0.2}]}
+
+
+def test_the_tolerance_script_says_when_there_is_no_reproduce_run(tmp_path):
+    done = subprocess.run([sys.executable, str(paths.RECORD / "tolerance.py"), str(tmp_path)], capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0 and "no ts-nvae run" in done.stdout
