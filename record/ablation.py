@@ -4,7 +4,7 @@ of docs/experiments.md that compare a setting of ``ModelConfig``, ``TrainConfig`
 For each data seed k it collects new training (30 episodes, seed 2k) and validation (70 episodes,
 seed 2k + 1) data, trains ts-nvae as the kit does and with the change, both for ``--steps``, and
 prints each one's validation figures and its insertion trials (seed k), as ``name: value unit``
-lines. Data seed 0 is Table I's data. Runs are kept in ``--out`` and picked up when run again.
+lines. Data seed 0 is Table I's data. Runs and their trials are kept in ``--out`` and picked up when run again.
 
     python record/ablation.py --set model.linear_skip=False --data-seeds 0 1
     python record/ablation.py --set train.average_decay=0 --set cell.mask_robot=False
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -64,8 +65,14 @@ def measure(name: str, out: Path, changes: dict, seed: int, steps: int, trials: 
     print(f"{name} data {seed} r: {result['r'][0]:.4f} / {result['r'][1]:.4f} X / Y")
     print(f"{name} data {seed} slope: {result['slope'][0]:.3f} / {result['slope'][1]:.3f} X / Y")
     print(f"{name} data {seed} xg_error: {result['xg_error_mm']:.3f} mm")
-    report = insertion_trials.run_trials(methods.load("ts-nvae", run), insertion_trials.TrialConfig(trials=trials, seed=seed),
-                                         progress=False)["summary"]
+    kept = run / f"trials-{trials}-seed-{seed}.json"
+    if kept.is_file():
+        report = json.loads(kept.read_text())["summary"]
+    else:
+        full = insertion_trials.run_trials(methods.load("ts-nvae", run),
+                                           insertion_trials.TrialConfig(trials=trials, seed=seed), progress=False)
+        insertion_trials.write(full, kept)
+        report = full["summary"]
     print(f"{name} data {seed} inserted: {report['successes']}/{report['trials']} trials")
     print(f"{name} data {seed} error: {report['error_mm_mean']:.3f} ± {report['error_mm_std']:.3f} mm", flush=True)
 

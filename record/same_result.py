@@ -33,8 +33,8 @@ def run(out: Path) -> None:
     d, r = out / "d", out / "r"
     steps = [["reproduce", "--fast", "--out", str(out / "fast"), "--threads", "1", "--quiet"],
              ["study", "--fast", "--out", str(out / "fast"), "--threads", "1", "--quiet"],
-             ["collect", "--episodes", "6", "--seed", "3", "--out", str(d / "train.npz"), "--quiet"],
-             ["collect", "--episodes", "4", "--seed", "4", "--out", str(d / "val.npz"), "--quiet"]]
+             ["collect", "--episodes", "6", "--seed", "3", "--out", str(d / "train.npz"), "--force", "--quiet"],
+             ["collect", "--episodes", "4", "--seed", "4", "--out", str(d / "val.npz"), "--force", "--quiet"]]
     for variant, more in (("ts-nvae", ["--steps", "60", "--tactile-phase-steps", "40"]),
                           ("nvae-tactile", ["--steps", "40", "--tactile-phase-steps", "30"]), ("cfil-tactilecnn", [])):
         steps.append(["train", "--variant", variant, "--data", str(d / "train.npz"), "--val", str(d / "val.npz"),

@@ -16,7 +16,9 @@ def test_automatic_threads_count_other_processes_not_this_one():
     import sys
     import threading
 
-    assert compute.cpu_threads(3) == 3
+    assert compute.cpu_threads(1) == 1
+    with pytest.raises(ValueError, match=f"this machine has {compute.cores()} cores"):
+        compute.cpu_threads(compute.cores() + 1)
     before = compute.busy_cores_of_others()
     if before > (os.cpu_count() or 1) - 0.7:
         pytest.skip(f"other processes keep {before:.1f} cores busy: no core is left to see one more by")

@@ -167,4 +167,6 @@ def test_collect_command(tmp_path, capsys):
     loaded = data.load(out)
     assert loaded.action.shape == (1, 2, 2) and loaded.meta["seed"] == 3
     assert "wrote" in capsys.readouterr().out
-    assert main(["collect", "--episodes", "0", "--out", str(out)]) == 2
+    with pytest.raises(SystemExit) as refused:
+        main(["collect", "--episodes", "0", "--out", str(out)])
+    assert refused.value.code == 2 and "--episodes" in capsys.readouterr().err

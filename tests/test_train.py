@@ -118,9 +118,12 @@ def test_weight_average_follows_early_steps_closely_and_averages_later_ones():
 def test_resume_refuses_other_settings(tmp_path):
     dataset = synthetic_dataset()
     train.train(models.variant("ts-nvae"), train.TrainConfig(steps=1, **QUICK), dataset, tmp_path, progress=False)
-    with pytest.raises(ValueError, match="other model settings"):
+    with pytest.raises(ValueError, match="holds a ts-nvae run"):
         train.train(models.variant("ts-nvae-noaddkl"), train.TrainConfig(steps=2, **QUICK), dataset, tmp_path,
                     progress=False)
+    with pytest.raises(ValueError, match="other model settings"):
+        train.train(models.variant("ts-nvae", linear_skip=False), train.TrainConfig(steps=2, **QUICK), dataset,
+                    tmp_path, progress=False)
     with pytest.raises(ValueError, match="average decay 0.995"):
         train.train(models.variant("ts-nvae"), train.TrainConfig(steps=2, average_decay=0.9, **QUICK), dataset,
                     tmp_path, progress=False)

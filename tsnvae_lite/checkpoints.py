@@ -17,6 +17,7 @@ import torch
 from tsnvae_lite import files
 
 CHECKPOINT = "checkpoint.pt"  # the file's name inside a run folder
+METRICS = "metrics.json"  # the run's figures on validation data, beside its checkpoint
 
 
 class CheckpointError(ValueError):
@@ -27,6 +28,49 @@ def locate(path: str | os.PathLike) -> Path:
     """A run folder's checkpoint, or ``path`` itself if it is a file."""
     path = Path(path)
     return path / CHECKPOINT if path.is_dir() else path
+
+
+def _load(path: Path, device: torch.device | str, fix: str) -> object:
+    try:
+        return torch.load(path, map_location=device, weights_only=True)
+    except (RuntimeError, EOFError, OSError, pickle.UnpicklingError, zipfile.BadZipFile, ValueError) as err:
+        raise CheckpointError(f"{path}: not a readable checkpoint ({type(err).__name__}); it is damaged or not "
+                              f"the kit's: {fix}.") from None
+
+
+def method_of(folder: str | os.PathLike) -> str | None:
+    """The Table I method whose checkpoint the run folder ``folder`` holds; None if it holds none."""
+    path = Path(folder) / CHECKPOINT
+    if not path.is_file():
+        return None
+    fix = "move it away, or give another --out"
+    state = _load(path, "cpu", fix)
+    if isinstance(state, dict):
+        config = state.get("model_config")
+        variant = config.get("variant") if isinstance(config, dict) else state.get("variant")
+        if isinstance(variant, str):
+            return variant
+    raise CheckpointError(f"{path}: not a checkpoint of the kit; {fix}.")
+
+
+def claim(folder: str | os.PathLike, method: str) -> None:
+    """Refuse to train ``method`` into a run folder that holds another method's run."""
+    found = method_of(folder)
+    if found not in (None, method):
+        raise CheckpointError(f"{folder}: holds a {found} run, and training {method} there would replace it; "
+                              f"give another --out, or delete that folder first.")
+
+
+def mark_stale(folder: str | os.PathLike, reason: str) -> None:
+    """Keep a run's metrics.json honest when its checkpoint changed without a new measurement: its old
+    values move under "measured_before", beside "stale" (``reason``), so no reader takes them for the
+    new checkpoint's."""
+    path = Path(folder) / METRICS
+    if not path.is_file():
+        return
+    old = files.read_json(path, "delete it; train again with --val to measure the run")
+    old = old.get("measured_before", old) if isinstance(old, dict) else old
+    files.write_json(path, {"stale": reason, "measured_before": old})
 
 
 def write(path: str | os.PathLike, state: dict) -> Path:
@@ -46,11 +90,7 @@ def read(path: str | os.PathLike, format: str, version: int, fix: str,
     path = locate(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no checkpoint there; {fix}.")
-    try:
-        state = torch.load(path, map_location=device, weights_only=True)
-    except (RuntimeError, EOFError, OSError, pickle.UnpicklingError, zipfile.BadZipFile, ValueError) as err:
-        raise CheckpointError(f"{path}: not a readable checkpoint ({type(err).__name__}); it is damaged or not "
-                              f"the kit's: {fix}.") from None
+    state = _load(path, device, fix)
     found = state.get("format") if isinstance(state, dict) else type(state).__name__
     if found != format:
         raise CheckpointError(f"{path}: a {found!r} file, not a {format!r} checkpoint; {fix}.")

@@ -10,9 +10,16 @@ import subprocess
 import sys
 from pathlib import Path
 
-from tsnvae_lite import methods, paths, settings
+from tsnvae_lite import limits, methods, paths, settings
+from tsnvae_lite.limits import number
 
 TRAIN_MINUTES = 10.0  # the `train` command's time cap by default: the paper's 200 k steps would take a CPU a day
+INTERRUPTED = 130  # the exit status of a command stopped by Ctrl-C, as shells report it
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, not the usage block
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def _declared(p: argparse.ArgumentParser, module: str, cls: str, name: str, flag: str, scale: float = 1.0,
@@ -20,8 +27,21 @@ def _declared(p: argparse.ArgumentParser, module: str, cls: str, name: str, flag
     """An option for field ``name`` of config ``cls``: its declared default (÷ ``scale``) and comment as help."""
     field = settings.declared(module, cls)[name]
     default = field.default / scale if scale != 1.0 else field.default
-    kind = float if scale != 1.0 else type(field.default)
+    kind = kwargs.pop("type", float if scale != 1.0 else type(field.default))
     p.add_argument(flag, type=kind, default=kwargs.pop("default", default), help=help or field.comment, **kwargs)
+
+
+def _check_outputs(outputs: list[tuple[str, str]], inputs: list[str] = (), force: bool = False) -> None:
+    from tsnvae_lite import files
+
+    files.check_outputs(outputs, inputs, force)
+
+
+def _run_outputs(out: str) -> list[tuple[str, str]]:
+    """What training writes into a run folder."""
+    from tsnvae_lite import checkpoints
+
+    return [(out, "run"), (str(Path(out) / checkpoints.CHECKPOINT), "checkpoint"), (str(Path(out) / checkpoints.METRICS), "json")]
 
 
 def _doctor(args: argparse.Namespace) -> int:
@@ -90,6 +110,8 @@ def _collect(args: argparse.Namespace) -> int:
     try:
         config = CellConfig(episodes=args.episodes, steps=args.steps, seed=args.seed,
                             camera_resolution=args.resolution, collect_period=args.period)
+        data.check_fits_memory(config)
+        _check_outputs([(args.out, "npz")], force=args.force)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -108,10 +130,15 @@ def _insertion_curve(args: argparse.Namespace) -> int:
     except ValueError:
         print(f"error: --offsets {args.offsets!r} must be comma-separated millimetres, e.g. 0,0.5,1,2", file=sys.stderr)
         return 2
-    if not offsets or min(offsets) < 0 or args.trials < 1:
-        print("error: give at least one offset >= 0 mm and --trials >= 1", file=sys.stderr)
+    try:
+        if not offsets:
+            raise ValueError(f"--offsets {args.offsets!r}: give at least one offset, in mm")
+        if args.json:
+            _check_outputs([(args.json, "json"), (str(Path(args.json).with_suffix(".png")), "png")])
+        rows = insertion.success_curve(offsets, args.trials, seed=args.seed)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
         return 2
-    rows = insertion.success_curve(offsets, args.trials, seed=args.seed)
     for row in rows:
         print(f"offset {row['offset_mm']:5.2f} mm: success {row['success_rate']:6.1%} of {row['trials']}")
     if args.json:
@@ -127,6 +154,11 @@ def _insertion_curve(args: argparse.Namespace) -> int:
 def _view(args: argparse.Namespace) -> int:
     from tsnvae_lite.sim import Cell
 
+    try:
+        _check_outputs([(args.html, "html")], [args.data] if args.data else [])
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     if args.data is None:
         from tsnvae_lite.viz import CellView
 
@@ -154,8 +186,9 @@ def _train_cfil(args: argparse.Namespace) -> int:
     from tsnvae_lite.baselines import cfil
 
     try:
-        compute.use_cpu(args.threads)
         out = args.out or f"runs/{args.variant}"
+        _check_outputs(_run_outputs(out), [args.data, args.val])
+        compute.use_cpu(args.threads)
         result = cfil.train(args.variant, data.load(args.data), out, seconds=args.minutes * 60 or 3600.0,
                             seed=args.seed, progress=not args.quiet, validation=data.load(args.val) if args.val else None)
     except (ValueError, FileNotFoundError) as err:
@@ -179,6 +212,7 @@ def _train(args: argparse.Namespace) -> int:
                                          tactile_phase_steps=args.tactile_phase_steps,
                                          seed=args.seed, threads=args.threads, device=args.device)
         out = args.out or f"runs/{args.variant}"
+        _check_outputs(_run_outputs(out), [args.data, args.val])
         dataset = data.load(args.data)
         validation = data.load(args.val) if args.val else None
         result = train.train(model_config, train_config, dataset, out, validation, progress=not args.quiet)
@@ -201,6 +235,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     from tsnvae_lite.control import ControlConfig
 
     try:
+        if args.json:
+            from tsnvae_lite import checkpoints
+
+            _check_outputs([(args.json, "json")], [str(checkpoints.locate(args.checkpoint)), args.goal_data])
         estimator = methods.load(args.method, args.checkpoint, args.goal_data or None)
         config = insertion_trials.TrialConfig(trials=args.trials, seed=args.seed, start_range=args.start_range / 1000,
                                               control=ControlConfig(alpha=args.alpha))
@@ -224,6 +262,7 @@ def _pipeline(args: argparse.Namespace) -> int:
     module, config = {"reproduce": (reproduce, reproduce.ReproduceConfig), "study": (study, study.StudyConfig)}[args.command]
     sizes = {"config": config.fast()} if args.fast else {}
     try:
+        _check_outputs([(args.out, "run")])
         text = module.run(Path(args.out), threads=args.threads, progress=not args.quiet, **sizes)
     except (ValueError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
@@ -245,7 +284,7 @@ def _reference(args: argparse.Namespace) -> int:
 
 
 def parser() -> argparse.ArgumentParser:
-    top = argparse.ArgumentParser(prog="python -m tsnvae_lite", description=__doc__.splitlines()[0])
+    top = _Parser(prog="python -m tsnvae_lite", description=__doc__.splitlines()[0])
     commands = top.add_subparsers(dest="command", required=True, metavar="command")
 
     p = commands.add_parser("doctor", help="check versions, headless rendering and torch; exit 1 with the fix")
@@ -258,7 +297,8 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_notebooks)
 
     p = commands.add_parser("lab", help="start JupyterLab on 127.0.0.1 with a token, at notebooks/00_start_here.ipynb")
-    p.add_argument("--port", type=int, default=8888, help="first port to try (Jupyter moves up if it is taken)")
+    p.add_argument("--port", type=number(int, 1024, 65535), default=8888,
+                   help="first port to try (Jupyter moves up if it is taken)")
     p.add_argument("--no-browser", action="store_true", help="only print the URL, even with a desktop")
     p.set_defaults(run=_lab)
 
@@ -271,12 +311,15 @@ def parser() -> argparse.ArgumentParser:
                                         "random-walk (uniform +-0.01 m/s at 2 Hz). Writes camera, tactile and action "
                                         "arrays plus eval_* ground truth and metadata, atomically.")
     cell = "tsnvae_lite.sim.config", "CellConfig"
-    _declared(p, *cell, "episodes", "--episodes")
-    _declared(p, *cell, "steps", "--steps")
-    _declared(p, *cell, "seed", "--seed")
+    declared = settings.declared(*cell)
+    _declared(p, *cell, "episodes", "--episodes", type=number(int, 1, 100_000))
+    _declared(p, *cell, "steps", "--steps", type=number(int, 1, 1000))
+    _declared(p, *cell, "seed", "--seed", type=limits.seed())
     _declared(p, *cell, "camera_resolution", "--resolution", choices=(64, 128, 224))
-    _declared(p, *cell, "collect_period", "--period")
+    longest = declared["workspace_half_width"].default / declared["action_range"].default  # walks that stay inside
+    _declared(p, *cell, "collect_period", "--period", type=number(float, 0, longest, "s", above_low=True))
     p.add_argument("--out", default="data/train.npz", help="the .npz file to write")
+    p.add_argument("--force", action="store_true", help="replace --out if a data file is there")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=_collect)
 
@@ -285,15 +328,15 @@ def parser() -> argparse.ArgumentParser:
                                         "of one recorded episode as a meshcat animation.")
     p.add_argument("--html", required=True, help="the HTML file to write")
     p.add_argument("--data", default=None, help="a data file from `collect`, to replay one of its episodes")
-    p.add_argument("--episode", type=int, default=0, help="which episode of --data to replay (from 0)")
+    p.add_argument("--episode", type=number(int, 0, 100_000), default=0, help="which episode of --data to replay (from 0)")
     p.set_defaults(run=_view)
 
     p = commands.add_parser("insertion-curve", help="success rate of the physical insertion against positioning error",
                             description="For each offset, insert --trials times with the plug's axis that far from "
                                         "the socket's axis in a random direction; contact physics decides success.")
     p.add_argument("--offsets", default="0,0.25,0.5,0.75,1,1.25,1.5,2,3", help="comma-separated offsets, mm")
-    p.add_argument("--trials", type=int, default=20, help="insertions per offset")
-    p.add_argument("--seed", type=int, default=0, help="seeds the directions")
+    p.add_argument("--trials", type=number(int, 1, 10_000), default=20, help="insertions per offset")
+    p.add_argument("--seed", type=limits.seed(), default=0, help="seeds the directions")
     p.add_argument("--json", default="", help="write the rows here as JSON, and the plot beside it (.png)")
     p.set_defaults(run=_insertion_curve)
 
@@ -308,13 +351,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--val", default="", help="validation episodes for metrics.json (paper: 70, another seed)")
     p.add_argument("--out", default="", help="run folder for checkpoint.pt and metrics.json (default runs/VARIANT)")
     training = "tsnvae_lite.train", "TrainConfig"
-    _declared(p, *training, "steps", "--steps")
-    _declared(p, *training, "time_budget_s", "--minutes", scale=60.0, default=TRAIN_MINUTES,
+    _declared(p, *training, "steps", "--steps", type=number(int, 1, 10_000_000))
+    _declared(p, *training, "time_budget_s", "--minutes", scale=60.0, default=TRAIN_MINUTES, type=number(float, 0, 10_080, "min"),
               help="min of the joint steps' wall time, summed over resumed runs (0: no limit); the tactile phase follows")
-    _declared(p, *training, "tactile_phase_steps", "--tactile-phase-steps")
-    _declared(p, *training, "batch_size", "--batch")
-    _declared(p, *training, "seed", "--seed")
-    _declared(p, *training, "threads", "--threads")
+    _declared(p, *training, "tactile_phase_steps", "--tactile-phase-steps", type=number(int, 0, 1_000_000))
+    _declared(p, *training, "batch_size", "--batch", type=number(int, 1, 1024))
+    _declared(p, *training, "seed", "--seed", type=limits.seed())
+    _declared(p, *training, "threads", "--threads", type=number(int, 0, limits.cores()))
     _declared(p, *training, "device", "--device")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=_train)
@@ -326,10 +369,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--method", required=True, choices=methods.NAMES, help="Table I row")
     p.add_argument("--checkpoint", required=True, help="the run folder (or checkpoint file) of that method")
     trials = "tsnvae_lite.insertion_trials", "TrialConfig"
-    _declared(p, *trials, "trials", "--trials")
-    _declared(p, *trials, "seed", "--seed")
-    _declared(p, "tsnvae_lite.control", "ControlConfig", "alpha", "--alpha")
-    _declared(p, *trials, "start_range", "--start-range", scale=1e-3,
+    _declared(p, *trials, "trials", "--trials", type=number(int, 1, 10_000))
+    _declared(p, *trials, "seed", "--seed", type=limits.seed())
+    control = "tsnvae_lite.control", "ControlConfig"
+    fastest = 1 / settings.declared(*control)["period"].default  # α Δt above 1 overshoots the goal every step
+    _declared(p, *control, "alpha", "--alpha", type=number(float, 0, fastest, "1/s", above_low=True))
+    _declared(p, *trials, "start_range", "--start-range", scale=1e-3, type=number(float, 0, limits.START_RANGE * 1000, "mm"),
               help="mm: starts uniform in ± this of the insertion position in X and Y")
     p.add_argument("--goal-data", default="data/train.npz",
                    help="for nvae and nvae-trainabc (no tactile branch): the goal image is this file's first frame")
@@ -354,7 +399,7 @@ def parser() -> argparse.ArgumentParser:
                                 description=description + " Every stage is kept in OUT; running it again resumes.")
         p.add_argument("--out", default="results", help=out_help)
         p.add_argument("--fast", action="store_true", help=fast_help)
-        _declared(p, "tsnvae_lite.train", "TrainConfig", "threads", "--threads")
+        _declared(p, "tsnvae_lite.train", "TrainConfig", "threads", "--threads", type=number(int, 0, limits.cores()))
         p.add_argument("--quiet", action="store_true", help="no progress bars")
         p.set_defaults(run=_pipeline)
     p = commands.add_parser("reference", help="make a finished reproduce folder's Table I the kit's reference",
@@ -374,3 +419,6 @@ def main(argv: list[str] | None = None) -> int:
     except RenderError as err:  # no GL backend: say what to install, not a traceback
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as err:  # training says where it saved; every other output is written whole or not at all
+        print(f"\ninterrupted: {err or 'nothing half-written was kept; run the same command again'}", file=sys.stderr)
+        return INTERRUPTED

@@ -15,9 +15,22 @@ from pathlib import Path
 
 import torch
 
+from tsnvae_lite.limits import cores
+
+
+DEVICES = ("auto", "cpu", "cuda")  # what training runs on ("cuda:N" names one of several GPUs)
+
+
+def check_device(name: str) -> None:
+    """Raise ValueError unless ``name`` is one of :data:`DEVICES` or "cuda:N"."""
+    kind, _, index = str(name).partition(":")
+    if kind not in DEVICES or (index and not (kind == "cuda" and index.isdigit())):
+        raise ValueError(f"device={name!r}: use auto, cpu, cuda or cuda:N.")
+
 
 def pick_device(name: str = "auto") -> torch.device:
     """"auto": CUDA when torch sees a GPU, else the CPU; or the device named, if this torch can use it."""
+    check_device(name)
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     device = torch.device(name)
@@ -32,9 +45,12 @@ def cpu_threads(requested: int = 0) -> int:
 
     Two threads that fight another process for the cores are slower than one (docs/experiments.md#thread-choice).
     """
+    if not 0 <= requested <= cores():
+        raise ValueError(f"threads={requested!r}: this machine has {cores()} cores; give 1 to {cores()}, "
+                         f"or 0 to choose.")
     if requested:
         return requested
-    idle = (os.cpu_count() or 1) - round(busy_cores_of_others())
+    idle = cores() - round(busy_cores_of_others())
     return max(1, min(2, idle))
 
 
@@ -91,5 +107,5 @@ def busy_cores_of_others(window_s: float = 0.5) -> float:
     time.sleep(window_s)
     busy1, total1 = busy_and_total()
     own = (time.process_time() - own0) / (time.perf_counter() - wall0)
-    cores = (os.cpu_count() or 1) * (busy1 - busy0) / max(total1 - total0, 1)
-    return max(0.0, cores - own)
+    busy = (os.cpu_count() or 1) * (busy1 - busy0) / max(total1 - total0, 1)
+    return max(0.0, busy - own)

@@ -15,6 +15,7 @@ import json
 import os
 import time
 import zipfile
+import zlib
 from dataclasses import asdict, dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -31,6 +32,7 @@ EVAL_KEYS = ("eval_position", "eval_insertion_position", "eval_grasp")
 DTYPES = {"camera": np.uint8, "action": np.float32, "eval_position": np.float64,
           "eval_insertion_position": np.float64, "eval_grasp": np.float64}
 MAX_REDRAWS = 1000
+MEMORY_SHARE = 0.5  # of the machine's memory, at most, for one collection's arrays
 
 
 class DatasetError(ValueError):
@@ -104,6 +106,7 @@ def collect(config: CellConfig = CellConfig(), progress: bool = True, cell=None)
 
     from tsnvae_lite.sim import Cell, GraspPose, scene
 
+    check_fits_memory(config)
     started = time.perf_counter()
     cell = cell or Cell(config)
     if cell.config != config:
@@ -143,6 +146,19 @@ def collect(config: CellConfig = CellConfig(), progress: bool = True, cell=None)
     return Dataset(camera, np.stack(tactile), action, position, insertion, grasp, meta)
 
 
+def check_fits_memory(config: CellConfig) -> None:
+    """Raise ValueError, before any work, when ``config``'s camera images would not fit in memory."""
+    needed = config.episodes * (config.steps + 1) * config.camera_resolution ** 2 * 3
+    try:
+        memory = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):  # not POSIX: no limit known
+        return
+    if needed > MEMORY_SHARE * memory:
+        most = int(MEMORY_SHARE * memory // ((config.steps + 1) * config.camera_resolution ** 2 * 3))
+        raise ValueError(f"episodes={config.episodes}: {needed / 1e9:.1f} GB of camera images, more than half of "
+                         f"this machine's {memory / 1e9:.1f} GB; collect at most {most} episodes of {config.steps} steps.")
+
+
 def save(dataset: Dataset, path: str | os.PathLike) -> Path:
     """Write ``dataset`` to ``path`` (.npz) atomically: a temporary file in the same folder, then os.replace."""
     meta = np.array(json.dumps(dataset.meta, sort_keys=True))  # a 0-d str array: loads without pickle
@@ -153,7 +169,7 @@ def save(dataset: Dataset, path: str | os.PathLike) -> Path:
 
 def _fail(path: Path, problem: str) -> DatasetError:
     return DatasetError(
-        f"{path}: {problem}. Fix: write it again with `python -m tsnvae_lite collect --out {path}` "
+        f"{path}: {problem}. Fix: write it again with `python -m tsnvae_lite collect --out {path} --force` "
         f"(format {FORMAT} version {FORMAT_VERSION}).")
 
 
@@ -165,8 +181,12 @@ def load(path: str | os.PathLike) -> Dataset:
     try:
         with np.load(path, allow_pickle=False) as npz:
             arrays = {key: npz[key] for key in npz.files}
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as err:
-        raise _fail(path, f"not a readable .npz file, truncated or corrupt ({type(err).__name__}: {err})") from err
+    except ValueError as err:  # numpy's advice for pickled data is to load it unsafely: never here
+        problem = ("no zip archive inside; numpy would read it as a pickle, which the kit never loads"
+                   if "pickle" in str(err) else f"{err}")
+        raise _fail(path, f"not a readable .npz file, truncated or corrupt ({problem})") from None
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, KeyError, NotImplementedError) as err:
+        raise _fail(path, f"not a readable .npz file, truncated or corrupt ({type(err).__name__})") from None
     broken = sorted(k for k, v in arrays.items() if not isinstance(v, np.ndarray))
     if broken:
         raise _fail(path, f"entries {', '.join(broken)} are not .npy arrays (corrupt or foreign)")
@@ -184,6 +204,7 @@ def load(path: str | os.PathLike) -> Dataset:
     if missing:
         raise _fail(path, f"missing {', '.join(missing)}")
     _check_arrays(path, arrays)
+    _check_values(path, arrays, meta)
     return Dataset(**{k: arrays[k] for k in TRAINING_KEYS + EVAL_KEYS}, meta=meta)
 
 
@@ -193,6 +214,33 @@ def same_protocol(dataset: Dataset, config: CellConfig) -> bool:
     from tsnvae_lite.sim import scene
 
     return dataset.meta.get("config") == config.to_dict() and dataset.meta.get("scene") == scene.fingerprint()
+
+
+def _check_values(path: Path, a: dict[str, np.ndarray], meta: dict) -> None:
+    """Finite everywhere; actions within the protocol's range; positions inside the workspace; grasps on the gel."""
+    for key, values in a.items():
+        if values.dtype.kind == "f" and not np.isfinite(values).all():
+            bad = np.argwhere(~np.isfinite(values))[0]
+            raise _fail(path, f"'{key}' holds {values[tuple(bad)]} at index {tuple(int(i) for i in bad)}: "
+                              f"every value must be a finite number")
+    recorded = meta.get("config") if isinstance(meta.get("config"), dict) else {}
+
+    def setting(name: str) -> float:  # the protocol the file records, else the kit's
+        value = recorded.get(name, getattr(CellConfig, name))
+        if not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:
+            raise _fail(path, f"its recorded {name} is {value!r}, not a length or speed")
+        return float(value)
+
+    limits = {"action": (setting("action_range"), "m/s", "the protocol's action range"),
+              "eval_position": (setting("workspace_half_width") + setting("grasp_offset"), "m",
+                                "the workspace, from the insertion position"),
+              "eval_grasp": (setting("grasp_offset"), "m", "the grasp offsets")}
+    relative = {"action": a["action"], "eval_position": a["eval_position"] - a["eval_insertion_position"][:, None],
+                "eval_grasp": a["eval_grasp"][:, :2]}
+    for key, (limit, unit, what) in limits.items():
+        largest = float(np.abs(relative[key]).max(initial=0.0))
+        if largest > limit * (1 + 1e-6) + 1e-9:
+            raise _fail(path, f"'{key}' reaches {largest:.4g} {unit}, beyond ±{limit:.4g} {unit} ({what})")
 
 
 def _check_arrays(path: Path, a: dict[str, np.ndarray]) -> None:

@@ -1,17 +1,27 @@
-"""Writing files so that nothing the user made is lost: a temporary file beside the target, then a rename.
+"""Writing files so that nothing the user made is lost: checked outputs, a temporary file, then a rename.
 
 An interrupted write (Ctrl-C, a full disk, a killed kernel) leaves the old file as it was, never
-half a file.
+half a file; a killed process's temporary file is removed by the next write to the same target.
+:func:`check_outputs` runs before a command does any work: an output is never one of its inputs,
+can be written, and does not replace a file of another kind.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
+import zipfile
 from contextlib import contextmanager
 from pathlib import Path
-from typing import IO, Any, Iterator
+from typing import IO, Any, Iterable, Iterator
+
+KINDS = ("npz", "json", "html", "png", "md", "checkpoint", "run")  # what an output holds (check_outputs); run: a folder
+
+
+class OutputError(ValueError):
+    """An output that must not or cannot be written; the message names the path and the fix."""
 
 
 def _umask() -> int:
@@ -20,15 +30,41 @@ def _umask() -> int:
     return mask
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True
+
+
+def remove_stale_temps(path: str | os.PathLike) -> list[Path]:
+    """Remove the temporary files that killed processes left beside ``path``; returns them."""
+    path = Path(path)
+    removed = []
+    for tmp in path.parent.glob(f".{path.name}.*.tmp") if path.parent.is_dir() else ():
+        pid = tmp.name[len(path.name) + 2:].split(".", 1)[0]
+        if not (pid.isdigit() and _alive(int(pid))):  # no pid in the name: an older kit's, also stale
+            tmp.unlink(missing_ok=True)
+            removed.append(tmp)
+    return removed
+
+
 @contextmanager
 def atomic_open(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
-    """Open a temporary file in ``path``'s folder; on success it replaces ``path``, on error it is removed."""
+    """Open a temporary file in ``path``'s folder; on success it is synced to disk and replaces ``path``,
+    on error it is removed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    remove_stale_temps(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, mode) as handle:
             yield handle
+            handle.flush()
+            os.fsync(handle.fileno())  # the data on disk before the name points at it
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; the result is as readable as any file
         os.replace(tmp, path)
     except BaseException:
@@ -43,6 +79,127 @@ def write_text(path: str | os.PathLike, text: str) -> Path:
     return Path(path)
 
 
+def _non_finite(values: Any, where: str = "") -> str | None:
+    """The first NaN or infinite number in ``values`` (nested dicts and lists), as 'key: value'."""
+    if isinstance(values, float) and not math.isfinite(values):
+        return f"{where or 'value'}: {values}"
+    items = values.items() if isinstance(values, dict) else enumerate(values) if isinstance(values, (list, tuple)) else ()
+    for key, value in items:
+        found = _non_finite(value, f"{where}.{key}" if where else str(key))
+        if found:
+            return found
+    return None
+
+
 def write_json(path: str | os.PathLike, values: Any) -> Path:
-    """Write ``values`` as indented JSON to ``path`` atomically."""
-    return write_text(path, json.dumps(values, indent=1) + "\n")
+    """Write ``values`` as indented, strict JSON to ``path`` atomically; a NaN or infinity is an error."""
+    bad = _non_finite(values)
+    if bad:
+        raise ValueError(f"{path}: not written, {bad} is not a number JSON can hold; the computation that made it "
+                         f"failed (a diverged training, or data with NaN).")
+    return write_text(path, json.dumps(values, indent=1, allow_nan=False) + "\n")
+
+
+def read_json(path: str | os.PathLike, fix: str) -> Any:
+    """The JSON in ``path``; a missing or damaged file is a ValueError naming it and ``fix``."""
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: no such file; {fix}.") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ValueError(f"{path}: not readable JSON ({type(err).__name__}); {fix}.") from None
+
+
+def savefig(figure, path: str | os.PathLike, **kwargs) -> Path:
+    """Save a matplotlib figure as PNG atomically."""
+    with atomic_open(path) as handle:
+        figure.savefig(handle, format="png", **kwargs)
+    return Path(path)
+
+
+# ---------------------------------------------------------------- outputs checked before the work
+
+def _holds(path: Path, kind: str) -> bool:
+    """Whether the existing file ``path`` holds ``kind`` (so writing that kind over it replaces like by like)."""
+    try:
+        with path.open("rb") as handle:
+            head = handle.read(512)
+    except OSError:
+        return False
+    if kind == "checkpoint":
+        return zipfile.is_zipfile(path)  # torch.save's format
+    if kind == "npz":  # a damaged data file is still one
+        return path.suffix == ".npz" or zipfile.is_zipfile(path)
+    if kind == "json":
+        try:
+            json.loads(path.read_text())
+            return True
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+            return False
+    if kind == "html":
+        return head.lstrip().lower().startswith((b"<!doctype html", b"<html"))
+    if kind == "png":
+        return head.startswith(b"\x89PNG\r\n\x1a\n")
+    if kind == "md":
+        try:
+            head.decode()
+            return True
+        except UnicodeDecodeError:
+            return False
+    return False
+
+
+def _writable_folder(folder: Path, output: str) -> None:
+    """Raise OutputError unless files can be made in ``folder`` (or in the folders that would hold it)."""
+    existing = folder
+    while not existing.exists():
+        if existing.is_symlink():
+            raise OutputError(f"{output}: {existing} is a broken link; give another path.")
+        existing = existing.parent
+    if not existing.is_dir():
+        raise OutputError(f"{output}: {existing} is a file, not a folder; give a path in a folder.")
+    try:
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as err:
+        raise OutputError(f"{output}: cannot write in {existing} ({err.strerror or type(err).__name__}); "
+                          f"give a path in a writable folder.") from None
+
+
+def check_outputs(outputs: Iterable[tuple[str | os.PathLike, str]], inputs: Iterable[str | os.PathLike] = (),
+                  force: bool = False) -> None:
+    """Before any work: refuse outputs that cannot be written or would destroy something.
+
+    ``outputs`` are (path, kind) pairs, kind one of :data:`KINDS` (a "run" folder: list the files it
+    gets too). An output
+    equal to an input (symlinks and hard links followed) is refused; so are folders, paths under a
+    file, unwritable places and an existing file of another kind. An existing data file (npz) is
+    replaced only with ``force``.
+    """
+    given = [Path(p) for p in inputs if str(p)]
+    for raw, kind in outputs:
+        if kind not in KINDS:
+            raise ValueError(f"kind={kind!r}: one of {KINDS}.")
+        if not str(raw).strip():
+            raise OutputError("an empty output path; give a file name.")
+        path = Path(raw).expanduser()
+        target = path.resolve()
+        for source in given:
+            if source.resolve() == target or (source.exists() and path.exists() and os.path.samefile(source, path)):
+                raise OutputError(f"{raw}: this output is also an input ({source}); writing it would destroy "
+                                  f"the input. Give another output path.")
+        if kind == "run":
+            if path.exists() and not path.is_dir():
+                raise OutputError(f"{raw}: a file, and a run needs a folder; give another --out.")
+            _writable_folder(path if path.is_dir() else path.parent, str(raw))
+            continue
+        if path.is_dir():
+            raise OutputError(f"{raw}: a folder; give a file name ({kind}).")
+        _writable_folder(path.parent, str(raw))
+        if path.exists():
+            if not _holds(path, kind):
+                raise OutputError(f"{raw}: exists and is not a {kind} file; it is not replaced. Give another path, "
+                                  f"or move that file away.")
+            if kind == "npz" and not force:
+                raise OutputError(f"{raw}: a data file exists there; add --force to replace it, or give another --out.")

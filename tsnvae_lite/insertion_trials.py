@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tsnvae_lite import control, files
+from tsnvae_lite import control, files, limits
 from tsnvae_lite.control import ControlConfig, Estimator
 
 
@@ -36,11 +36,12 @@ class TrialConfig:
     control: ControlConfig = field(default_factory=ControlConfig)
 
     def __post_init__(self) -> None:
+        limits.check_seed(self.seed)
         if self.trials < 1:
             raise ValueError(f"trials={self.trials!r}: run at least one trial.")
-        if not 0 <= self.start_range <= 0.02:
-            raise ValueError(f"start_range={self.start_range!r} m: use 0 to 0.02 m, so starts stay inside the "
-                             f"±25 mm workspace whatever the grasp.")
+        if not 0 <= self.start_range <= limits.START_RANGE:
+            raise ValueError(f"start_range={self.start_range!r} m: use 0 to {limits.START_RANGE} m, so starts stay "
+                             f"inside the ±25 mm workspace whatever the grasp.")
 
 
 class WorldModelEstimator:
@@ -84,6 +85,10 @@ def world_model_estimator(checkpoint: str | os.PathLike, goal_data: str | os.Pat
                              f"training data (--goal-data data/train.npz), whose first episode starts at its "
                              f"insertion position.")
         goal_image = data.load(goal_data).camera[0, 0]
+        if goal_image.shape[0] != model.config.camera_size:
+            raise ValueError(f"{goal_data}: its camera images are {goal_image.shape[0]} px and the model reads "
+                             f"{model.config.camera_size} px; give goal data collected with --resolution "
+                             f"{model.config.camera_size}.")
     return WorldModelEstimator(model, goal_image)
 
 

@@ -18,7 +18,6 @@ from tsnvae_lite import paths
 T = TypeVar("T")
 
 
-
 class SettingsError(ValueError):
     """Saved settings that this kit cannot rebuild; the message names where they came from and the fix."""
 

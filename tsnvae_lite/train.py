@@ -11,7 +11,10 @@ ground truth, which :mod:`tsnvae_lite.latent_metrics` scores afterwards on the v
 
 from __future__ import annotations
 
+import math
 import os
+import signal
+import threading
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -20,13 +23,13 @@ from typing import Callable
 import numpy as np
 import torch
 
-from tsnvae_lite import checkpoints, files, latent_metrics, models, settings
+from tsnvae_lite import checkpoints, files, latent_metrics, limits, models, settings
 from tsnvae_lite.checkpoints import CHECKPOINT
-from tsnvae_lite.compute import pick_device, use_cpu
+from tsnvae_lite.compute import check_device, pick_device, use_cpu
 from tsnvae_lite.models import DataShapeError, ModelConfig, WorldModel
 from tsnvae_lite.models.tactile import TactileBranch
 
-METRICS = "metrics.json"
+METRICS = checkpoints.METRICS
 FORMAT = "tsnvae-lite/checkpoint"
 FORMAT_VERSION = 5  # 2: keypoint camera encoder, pooled tactile encoder; 3: the latent origin parameter; 4: the weight average;
 #                    5: the closing tactile phase (tactile_phase)
@@ -50,6 +53,7 @@ class TrainConfig:
     device: str = "auto"  # auto (CUDA when available, else the CPU), cpu or cuda
 
     def __post_init__(self) -> None:
+        limits.check_seed(self.seed)
         if self.threads < 0:
             raise ValueError(f"threads={self.threads!r}: 0 (automatic) or a positive count.")
         for name in ("batch_size", "steps", "checkpoint_every"):
@@ -59,9 +63,18 @@ class TrainConfig:
             raise ValueError(f"tactile_phase_steps={self.tactile_phase_steps!r}: 0 (no tactile phase) or a positive count.")
         if not 0 <= self.average_decay < 1:
             raise ValueError(f"average_decay={self.average_decay!r}: from 0 (no average) up to, not including, 1.")
-        if not self.learning_rate > 0 or self.time_budget_s < 0:
+        if not (math.isfinite(self.learning_rate) and self.learning_rate > 0) or not self.time_budget_s >= 0:
             raise ValueError(f"learning_rate={self.learning_rate!r} must be positive and "
                              f"time_budget_s={self.time_budget_s!r} zero (no limit) or positive.")
+        check_device(self.device)
+
+
+class TrainingError(ValueError):
+    """Training cannot go on (a loss that is not a number); the message says where and what to check."""
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped training after a step; the message says where it was saved."""
 
 
 def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: str | os.PathLike,
@@ -71,10 +84,13 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
     ``dataset`` and ``validation`` are :class:`tsnvae_lite.data.Dataset` objects (or anything with
     ``camera``, ``tactile``, ``action`` arrays; validation also needs the ``eval_`` arrays). If
     ``out`` holds a checkpoint of the same settings, training continues from it. ``max_steps_this_run``
-    stops this call early (as an interruption would), for tests and notebooks.
+    stops this call early (as an interruption would), for tests and notebooks. Ctrl-C (or a notebook's
+    interrupt) finishes the step in progress, saves it and raises :class:`TrainingInterrupted`.
     """
     from tqdm.auto import tqdm
 
+    if validation is not None:
+        check_validation_arrays(dataset.camera, validation.camera)
     run = _Run.start(model_config, train_config, dataset, Path(out))
     model, optimizer, average = run.model, run.optimizer, run.average
     camera = torch.as_tensor(dataset.camera).to(run.device)
@@ -84,29 +100,61 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
     bar = tqdm(total=train_config.steps, initial=run.step, desc=f"train {run.config.variant}", unit="step",
                disable=not progress, dynamic_ncols=True)
     model.train()
-    while run.step < stop_at and run.train_seconds < budget:
-        started = time.perf_counter()
-        index = batch_indices(train_config.seed, run.step, len(action), train_config.batch_size)
-        batch = model.batch(camera[torch.as_tensor(index, device=run.device)], action[index],
-                            None if run.tactile is None else run.tactile[index])
-        loss, terms = model.loss(batch, step_generator(train_config.seed, run.step, run.device))
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
-        average.update(model)
-        run.step += 1
-        run.train_seconds += time.perf_counter() - started
-        if run.step % LOG_EVERY == 0 or run.step == stop_at:
-            values = {k: float(v.detach()) for k, v in terms.items()}
-            if run.step % LOG_EVERY == 0:  # on fixed steps, so a resumed run logs what an uninterrupted one does
-                run.history.append([run.step, float(loss.detach())] + [values[k] for k in history_columns(run.config)[2:]])
-            bar.set_postfix({k: f"{v:.3g}" for k, v in values.items()}, refresh=False)
-        bar.update(1)
-        if run.step - run.saved_at >= train_config.checkpoint_every:
-            run.save(keep_phase=False)  # a phase trained on an earlier camera is stale now
+    with _Interruption() as interruption:
+        while run.step < stop_at and run.train_seconds < budget and not interruption.asked:
+            started = time.perf_counter()
+            index = batch_indices(train_config.seed, run.step, len(action), train_config.batch_size)
+            batch = model.batch(camera[torch.as_tensor(index, device=run.device)], action[index],
+                                None if run.tactile is None else run.tactile[index])
+            loss, terms = model.loss(batch, step_generator(train_config.seed, run.step, run.device))
+            if not torch.isfinite(loss):  # before the step, so the weights stay as the last good step left them
+                raise TrainingError(f"step {run.step + 1}: the loss is {float(loss)}, not a number; training stopped "
+                                    f"and {run.out / CHECKPOINT} keeps step {run.saved_at}. Check the data file's "
+                                    f"values, or lower the learning rate.")
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            average.update(model)
+            run.step += 1
+            run.train_seconds += time.perf_counter() - started
+            if run.step % LOG_EVERY == 0 or run.step == stop_at:
+                values = {k: float(v.detach()) for k, v in terms.items()}
+                if run.step % LOG_EVERY == 0:  # on fixed steps, so a resumed run logs what an uninterrupted one does
+                    run.history.append([run.step, float(loss.detach())] + [values[k] for k in history_columns(run.config)[2:]])
+                bar.set_postfix({k: f"{v:.3g}" for k, v in values.items()}, refresh=False)
+            bar.update(1)
+            if run.step - run.saved_at >= train_config.checkpoint_every:
+                run.save(keep_phase=False)  # a phase trained on an earlier camera is stale now
     bar.close()
+    if interruption.asked:
+        if run.step != run.saved_at:
+            run.save(keep_phase=False)
+        raise TrainingInterrupted(f"{run.out / CHECKPOINT} holds step {run.step} of {train_config.steps}; run the same "
+                                  f"training again to resume from it.")
     return run.finish(dataset, validation, joint_done=run.step >= train_config.steps or run.train_seconds >= budget,
                       progress=progress)
+
+
+class _Interruption:
+    """Ctrl-C (SIGINT) during the joint steps only asks to stop: the step in progress finishes first,
+    so the checkpoint that follows is a step's exact state. A second Ctrl-C stops at once."""
+
+    asked = False
+
+    def __enter__(self) -> "_Interruption":
+        self._previous = None
+        if threading.current_thread() is threading.main_thread():  # signals reach the main thread only
+            self._previous = signal.signal(signal.SIGINT, self._ask) or signal.default_int_handler
+        return self
+
+    def _ask(self, signum, frame) -> None:
+        if self.asked:
+            raise KeyboardInterrupt
+        self.asked = True
+
+    def __exit__(self, *exc) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
 
 
 @dataclass
@@ -130,6 +178,8 @@ class _Run:
     @classmethod
     def start(cls, model_config: ModelConfig, train_config: TrainConfig, dataset, out: Path) -> "_Run":
         """A fresh model, or the one the checkpoint in ``out`` holds if it has the same settings."""
+        checkpoints.claim(out, model_config.variant)
+        files.remove_stale_temps(out / CHECKPOINT)
         tactile = dataset.tactile if model_config.tactile else None
         model_config = _with_tactile_channels(model_config, dataset.tactile)
         check_training_arrays(model_config, dataset.camera, dataset.action, tactile)
@@ -168,6 +218,12 @@ class _Run:
         save_checkpoint(self.out / CHECKPOINT, self.model, self.optimizer, self.average, self.train_config, self.step,
                         self.train_seconds, self.history, self.phase if keep_phase else None)
         self.saved_at = self.step
+        if (self.out / METRICS).is_file():  # measured on the checkpoint this one replaces?
+            measured = files.read_json(self.out / METRICS, "delete it, and train again with --val to measure the run")
+            phase_steps = self.phase["steps"] if keep_phase and self.phase is not None else 0
+            if [measured.get("steps"), measured.get("tactile_phase_steps")] != [self.step, phase_steps]:
+                checkpoints.mark_stale(self.out, f"measured on an earlier checkpoint; the checkpoint is at step "
+                                                 f"{self.step} now: train again with --val to measure it")
 
     def finish(self, dataset, validation, joint_done: bool, progress: bool) -> dict:
         """The last checkpoint, the tactile phase once the joint steps are done, and metrics.json."""
@@ -345,6 +401,13 @@ def _load_trained(model: WorldModel, average: dict[str, torch.Tensor], phase: di
 
 
 # ---------------------------------------------------------------- the data a model trains on
+
+def check_validation_arrays(camera: np.ndarray, validation_camera: np.ndarray) -> None:
+    """Raise :class:`DataShapeError` when the validation images are not of the training images' size."""
+    if np.shape(validation_camera)[2:] != np.shape(camera)[2:]:
+        raise DataShapeError(f"the validation data's camera images are {np.shape(validation_camera)[2:]}, the training "
+                             f"data's {np.shape(camera)[2:]}; collect both with the same --resolution.")
+
 
 def check_training_arrays(config: ModelConfig, camera: np.ndarray, action: np.ndarray,
                           tactile: np.ndarray | None) -> None:

@@ -22,14 +22,14 @@ import numpy as np
 import torch
 from torch import nn
 
-from tsnvae_lite import checkpoints, files, methods, settings
+from tsnvae_lite import checkpoints, files, limits, methods, settings
 from tsnvae_lite.baselines import compensation
 from tsnvae_lite.baselines import tactile_pose as tp
 from tsnvae_lite.checkpoints import CHECKPOINT
 from tsnvae_lite.models.networks import MLP, KeypointEncoder, in_chunks
 
 VARIANTS = methods.CFIL_METHODS
-METRICS = "metrics.json"
+METRICS = checkpoints.METRICS
 FORMAT = "tsnvae-lite/cfil-checkpoint"
 FORMAT_VERSION = 1
 CAMERA_SHAPE = (64, 64, 3)
@@ -355,11 +355,15 @@ def train(variant: str, dataset, out: str | Path, seconds: float = 120.0, seed: 
     and the goal error, in mm (see :func:`evaluate`).
     """
     check_variant(variant)
+    limits.check_seed(seed)
     config = config or CFILConfig()
     if not seconds > 0:
         raise ValueError(f"seconds={seconds!r}: the training time cap must be positive.")
     _check_dataset(dataset)
+    if validation is not None:
+        _check_dataset(validation)
     out = Path(out)
+    checkpoints.claim(out, variant)
     started = time.perf_counter()
     deadline = started + seconds
     demo = demonstrate(cell, None if cell is not None else _cell_config_of(dataset))
@@ -381,6 +385,8 @@ def train(variant: str, dataset, out: str | Path, seconds: float = 120.0, seed: 
     if validation is not None:
         result.update(evaluate(estimator, validation))
         files.write_json(out / METRICS, result)
+    else:
+        checkpoints.mark_stale(out, "measured on an earlier training; train again with --val to measure this one")
     if progress and stopped:
         print(f"  stopped by the {seconds:.0f} s cap before the configured steps: the weights depend on the machine's speed.")
     return result

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from tsnvae_lite import methods
+from tsnvae_lite import files, methods
 
 
 def say(message: str, progress: bool) -> None:
@@ -25,9 +24,11 @@ def train_method(method: str, folder: Path, train_data, val_data, seed: int, wor
     from tsnvae_lite.baselines import cfil
 
     if methods.get(method).kind == methods.CFIL:
-        if (folder / cfil.METRICS).exists():
+        kept = folder / cfil.METRICS
+        measured = files.read_json(kept, f"delete {folder} to train it again") if kept.exists() else {}
+        if "stale" not in measured and measured:
             say(f"[{tag}] {folder.name}: already trained", progress)
-            return json.loads((folder / cfil.METRICS).read_text())
+            return measured
         say(f"[{tag}] {folder.name}: {train_data.episodes} episodes, seed {seed}", progress)
         compute.use_cpu(threads)
         cfil_config = cfil.CFILConfig(coarse_steps=cfil_steps, tactile_steps=cfil_tactile_steps)
@@ -46,8 +47,8 @@ def cached_trials(method: str, run: Path, path: Path, trials: int, seed: int, go
     from tsnvae_lite import insertion_trials
 
     if path.exists():
-        report = json.loads(path.read_text())
-        if report["summary"]["trials"] == trials:
+        report = files.read_json(path, "delete it to run the trials again")
+        if report.get("summary", {}).get("trials") == trials:
             say(f"[trials] {path.stem}: already run", progress)
             return report
     estimator = methods.load(method, run, goal_data)

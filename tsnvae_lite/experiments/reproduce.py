@@ -63,7 +63,9 @@ def saved_config(out: Path) -> ReproduceConfig:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no finished reproduce run there; run `python -m tsnvae_lite reproduce "
                                 f"--out {out}` first.")
-    return settings.from_dict(ReproduceConfig, json.loads(path.read_text())["config"], f"{path}: config")
+    record = files.read_json(path, f"run `python -m tsnvae_lite reproduce --out {out}` again to remake it")
+    return settings.from_dict(ReproduceConfig, record.get("config") if isinstance(record, dict) else record,
+                              f"{path}: config")
 
 
 def datasets(out: Path, config: ReproduceConfig, progress: bool):
@@ -151,7 +153,7 @@ def figures(out: Path, reports: dict[str, dict], val_data, sweep: list[dict]) ->
 
     evaluations = {m: latent_metrics.evaluate(train.load_model(out / "runs" / m), val_data) for m in WORLD_MODELS}
     fig = latent_metrics.latent_figure(evaluations, "Latent maps on the validation episodes")
-    fig.savefig(out / "latent_maps.png", dpi=100)
+    files.savefig(fig, out / "latent_maps.png", dpi=100)
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(8, 3.6))
@@ -166,7 +168,7 @@ def figures(out: Path, reports: dict[str, dict], val_data, sweep: list[dict]) ->
     ax.set_ylabel("positioning error [mm]")
     ax.legend(loc="upper left")
     fig.tight_layout()
-    fig.savefig(out / "errors.png", dpi=100)
+    files.savefig(fig, out / "errors.png", dpi=100)
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(4.5, 3.2))
@@ -178,7 +180,7 @@ def figures(out: Path, reports: dict[str, dict], val_data, sweep: list[dict]) ->
     ax.set_ylabel("positioning error [mm]")
     ax.set_title("ts-nvae: accuracy against time as α changes", fontsize=9)
     fig.tight_layout()
-    fig.savefig(out / "alpha_sweep.png", dpi=100)
+    files.savefig(fig, out / "alpha_sweep.png", dpi=100)
     plt.close(fig)
 
 
@@ -197,8 +199,8 @@ def run(out: Path, config: ReproduceConfig = ReproduceConfig(), threads: int = 0
     this_run = time.perf_counter() - started
     runs, seconds = 1, this_run
     if (out / "reproduce.json").is_file():  # a resumed pipeline: its time is the sum of its runs
-        before = json.loads((out / "reproduce.json").read_text())
-        if before["config"] == json.loads(json.dumps(asdict(config))):
+        before = files.read_json(out / "reproduce.json", "delete it; the run's stages are kept beside it")
+        if before.get("config") == json.loads(json.dumps(asdict(config))):
             runs, seconds = before.get("runs", 1) + 1, before["seconds"] + this_run
     summaries = {method: reports[method]["summary"] for method in NAMES}
     files.write_json(out / "table1.json", summaries)
@@ -232,8 +234,8 @@ def publish(results: Path, reference: Path, readme: Path) -> Path:
     the date) and the README's copy between its table markers, so a rerun replaces files, not prose."""
     import datetime
 
-    record = json.loads((results / "reproduce.json").read_text())
-    config = settings.from_dict(ReproduceConfig, record["config"], f"{results / 'reproduce.json'}: config")
+    record = files.read_json(results / "reproduce.json", f"run `python -m tsnvae_lite reproduce --out {results}` first")
+    config = settings.from_dict(ReproduceConfig, record.get("config"), f"{results / 'reproduce.json'}: config")
     if config != ReproduceConfig(**{**asdict(config), "world_model_minutes": ReproduceConfig.world_model_minutes}):
         raise ValueError(f"{results} was made with other sizes than the defaults; the reference is the paper's protocol.")
     table = (results / "table1.md").read_text().strip()

@@ -52,7 +52,7 @@ def table_steps(out: Path) -> int:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no Table I run of ts-nvae there; run `python -m tsnvae_lite reproduce "
                                 f"--out {out}` first (the study compares against it).")
-    return int(json.loads(path.read_text())["steps"])
+    return int(files.read_json(path, f"run `python -m tsnvae_lite reproduce --out {out}` again")["steps"])
 
 
 def run_folder(out: Path, method: str, episodes: int, seed: int, config: ReproduceConfig) -> Path:
@@ -69,7 +69,7 @@ def measure(out: Path, method: str, episodes: int, seed: int, steps: int, datase
     train_data, val_data = datasets
     folder = run_folder(out, method, episodes, seed, config)
     if folder == out / "runs" / method:  # Table I's run, trained by reproduce
-        metrics = json.loads((folder / "metrics.json").read_text())
+        metrics = files.read_json(folder / "metrics.json", f"run `python -m tsnvae_lite reproduce --out {out}` again")
     else:
         metrics = train_method(method, folder, train_data.head(episodes), val_data, seed, steps,
                                config.tactile_phase_steps, config.cfil_steps, config.tactile_steps, threads, progress,
@@ -158,7 +158,7 @@ def efficiency_figure(efficiency: list[dict], path: Path) -> None:
     right.set_ylim(-5, 105)
     fig.suptitle("ts-nvae: sample efficiency", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    files.savefig(fig, path, dpi=100)
     plt.close(fig)
 
 

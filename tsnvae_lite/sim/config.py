@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from tsnvae_lite.limits import check_seed
 from tsnvae_lite.sim.scene import MAX_OFFSET_Y
 
 CAMERA_RESOLUTIONS = (64, 128, 224)  # px: 64 is the kit's default, 224 the paper's ResNet input
@@ -34,6 +35,7 @@ class CellConfig:
     #                           the straight line to 1e-6 m, see tests/test_sim_arm.py)
 
     def __post_init__(self) -> None:
+        check_seed(self.seed)
         if self.camera_resolution not in CAMERA_RESOLUTIONS:
             raise ValueError(f"camera_resolution={self.camera_resolution!r}: use one of {CAMERA_RESOLUTIONS} px.")
         for name in ("collect_period", "control_period", "action_range", "ik_substep", "max_speed",
@@ -47,6 +49,11 @@ class CellConfig:
             raise ValueError(f"episodes={self.episodes!r}, steps={self.steps!r}: both must be at least 1.")
         if self.tactile_resolution < 8:
             raise ValueError(f"tactile_resolution={self.tactile_resolution!r} px: use at least 8 (64 is the default).")
+        if self.collect_period * self.action_range > self.workspace_half_width:  # else most draws leave the box
+            raise ValueError(f"collect_period={self.collect_period!r} s: a random action then moves up to "
+                             f"{self.collect_period * self.action_range * 1000:.0f} mm a step, more than the ±"
+                             f"{self.workspace_half_width * 1000:.0f} mm workspace; use at most "
+                             f"{self.workspace_half_width / self.action_range:g} s.")
         if self.action_range > self.max_speed:
             raise ValueError(f"action_range={self.action_range} m/s exceeds max_speed={self.max_speed} m/s; "
                              f"raise max_speed or lower action_range.")

@@ -21,7 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tsnvae_lite import files
 from tsnvae_lite.gl import mujoco
+
+PLATE_REACH = 0.06  # m: the receptacle's top face reaches this far beyond its chamfer, past the ±25 mm workspace
+MAX_OFFSET = PLATE_REACH  # m: up to here the plug lands on the top face in any direction; beyond, it would fall past
 
 
 @dataclass(frozen=True)
@@ -74,7 +78,7 @@ def _box(name: str, centre, half, euler=(0.0, 0.0, 0.0)) -> str:
 def _socket_geoms(cfg: InsertionConfig) -> list[str]:
     """The receptacle as boxes: top plates around the chamfered hole, chamfer faces, walls, floor."""
     ox, oy = cfg.opening[0] / 2, cfg.opening[1] / 2
-    c, far, plate = cfg.chamfer, 0.06, 0.002  # the top face reaches past the ±25 mm workspace
+    c, far, plate = cfg.chamfer, PLATE_REACH, 0.002
     geoms = [
         _box("top_px", (ox + c + far / 2, 0, -plate / 2), (far / 2, oy + c + far, plate / 2)),
         _box("top_nx", (-(ox + c + far / 2), 0, -plate / 2), (far / 2, oy + c + far, plate / 2)),
@@ -180,6 +184,12 @@ def success_curve(offsets_mm: list[float], trials: int, seed: int = 0,
     Returns ``[{"offset_mm", "success_rate", "trials"}, ...]``. This drives the focused model
     directly; :func:`tsnvae_lite.sim.cell.Cell.insert` is the same model started from the arm.
     """
+    bad = [v for v in offsets_mm if not 0 <= v <= MAX_OFFSET * 1000]  # also NaN
+    if bad:
+        raise ValueError(f"offsets {', '.join(f'{v:g}' for v in bad)} mm: give offsets from 0 to "
+                         f"{MAX_OFFSET * 1000:g} mm; beyond, the plug would fall past the socket model's top face.")
+    if trials < 1:
+        raise ValueError(f"trials={trials!r}: run at least one trial an offset.")
     sim = sim or InsertionSim()
     rng = np.random.default_rng(seed)
     rows = []
@@ -211,7 +221,7 @@ def plot_curve(rows: list[dict], path=None, ax=None):
     ax.set_title(f"Insertion by contact physics ({rows[0]['trials']} trials a point)" if rows else "Insertion")
     if path is not None:
         ax.figure.tight_layout()
-        ax.figure.savefig(path, dpi=120)
+        files.savefig(ax.figure, path, dpi=120)
         if own:
             plt.close(ax.figure)
     return ax
