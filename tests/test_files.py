@@ -17,3 +17,29 @@ def test_json_is_written_whole(tmp_path):
     path = files.write_json(tmp_path / "rows.json", [{"offset_mm": 0.5, "success_rate": 1.0}])
     assert path.read_text() == '[\n {\n  "offset_mm": 0.5,\n  "success_rate": 1.0\n }\n]\n'
     assert oct(path.stat().st_mode & 0o777) != oct(0o600)  # not left private like a temporary file
+
+
+def test_a_figure_that_fails_to_save_leaves_the_old_file_and_no_debris(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    target = files.write_text(tmp_path / "plot.png", "old")
+    figure = plt.figure()
+    with pytest.raises(TypeError):
+        files.savefig(figure, target, no_such_option=1)
+    plt.close(figure)
+    assert target.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["plot.png"]
+
+
+def test_check_outputs_compares_resolved_paths_and_kinds(tmp_path):
+    data_file = tmp_path / "d.npz"
+    data_file.write_bytes(b"PK")
+    with pytest.raises(files.OutputError, match="also an input"):
+        files.check_outputs([(tmp_path / "." / "d.npz", "json")], [data_file])
+    files.check_outputs([(tmp_path / "new" / "deeper" / "t.json", "json")], [data_file])  # folders it would make
+    assert not (tmp_path / "new").exists()  # checking writes nothing
+    with pytest.raises(files.OutputError, match="--force"):
+        files.check_outputs([(data_file, "npz")])
+    files.check_outputs([(data_file, "npz")], force=True)

@@ -200,6 +200,16 @@ def test_an_output_that_cannot_be_written_is_refused_before_the_work(tmp_path, w
     assert "collect:" not in said  # no progress bar: it stopped before collecting
 
 
+def test_training_and_trials_refuse_unwritable_outputs_before_the_work(kit, tmp_path):
+    (tmp_path / "file").write_text("x")
+    under = str(tmp_path / "file" / "run")
+    said = refused("train", "--data", str(kit["data"]), "--out", under, names=(under, "is a file"))
+    assert "train ts-nvae" not in said  # no progress bar: no step was taken
+    refused("train", "--data", str(kit["data"]), "--out", "/proc/run", names=("/proc",))
+    refused("evaluate", "--method", "ts-nvae", "--checkpoint", str(kit["ts-nvae"]), "--json", "/proc/trials.json",
+            names=("/proc/trials.json",), keep=(kit["ts-nvae"],))
+
+
 def test_validation_and_goal_data_of_another_resolution_are_refused(kit, tmp_path):
     refused("train", "--data", str(kit["data"]), "--val", str(kit["data128"]), "--out", str(tmp_path / "run"),
             names=("--resolution",), keep=(kit["data"], kit["data128"]))
