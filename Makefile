@@ -10,7 +10,7 @@ KERNEL := tsnvae-lite
 PYTEST_ARGS ?= -n 2 --dist loadgroup --nbmake-timeout=900
 
 .DEFAULT_GOAL := help
-.PHONY: help lab test doctor notebooks bench reproduce study
+.PHONY: help lab test doctor notebooks bench reproduce study lessons
 
 help: ## list the commands
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -25,8 +25,12 @@ $(STAMP): environment.txt pyproject.toml
 lab: $(STAMP) ## open the kit in JupyterLab (127.0.0.1, with a token) at notebooks/00_start_here.ipynb
 	$(PY) -m tsnvae_lite lab
 
-test: $(STAMP) ## run the unit tests and every notebook (student and solution) in test mode
-	TSNVAE_LITE_TEST=1 MPLBACKEND=Agg $(PY) -m pytest tests --nbmake notebooks solutions $(PYTEST_ARGS)
+# The student notebooks run where students get them: tests/test_release.py executes them inside a release.
+test: $(STAMP) ## run the unit tests and every notebook (solutions here, student ones in a release) in test mode
+	TSNVAE_LITE_TEST=1 MPLBACKEND=Agg $(PY) -m pytest tests --nbmake solutions $(PYTEST_ARGS)
+
+lessons: $(STAMP) ## for lecturers: train every run the lessons reuse, once, before a class (runs/lessons/)
+	$(PY) -m tsnvae_lite lessons prepare
 
 doctor: $(STAMP) ## check this machine: versions, headless rendering, torch
 	$(PY) -m tsnvae_lite doctor

@@ -1,6 +1,6 @@
 """Speed of the simulated cell: camera frames/s, control steps/s, insertion and collection time.
 
-Prints ``name: value unit`` lines. Targets (issue 3): camera >= 500 frames/s at 64x64, the paper's
+Prints ``name: value unit`` lines. Targets: camera >= 500 frames/s at 64x64, the paper's
 30 x 20 dataset at 64x64 in under 30 s.
 """
 

@@ -125,8 +125,8 @@ def test_the_library_quotes_no_measurement_without_linking_the_record():
 
 
 def test_the_method_list_is_written_once():
-    holders = [p.name for p in MODULES if '"nvae-trainabc"' in p.read_text()]
-    assert holders == ["methods.py"], holders
+    holders = [p.name for p in MODULES if all(f'"{name}"' in p.read_text() for name in methods.NAMES)]
+    assert holders == ["methods.py"], holders  # a lesson may name the methods it trains, not list them all
     assert methods.NAMES == methods.WORLD_MODELS + methods.CFIL_METHODS and len(set(methods.NAMES)) == 9
 
 

@@ -19,7 +19,7 @@ def _layout(tmp_path: Path, *cells) -> notebooks.Layout:
     return layout
 
 
-EXERCISE = "def f(a):\n    ### BEGIN SOLUTION\n    return a + 1\n    ### END SOLUTION\n"
+EXERCISE = "def transition_mean(a):\n    ### BEGIN SOLUTION\n    return a + 1\n    ### END SOLUTION\n"
 
 
 def test_committed_notebooks_are_what_solutions_generate():
@@ -33,16 +33,16 @@ def test_committed_notebooks_carry_no_outputs(path):
 
 def test_student_copy_hides_the_solution(tmp_path):
     layout = _layout(tmp_path, new_code_cell(EXERCISE),
-                     new_markdown_cell("Predict:\n### BEGIN SOLUTION\nit doubles\n### END SOLUTION"))
+                     new_markdown_cell("Predict:<!-- question: sigma_x_prediction -->\n### BEGIN SOLUTION\nit doubles\n### END SOLUTION"))
     assert notebooks.build(layout) == [layout.notebooks / "x.ipynb"]
     student = nbformat.read(layout.notebooks / "x.ipynb", as_version=4)
-    assert student.cells[0].source == "def f(a):\n    # YOUR CODE HERE\n    raise NotImplementedError()"
-    assert student.cells[1].source == "Predict:\nYOUR ANSWER HERE"
+    assert student.cells[0].source == "def transition_mean(a):\n    # YOUR CODE HERE\n    raise NotImplementedError()"
+    assert student.cells[1].source == "Predict:<!-- question: sigma_x_prediction -->\nYOUR ANSWER HERE"
     assert student.metadata["tsnvae_lite"]["generated_from"] == "solutions/x.ipynb"
     namespace: dict = {}
     exec(student.cells[0].source, namespace)  # defining the stub must not raise
     with pytest.raises(NotImplementedError):
-        namespace["f"](1)
+        namespace["transition_mean"](1)
     assert notebooks.build(layout) == []  # nothing changes the second time
 
 
@@ -76,7 +76,7 @@ def test_check_command_fails_on_a_hand_edited_notebook(tmp_path):
 
     student = layout.notebooks / "x.ipynb"
     nb = json.loads(student.read_text())
-    nb["cells"][0]["source"] = ["def f(a):\n", "    return a + 1\n"]  # a student's answer left in
+    nb["cells"][0]["source"] = ["def transition_mean(a):\n", "    return a + 1\n"]  # a student's answer left in
     student.write_text(json.dumps(nb))
     (layout.notebooks / "orphan.ipynb").write_text(student.read_text())
     stale = run_kit("notebooks", "check", *args)
@@ -84,3 +84,39 @@ def test_check_command_fails_on_a_hand_edited_notebook(tmp_path):
     assert "x.ipynb differs from what solutions/x.ipynb generates" in stale.stderr
     assert "orphan.ipynb has no source" in stale.stderr
     assert "notebooks build" in stale.stderr
+
+
+def test_every_exercise_and_question_is_graded_in_its_own_lesson():
+    from tsnvae_lite.teaching.catalogue import EXERCISES, QUESTIONS
+
+    found = {}
+    for path in sorted((ROOT / "solutions").glob("*.ipynb")):
+        for cell in notebooks.nbgrader_source(path).cells:
+            if "nbgrader" in cell.metadata:
+                found[cell.metadata["nbgrader"]["grade_id"]] = (path.stem, cell.metadata["nbgrader"].get("points"))
+    expected = {e.name: (e.lesson, None) for e in EXERCISES} | {f"check_{e.name}": (e.lesson, e.points) for e in EXERCISES}
+    expected |= {q.name: (q.lesson, q.points) for q in QUESTIONS}
+    assert found == expected
+
+
+def test_student_copies_carry_the_grading_metadata_without_hidden_tests():
+    for path in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        student = nbformat.read(path, as_version=4)
+        source = notebooks.nbgrader_source(ROOT / "solutions" / path.name)
+        assert [c.metadata.get("nbgrader") for c in student.cells] == [c.metadata.get("nbgrader") for c in source.cells]
+        assert "HIDDEN TESTS" not in nbformat.writes(student)
+
+
+def test_a_check_cell_raises_only_while_nbgrader_grades(monkeypatch, capsys):
+    from tsnvae_lite.teaching import exercises
+
+    def transition_mean(x, u, dt):
+        return x  # wrong: the plug does not move
+
+    assert exercises.check(transition_mean) is not transition_mean  # a lesson goes on with the reference
+    assert "[wrong] transition_mean" in capsys.readouterr().out
+    monkeypatch.setenv(exercises.GRADING, "autograde")
+    namespace = {"transition_mean": transition_mean, "check": exercises.check}
+    with pytest.raises(exercises.ExerciseFailed, match="wrong"):
+        exec("transition_mean = check(transition_mean)", namespace)
+    assert namespace["transition_mean"] is not transition_mean  # the reference, for the cells after

@@ -74,6 +74,50 @@ def _notebooks(args: argparse.Namespace) -> int:
     return 0
 
 
+def _course(args: argparse.Namespace) -> int:
+    from tsnvae_lite.teaching import course
+
+    _check_outputs([(args.out, "run")])
+    written = course.write(args.out)
+    print(f"wrote {args.out}/nbgrader_config.py and {len(written)} source notebooks; in {args.out}, run "
+          f"`nbgrader generate_assignment <lesson>` (LECTURERS.md has the whole workflow).")
+    return 0
+
+
+def _grade(args: argparse.Namespace) -> int:
+    from tsnvae_lite.teaching import grading
+
+    folder = Path(args.submissions)
+    found = grading.submissions(folder) if folder.is_dir() else []
+    feedback = [(str(Path(args.csv).parent / "feedback" / f"{student}.md"), "md") for student, _ in found]
+    _check_outputs([(args.csv, "csv")] + feedback, [str(path) for _, path in found])
+    results = grading.grade(folder, args.csv, timeout_s=args.timeout or grading.TIMEOUT_S, progress=not args.quiet)
+    print(f"graded {len(results)} notebooks; wrote {args.csv} and {Path(args.csv).parent / 'feedback'}/")
+    return 0
+
+
+def _lessons(args: argparse.Namespace) -> int:
+    import time
+
+    from tsnvae_lite import runmode
+    from tsnvae_lite.teaching import lessons
+
+    started = time.perf_counter()
+    prepared = lessons.prepare(progress=not args.quiet)
+    print(f"{len(prepared)} runs ready in {paths.LESSON_RUNS} after {time.perf_counter() - started:.0f} s "
+          f"({runmode.describe()})" + "".join(f"\n  {line}" for line in prepared))
+    return 0
+
+
+def _release(args: argparse.Namespace) -> int:
+    from tsnvae_lite.teaching import release
+
+    written = release.build(args.out)
+    print(f"wrote {len(written)} files into {args.out}: the student notebooks, the library and its set-up, "
+          f"no solutions; students run `make lab` there.")
+    return 0
+
+
 def _lab(args: argparse.Namespace) -> int:
     import os
     import platform
@@ -107,14 +151,10 @@ def _collect(args: argparse.Namespace) -> int:
     from tsnvae_lite import data
     from tsnvae_lite.sim import CellConfig
 
-    try:
-        config = CellConfig(episodes=args.episodes, steps=args.steps, seed=args.seed,
-                            camera_resolution=args.resolution, collect_period=args.period)
-        data.check_fits_memory(config)
-        _check_outputs([(args.out, "npz")], force=args.force)
-    except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    config = CellConfig(episodes=args.episodes, steps=args.steps, seed=args.seed,
+                        camera_resolution=args.resolution, collect_period=args.period)
+    data.check_fits_memory(config)
+    _check_outputs([(args.out, "npz")], force=args.force)
     dataset = data.collect(config, progress=not args.quiet)
     path = data.save(dataset, args.out)
     print(f"wrote {path}: {dataset.episodes} episodes x {dataset.steps} steps, camera {dataset.camera.shape[2]}px, "
@@ -130,15 +170,11 @@ def _insertion_curve(args: argparse.Namespace) -> int:
     except ValueError:
         print(f"error: --offsets {args.offsets!r} must be comma-separated millimetres, e.g. 0,0.5,1,2", file=sys.stderr)
         return 2
-    try:
-        if not offsets:
-            raise ValueError(f"--offsets {args.offsets!r}: give at least one offset, in mm")
-        if args.json:
-            _check_outputs([(args.json, "json"), (str(Path(args.json).with_suffix(".png")), "png")])
-        rows = insertion.success_curve(offsets, args.trials, seed=args.seed)
-    except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    if not offsets:
+        raise ValueError(f"--offsets {args.offsets!r}: give at least one offset, in mm")
+    if args.json:
+        _check_outputs([(args.json, "json"), (str(Path(args.json).with_suffix(".png")), "png")])
+    rows = insertion.success_curve(offsets, args.trials, seed=args.seed)
     for row in rows:
         print(f"offset {row['offset_mm']:5.2f} mm: success {row['success_rate']:6.1%} of {row['trials']}")
     if args.json:
@@ -154,11 +190,7 @@ def _insertion_curve(args: argparse.Namespace) -> int:
 def _view(args: argparse.Namespace) -> int:
     from tsnvae_lite.sim import Cell
 
-    try:
-        _check_outputs([(args.html, "html")], [args.data] if args.data else [])
-    except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    _check_outputs([(args.html, "html")], [args.data] if args.data else [])
     if args.data is None:
         from tsnvae_lite.viz import CellView
 
@@ -185,15 +217,11 @@ def _train_cfil(args: argparse.Namespace) -> int:
     from tsnvae_lite import compute, data
     from tsnvae_lite.baselines import cfil
 
-    try:
-        out = args.out or f"runs/{args.variant}"
-        _check_outputs(_run_outputs(out), [args.data, args.val])
-        compute.use_cpu(args.threads)
-        result = cfil.train(args.variant, data.load(args.data), out, seconds=args.minutes * 60 or 3600.0,
-                            seed=args.seed, progress=not args.quiet, validation=data.load(args.val) if args.val else None)
-    except (ValueError, FileNotFoundError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    out = args.out or f"runs/{args.variant}"
+    _check_outputs(_run_outputs(out), [args.data, args.val])
+    compute.use_cpu(args.threads)
+    result = cfil.train(args.variant, data.load(args.data), out, seconds=args.minutes * 60 or 3600.0,
+                        seed=args.seed, progress=not args.quiet, validation=data.load(args.val) if args.val else None)
     print(f"trained {args.variant} in {result['train_seconds']:.0f} s; checkpoint {Path(out) / cfil.CHECKPOINT}")
     if "goal_rmse_mm" in result:
         print(f"validation: goal error RMS X {result['goal_rmse_mm'][0]:.2f}, Y {result['goal_rmse_mm'][1]:.2f} mm; "
@@ -206,19 +234,15 @@ def _train(args: argparse.Namespace) -> int:
         return _train_cfil(args)
     from tsnvae_lite import data, models, train
 
-    try:
-        model_config = models.variant(args.variant)
-        train_config = train.TrainConfig(batch_size=args.batch, steps=args.steps, time_budget_s=args.minutes * 60,
-                                         tactile_phase_steps=args.tactile_phase_steps,
-                                         seed=args.seed, threads=args.threads, device=args.device)
-        out = args.out or f"runs/{args.variant}"
-        _check_outputs(_run_outputs(out), [args.data, args.val])
-        dataset = data.load(args.data)
-        validation = data.load(args.val) if args.val else None
-        result = train.train(model_config, train_config, dataset, out, validation, progress=not args.quiet)
-    except (ValueError, FileNotFoundError) as err:  # DatasetError and DataShapeError are ValueErrors
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    model_config = models.variant(args.variant)
+    train_config = train.TrainConfig(batch_size=args.batch, steps=args.steps, time_budget_s=args.minutes * 60,
+                                     tactile_phase_steps=args.tactile_phase_steps,
+                                     seed=args.seed, threads=args.threads, device=args.device)
+    out = args.out or f"runs/{args.variant}"
+    _check_outputs(_run_outputs(out), [args.data, args.val])
+    dataset = data.load(args.data)
+    validation = data.load(args.val) if args.val else None
+    result = train.train(model_config, train_config, dataset, out, validation, progress=not args.quiet)
     print(f"trained {args.variant}: {result['steps']} steps in {result['train_seconds']:.0f} s on {result['device']}; "
           f"checkpoint {Path(out) / train.CHECKPOINT}")
     if validation is not None:
@@ -234,18 +258,14 @@ def _evaluate(args: argparse.Namespace) -> int:
     from tsnvae_lite import insertion_trials
     from tsnvae_lite.control import ControlConfig
 
-    try:
-        if args.json:
-            from tsnvae_lite import checkpoints
+    if args.json:
+        from tsnvae_lite import checkpoints
 
-            _check_outputs([(args.json, "json")], [str(checkpoints.locate(args.checkpoint)), args.goal_data])
-        estimator = methods.load(args.method, args.checkpoint, args.goal_data or None)
-        config = insertion_trials.TrialConfig(trials=args.trials, seed=args.seed, start_range=args.start_range / 1000,
-                                              control=ControlConfig(alpha=args.alpha))
-        report = insertion_trials.run_trials(estimator, config, progress=not args.quiet)
-    except (ValueError, FileNotFoundError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+        _check_outputs([(args.json, "json")], [str(checkpoints.locate(args.checkpoint)), args.goal_data])
+    estimator = methods.load(args.method, args.checkpoint, args.goal_data or None)
+    config = insertion_trials.TrialConfig(trials=args.trials, seed=args.seed, start_range=args.start_range / 1000,
+                                          control=ControlConfig(alpha=args.alpha))
+    report = insertion_trials.run_trials(estimator, config, progress=not args.quiet)
     report["method"], report["checkpoint"] = args.method, str(args.checkpoint)
     s = report["summary"]
     print(f"{args.method}: {s['successes']}/{s['trials']} inserted, positioning error "
@@ -261,12 +281,8 @@ def _pipeline(args: argparse.Namespace) -> int:
 
     module, config = {"reproduce": (reproduce, reproduce.ReproduceConfig), "study": (study, study.StudyConfig)}[args.command]
     sizes = {"config": config.fast()} if args.fast else {}
-    try:
-        _check_outputs([(args.out, "run")])
-        text = module.run(Path(args.out), threads=args.threads, progress=not args.quiet, **sizes)
-    except (ValueError, FileNotFoundError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    _check_outputs([(args.out, "run")])
+    text = module.run(Path(args.out), threads=args.threads, progress=not args.quiet, **sizes)
     print(text)
     return 0
 
@@ -274,11 +290,7 @@ def _pipeline(args: argparse.Namespace) -> int:
 def _reference(args: argparse.Namespace) -> int:
     from tsnvae_lite.experiments import reproduce
 
-    try:
-        path = reproduce.publish(Path(args.results), paths.REFERENCE_RESULTS / "table1.md", paths.ROOT / "README.md")
-    except (ValueError, FileNotFoundError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    path = reproduce.publish(Path(args.results), paths.REFERENCE_RESULTS / "table1.md", paths.ROOT / "README.md")
     print(f"wrote {path} and the README's copy of the table; commit both.")
     return 0
 
@@ -301,6 +313,34 @@ def parser() -> argparse.ArgumentParser:
                    help="first port to try (Jupyter moves up if it is taken)")
     p.add_argument("--no-browser", action="store_true", help="only print the URL, even with a desktop")
     p.set_defaults(run=_lab)
+
+    p = commands.add_parser("course", help="for lecturers: an nbgrader course folder with the lessons as its source",
+                            description="Writes OUT/nbgrader_config.py and OUT/source/<lesson>/<lesson>.ipynb: the "
+                                        "solutions with nbgrader's cell metadata, points from the catalogue.")
+    p.add_argument("--out", default="course", help="the course folder (nbgrader's root)")
+    p.set_defaults(run=_course)
+
+    p = commands.add_parser("grade", help="for lecturers: score submitted notebooks without nbgrader (CSV, feedback)",
+                            description="Each exercise of each submitted notebook runs alone in a subprocess with a "
+                                        "time limit, on the student's cases and held-out ones. Writes --csv and "
+                                        "feedback/<student>.md beside it.")
+    p.add_argument("submissions", help="a folder of notebooks (student = file name) or of folders (student = folder)")
+    p.add_argument("--csv", default="grades.csv", help="the table to write: one row a notebook")
+    p.add_argument("--timeout", type=number(float, 1, 3600, "s"), default=None,
+                   help="s for one exercise's run (default: grading.TIMEOUT_S in tsnvae_lite/teaching/grading.py)")
+    p.add_argument("--quiet", action="store_true", help="no line a notebook")
+    p.set_defaults(run=_grade)
+
+    p = commands.add_parser("lessons", help="for lecturers: train, once, every run the lessons reuse (before a class)",
+                            description="Trains each lesson's world models and lesson 06's CFIL baselines into "
+                                        "runs/lessons/, where the notebooks pick them up; run again, it resumes.")
+    p.add_argument("action", choices=("prepare",), help="prepare: train what is not there yet")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(run=_lessons)
+
+    p = commands.add_parser("release", help="for lecturers: the students' handout, without solutions or tests")
+    p.add_argument("--out", required=True, help="a new folder")
+    p.set_defaults(run=_release)
 
     p = commands.add_parser("bench", help="run the benchmarks in bench/ and print 'name: value unit' lines")
     p.add_argument("--only", default="", help="run only benchmarks whose file name contains this")
@@ -417,6 +457,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.run(args)
     except RenderError as err:  # no GL backend: say what to install, not a traceback
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except (ValueError, FileNotFoundError) as err:  # bad input: one line that names it and the fix
         print(f"error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as err:  # training says where it saved; every other output is written whole or not at all

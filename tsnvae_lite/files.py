@@ -17,7 +17,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any, Iterable, Iterator
 
-KINDS = ("npz", "json", "html", "png", "md", "checkpoint", "run")  # what an output holds (check_outputs); run: a folder
+KINDS = ("npz", "json", "html", "png", "md", "csv", "checkpoint", "run")  # what an output holds; run: a folder
 
 
 class OutputError(ValueError):
@@ -141,7 +141,7 @@ def _holds(path: Path, kind: str) -> bool:
         return head.lstrip().lower().startswith((b"<!doctype html", b"<html"))
     if kind == "png":
         return head.startswith(b"\x89PNG\r\n\x1a\n")
-    if kind == "md":
+    if kind in ("md", "csv"):
         try:
             head.decode()
             return True

@@ -1,7 +1,9 @@
-"""Every exercise of the kit: where its reference lives and the seeded inputs its check draws.
+"""Every exercise and open question of the kit: its lesson, its points, and for an exercise where its
+reference lives and the seeded inputs its check draws.
 
 :data:`EXERCISES` lists them in the order the lessons teach them; :mod:`tsnvae_lite.teaching.exercises`
-checks a student's function against them.
+checks a student's function against them, and the notebooks' grading metadata takes its points from
+here (:data:`QUESTIONS` for the answers a lecturer reads).
 """
 
 from __future__ import annotations
@@ -15,11 +17,16 @@ import numpy as np
 InputMaker = Callable[[np.random.Generator], dict[str, Any]]
 
 
+VISIBLE_SEED, HIDDEN_SEED = 0, 20260  # the student's check draws its cases from the first; grading also from the second
+
+
 @dataclass(frozen=True)
 class Exercise:
-    """One exercise: where its reference lives, and how to draw test inputs for it."""
+    """One exercise: its lesson and points, where its reference lives, and how to draw test inputs for it."""
 
     name: str
+    lesson: str  # the notebook's stem, e.g. "00_start_here"
+    points: int  # what the check cell scores when graded
     reference: str  # "module:function", imported only when checked
     make_inputs: InputMaker  # seeded generator -> keyword arguments
     cases: int = 20
@@ -43,6 +50,8 @@ def _latent_and_velocity(rng: np.random.Generator) -> dict:
 
 TRANSITION_MEAN = Exercise(
     name="transition_mean",
+    lesson="00_start_here",
+    points=1,
     reference="tsnvae_lite.models.transition:transition_mean",
     make_inputs=_latent_and_velocity,
     hint="the plug moves at velocity u for dt seconds.",
@@ -60,6 +69,8 @@ def _height_map(rng: np.random.Generator) -> dict:
 
 SURFACE_NORMALS = Exercise(
     name="surface_normals",
+    lesson="02_gelsight_sensor_model",
+    points=2,
     reference="tsnvae_lite.sim.gelsight:surface_normals",
     make_inputs=_height_map,
     hint="np.gradient over axes (-2, -1) returns the slope along rows (y) first, then along columns (x), each with its own pixel size.",
@@ -86,6 +97,8 @@ def _normals_and_leds(rng: np.random.Generator) -> dict:
 
 SHADE = Exercise(
     name="shade",
+    lesson="02_gelsight_sensor_model",
+    points=3,
     reference="tsnvae_lite.sim.gelsight:shade",
     make_inputs=_normals_and_leds,
     hint="normals @ light_dirs.T gives n.l for every light at once; clip n.l and r.v at zero before the power.",
@@ -104,6 +117,8 @@ def _socket_tcp_and_tip(rng: np.random.Generator) -> dict:
 
 INSERTION_POSITION = Exercise(
     name="insertion_position",
+    lesson="01_the_cell",
+    points=2,
     reference="tsnvae_lite.sim.cell:insertion_position",
     make_inputs=_socket_tcp_and_tip,
     hint="move the TCP by the vector that carries the tip onto the socket; the tip moves with the TCP.",
@@ -121,6 +136,8 @@ def _two_gaussians(rng: np.random.Generator) -> dict:
 
 GAUSSIAN_KL = Exercise(
     name="gaussian_kl",
+    lesson="03_newtonian_vae",
+    points=2,
     reference="tsnvae_lite.models.distributions:gaussian_kl",
     make_inputs=_two_gaussians,
     hint="KL = log(std_p / std_q) + (std_q² + (mean_q − mean_p)²) / (2 std_p²) − 1/2, element by element, with torch.log.",
@@ -143,6 +160,8 @@ def _newtonian_state(rng: np.random.Generator) -> dict:
 
 NEWTONIAN_TRANSITION_MEAN = Exercise(
     name="newtonian_transition_mean",
+    lesson="03_newtonian_vae",
+    points=2,
     reference="tsnvae_lite.models.transition:newtonian_transition_mean",
     make_inputs=_newtonian_state,
     hint="first the new velocity v + dt (a x + b v + c u), then the position moves by dt times the *new* velocity; return both.",
@@ -157,6 +176,8 @@ def _goal_gaussians(rng: np.random.Generator) -> dict:
 
 ADDITIONAL_KL = Exercise(
     name="additional_kl",
+    lesson="05_ts_nvae",
+    points=2,
     reference="tsnvae_lite.models.tactile:additional_kl",
     make_inputs=_goal_gaussians,
     hint="two KLs to N(0, sigma_g²), one of q and one of p, added, then summed over the last axis (.sum(-1)).",
@@ -174,6 +195,8 @@ def _goal_and_latent(rng: np.random.Generator) -> dict:
 
 P_CONTROL = Exercise(
     name="p_control",
+    lesson="06_control_vs_cfil",
+    points=1,
     reference="tsnvae_lite.control:p_control",
     make_inputs=_goal_and_latent,
     hint="u_t = α (x_g − x_t): the gain times the way still to go, goal minus now.",
@@ -203,6 +226,8 @@ def _compensation_frames(rng: np.random.Generator) -> dict:
 
 COMPENSATED_GOAL = Exercise(
     name="compensated_goal",
+    lesson="06_control_vs_cfil",
+    points=3,
     reference="tsnvae_lite.baselines.compensation:compensated_goal",
     make_inputs=_compensation_frames,
     hint="first bTo = bTg_cf @ gTm @ mTo_expert (eq:calc_bTo), then bTg = bTo @ inv(mTo_current) @ inv(gTm); "
@@ -211,12 +236,26 @@ COMPENSATED_GOAL = Exercise(
 
 EXERCISES: tuple[Exercise, ...] = (
     TRANSITION_MEAN,
+    INSERTION_POSITION,
     SURFACE_NORMALS,
     SHADE,
-    INSERTION_POSITION,
     GAUSSIAN_KL,
     NEWTONIAN_TRANSITION_MEAN,
     ADDITIONAL_KL,
     P_CONTROL,
     COMPENSATED_GOAL,
+)
+
+
+@dataclass(frozen=True)
+class Question:
+    """An open question: a markdown answer a lecturer reads and scores by the rubric in its solution."""
+
+    name: str  # the answer cell says <!-- question: NAME -->
+    lesson: str
+    points: int
+
+
+QUESTIONS: tuple[Question, ...] = (
+    Question("sigma_x_prediction", "04_sigma_x_failure", 3),
 )

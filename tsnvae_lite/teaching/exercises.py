@@ -7,17 +7,30 @@ A notebook exercise is a function whose body the student writes. The cell after 
 :func:`check` calls both functions on seeded random inputs and prints one line: passed, or
 the first input where they differ with what was expected and what came back. It returns the
 function the rest of the notebook should use: the student's when it passed, the reference
-otherwise, and it says so, so an unsolved notebook still runs to the end.
+otherwise, and it says so, so an unsolved notebook still runs to the end. Under nbgrader's
+autograder (or validator) a failed check also raises :class:`ExerciseFailed`, so the check cell
+scores zero; it first puts the reference in the notebook's namespace, so the cells after it run.
 """
 
 from __future__ import annotations
 
+import inspect
+import os
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
 
-from tsnvae_lite.teaching.catalogue import EXERCISES, Exercise
+from tsnvae_lite.teaching.catalogue import EXERCISES, HIDDEN_SEED, VISIBLE_SEED, Exercise
+
+GRADING = "NBGRADER_EXECUTION"  # nbgrader sets it to "autograde" or "validate" while it runs a notebook
+
+
+class ExerciseFailed(AssertionError):
+    """A check that failed while a notebook is graded; the message is the check's line."""
+
+    def _render_traceback_(self) -> list[str]:  # IPython shows this instead of a traceback
+        return [f"ExerciseFailed: {self}"]
 
 
 def registered() -> dict[str, Exercise]:
@@ -74,7 +87,7 @@ def _compare(expected: Any, got: Any, exercise: Exercise) -> str | None:
     return None
 
 
-def evaluate(function: Callable[..., Any], name: str | None = None, seed: int = 0) -> Outcome:
+def evaluate(function: Callable[..., Any], name: str | None = None, seed: int = VISIBLE_SEED) -> Outcome:
     """Check ``function`` against the reference of exercise ``name`` without printing."""
     exercise = get(name or function.__name__)
     reference = exercise.reference_function()
@@ -102,8 +115,16 @@ def evaluate(function: Callable[..., Any], name: str | None = None, seed: int = 
     return Outcome(exercise.name, True, line, function)
 
 
-def check(function: Callable[..., Any], name: str | None = None, seed: int = 0) -> Callable[..., Any]:
-    """Print one line on ``function`` and return the function the notebook should go on with."""
-    outcome = evaluate(function, name, seed)
-    print(outcome.line)
+def check(function: Callable[..., Any], name: str | None = None, seed: int = VISIBLE_SEED,
+          hidden: bool = False) -> Callable[..., Any]:
+    """Print one line on ``function`` and return the function the notebook should go on with.
+
+    ``hidden`` checks on the held-out cases (:data:`HIDDEN_SEED`) that only graders run.
+    """
+    outcome = evaluate(function, name, HIDDEN_SEED if hidden else seed)
+    line = outcome.line.replace(f"(seed {HIDDEN_SEED})", "(held-out cases)") if hidden else outcome.line
+    print(line)
+    if not outcome.passed and os.environ.get(GRADING):
+        inspect.currentframe().f_back.f_globals[outcome.name] = outcome.function  # the cells after run on
+        raise ExerciseFailed(line)
     return outcome.function

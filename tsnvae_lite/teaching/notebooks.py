@@ -1,25 +1,32 @@
-"""Student notebooks, generated from the complete ones in ``solutions/``.
+"""Student notebooks and nbgrader's source notebooks, generated from the complete ones in ``solutions/``.
 
 ``solutions/`` is the single source. Each region between ``### BEGIN SOLUTION`` and
 ``### END SOLUTION`` becomes ``# YOUR CODE HERE`` + ``raise NotImplementedError()`` (nbgrader's
-convention, so a lecturer can take the notebooks into nbgrader); in a markdown cell it becomes
-``YOUR ANSWER HERE``. Regions must sit inside a function body, so the unsolved notebook still
-runs: the function raises only when called, and :func:`tsnvae_lite.teaching.check` catches it.
+convention); in a markdown cell it becomes ``YOUR ANSWER HERE``. Regions must sit inside a
+function body, so the unsolved notebook still runs: the function raises only when called, and
+:func:`tsnvae_lite.teaching.check` catches it. ``### BEGIN HIDDEN TESTS`` regions are removed.
+Both versions carry nbgrader's cell metadata (:func:`grading_metadata`), points from the catalogue.
 """
 
 from __future__ import annotations
 
+import ast
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import nbformat
 
 from tsnvae_lite import files, paths
+from tsnvae_lite.teaching.catalogue import EXERCISES, QUESTIONS
 
 BEGIN = "### BEGIN SOLUTION"
 END = "### END SOLUTION"
+BEGIN_HIDDEN, END_HIDDEN = "### BEGIN HIDDEN TESTS", "### END HIDDEN TESTS"
 CODE_STUB = ("# YOUR CODE HERE", "raise NotImplementedError()")
 MARKDOWN_STUB = "YOUR ANSWER HERE"
+QUESTION = re.compile(r"<!--\s*question:\s*([\w-]+)\s*-->")  # names an answer cell's question in the catalogue
+NBGRADER_SCHEMA = 3  # the version of nbgrader's cell metadata written here
 
 
 class NotebookError(ValueError):
@@ -52,6 +59,65 @@ def _strip_region(source: str, where: str, code: bool) -> str:
     return "\n".join(out)
 
 
+def _strip_hidden(source: str, where: str) -> str:
+    out, inside = [], False
+    for line in source.splitlines():
+        if line.strip().startswith(BEGIN_HIDDEN):
+            if inside:
+                raise NotebookError(f"{where}: {BEGIN_HIDDEN!r} inside another hidden region.")
+            inside = True
+        elif line.strip().startswith(END_HIDDEN):
+            inside = False
+        elif not inside:
+            out.append(line)
+    if inside:
+        raise NotebookError(f"{where}: {BEGIN_HIDDEN!r} is never closed by {END_HIDDEN!r}.")
+    return "\n".join(out)
+
+
+def _metadata(grade_id: str, solution: bool = False, points: int | None = None) -> dict:
+    """nbgrader's cell metadata: a solution cell, an autograded test cell (locked), or a manually graded answer."""
+    meta = {"grade": points is not None, "grade_id": grade_id, "locked": points is not None and not solution,
+            "schema_version": NBGRADER_SCHEMA, "solution": solution, "task": False}
+    return meta | ({"points": points} if points is not None else {})
+
+
+def grading_metadata(cell: nbformat.NotebookNode, where: str) -> dict | None:
+    """nbgrader's metadata for a cell of a solution notebook; None for a cell nbgrader ignores.
+
+    An exercise cell defines the catalogue's function around a solution region; a check cell calls
+    ``check(NAME)`` and scores the exercise's points; an answer cell (markdown with a solution region)
+    names its question with ``<!-- question: NAME -->`` and scores the question's points.
+    """
+    exercises = {e.name: e for e in EXERCISES}
+    if cell.cell_type == "markdown" and BEGIN in cell.source:
+        found = QUESTION.search(cell.source)
+        questions = {q.name: q for q in QUESTIONS}
+        if not found or found.group(1) not in questions:
+            raise NotebookError(f"{where}: an answer cell needs <!-- question: NAME --> with NAME one of "
+                                f"{sorted(questions)} (teaching/catalogue.py).")
+        question = questions[found.group(1)]
+        return _metadata(question.name, solution=True, points=question.points)
+    if cell.cell_type != "code":
+        return None
+    tree = ast.parse(cell.source)
+    if BEGIN in cell.source:
+        defined = [node.name for node in tree.body if isinstance(node, ast.FunctionDef) and node.name in exercises]
+        if len(defined) != 1:
+            raise NotebookError(f"{where}: a solution cell must define exactly one exercise of the catalogue, "
+                                f"it defines {defined or 'none'}.")
+        return _metadata(defined[0], solution=True)
+    checked = {node.args[0].id for node in ast.walk(tree) if isinstance(node, ast.Call)
+               and isinstance(node.func, ast.Name) and node.func.id == "check" and node.args
+               and isinstance(node.args[0], ast.Name)}
+    if not checked:
+        return None
+    if len(checked) != 1 or next(iter(checked)) not in exercises:
+        raise NotebookError(f"{where}: a check cell checks one exercise of the catalogue, this one {sorted(checked)}.")
+    name = checked.pop()
+    return _metadata(f"check_{name}", points=exercises[name].points)
+
+
 def clean(nb: nbformat.NotebookNode) -> nbformat.NotebookNode:
     """The notebook without outputs, execution counts or per-run metadata."""
     for cell in nb.cells:
@@ -62,15 +128,29 @@ def clean(nb: nbformat.NotebookNode) -> nbformat.NotebookNode:
     return nb
 
 
+def nbgrader_source(solution_path: Path) -> nbformat.NotebookNode:
+    """The solution notebook with nbgrader's cell metadata: what nbgrader's source folder holds."""
+    nb = nbformat.read(solution_path, as_version=4)
+    for index, cell in enumerate(nb.cells):
+        where = f"{solution_path.name}, cell {index}"
+        if cell.cell_type in ("code", "markdown"):
+            _strip_region(cell.source, where, code=cell.cell_type == "code")  # its regions first: clearer errors
+        meta = grading_metadata(cell, where)
+        cell.metadata.pop("nbgrader", None)
+        if meta is not None:
+            cell.metadata["nbgrader"] = meta
+    nb.metadata["tsnvae_lite"] = {"generated_from": f"solutions/{solution_path.name}"}
+    return clean(nb)
+
+
 def student_version(solution_path: Path) -> str:
     """The text of the student notebook made from ``solution_path``."""
-    nb = nbformat.read(solution_path, as_version=4)
+    nb = nbgrader_source(solution_path)
     for index, cell in enumerate(nb.cells):
         if cell.cell_type in ("code", "markdown"):
             where = f"{solution_path.name}, cell {index}"
-            cell.source = _strip_region(cell.source, where, code=cell.cell_type == "code")
-    nb.metadata["tsnvae_lite"] = {"generated_from": f"solutions/{solution_path.name}"}
-    return nbformat.writes(clean(nb)) + "\n"
+            cell.source = _strip_hidden(_strip_region(cell.source, where, code=cell.cell_type == "code"), where)
+    return nbformat.writes(nb) + "\n"
 
 
 @dataclass(frozen=True)

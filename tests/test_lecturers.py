@@ -1,0 +1,33 @@
+"""The lecturers' guide says what the catalogue and the solutions say: every exercise and question
+with its points, and each open question's rubric as its answer cell has it."""
+
+from __future__ import annotations
+
+import re
+
+import nbformat
+
+from tsnvae_lite.paths import ROOT, SOLUTIONS
+from tsnvae_lite.teaching.catalogue import EXERCISES, QUESTIONS
+
+GUIDE = (ROOT / "LECTURERS.md").read_text()
+
+
+def test_the_guide_lists_every_exercise_and_question_with_its_points_in_its_lesson():
+    rows = {line.split("|")[1].strip(" `"): line for line in GUIDE.splitlines()
+            if line.startswith("| `0") and line.count("|") == 6}  # the lessons' table, not the times'
+    for item in EXERCISES + QUESTIONS:
+        assert f"`{item.name}` ({item.points})" in rows[item.lesson], item.name
+
+
+def test_the_guide_repeats_each_rubric_exactly():
+    for question in QUESTIONS:
+        solution = nbformat.read(SOLUTIONS / f"{question.lesson}.ipynb", as_version=4)
+        cell = next(c.source for c in solution.cells if f"question: {question.name}" in c.source)
+        rubric = cell[cell.index("**Rubric."):cell.index("### END SOLUTION")].strip()
+        in_guide = re.search(rf"<!-- rubric: {question.name} -->\n(.*?)\n<!-- rubric: end -->", GUIDE, re.S)
+        assert in_guide and in_guide.group(1).strip() == rubric
+
+
+def test_the_readme_links_the_guide_on_its_first_screen():
+    assert "(LECTURERS.md)" in "\n".join((ROOT / "README.md").read_text().splitlines()[:20])
