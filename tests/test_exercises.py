@@ -78,3 +78,22 @@ def test_the_check_is_seeded():
 def test_an_unknown_exercise_lists_the_known_ones():
     with pytest.raises(KeyError, match="transition_mean"):
         exercises.get("no_such_exercise")
+
+
+def test_a_draw_that_blocks_the_gradient_fails_and_says_which():
+    import torch
+
+    def rsample(mean, std, generator=None):  # the right numbers, but no gradient to the std
+        return mean + std.detach() * torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
+
+    outcome = evaluate(rsample)
+    assert not outcome.passed and "its gradient with respect to the std" in outcome.line
+
+
+@pytest.mark.parametrize("exercise", exercises.EXERCISES, ids=lambda e: e.name)
+def test_every_unsolved_exercise_fails_its_check(exercise):
+    def unsolved(**kwargs):
+        raise NotImplementedError
+
+    assert not evaluate(unsolved, exercise.name).passed
+

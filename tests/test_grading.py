@@ -54,7 +54,8 @@ def graded(tmp_path_factory):
     broken["deleted"] = deleted
     for name, nb in broken.items():
         nbformat.write(nb, subs / f"{name}.ipynb")
-    nbformat.write(nbformat.read(NOTEBOOKS / "04_sigma_x_failure.ipynb", as_version=4), subs / "wrong.ipynb")
+    other = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("def solve():\n    return 42")])
+    nbformat.write(other, subs / "wrong.ipynb")  # a notebook from another course
     (subs / "corrupt.ipynb").write_text('{"cells": [')
     (subs / "empty.ipynb").write_text("")
     before = {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in subs.rglob("*") if p.is_file()}

@@ -29,6 +29,8 @@ class Exercise:
     points: int  # what the check cell scores when graded
     reference: str  # "module:function", imported only when checked
     make_inputs: InputMaker  # seeded generator -> keyword arguments
+    probe: Callable[[Callable[..., Any], dict], Any] | None = None  # what to compare: (function, inputs) -> value;
+    #                                                                 None: the function's return value
     cases: int = 20
     rtol: float = 1e-6
     atol: float = 1e-9
@@ -234,15 +236,124 @@ COMPENSATED_GOAL = Exercise(
          "the order of the products matters.",
 )
 
+
+def _joint_angles(rng: np.random.Generator) -> dict:
+    from tsnvae_lite.sim.arm import HOME_Q, JOINT_LIMITS
+
+    near_home = rng.random() < 0.5  # half near the tool-down pose the cell uses, half anywhere in the limits
+    q = HOME_Q + rng.normal(0, 0.3, 6) if near_home else rng.uniform(JOINT_LIMITS[:, 0], JOINT_LIMITS[:, 1])
+    return {"q": q}  # rad, shoulder pan to wrist 3
+
+
+DH_FORWARD = Exercise(
+    name="dh_forward",
+    lesson="01_the_cell",
+    points=3,
+    reference="tsnvae_lite.sim.arm:dh_forward",
+    make_inputs=_joint_angles,
+    hint="one 4x4 transform a joint, multiplied in order from the base; each is a rotation about z by the joint "
+         "angle, then the offsets d along z and a along x, then the twist alpha about x (arm.DH_D, DH_A, DH_ALPHA).",
+)
+
+
+def _gaussian_with_noise(rng: np.random.Generator) -> dict:
+    import torch
+
+    shape = tuple(int(n) for n in rng.integers(1, 5, size=int(rng.integers(1, 3))))
+    return {"mean": torch.tensor(rng.normal(0, 1, shape), requires_grad=True),
+            "std": torch.tensor(rng.uniform(0.1, 2.0, shape), requires_grad=True),
+            "generator": torch.Generator().manual_seed(int(rng.integers(2 ** 31)))}
+
+
+def _draw_and_gradients(function: Callable[..., Any], kwargs: dict) -> dict:
+    """The draw, and the gradients of its sum with respect to the mean and the std (None where none flows)."""
+    import torch
+
+    draw = function(**kwargs)
+    flows = isinstance(draw, torch.Tensor) and draw.requires_grad
+    by_mean, by_std = torch.autograd.grad(draw.sum(), [kwargs["mean"], kwargs["std"]], allow_unused=True) \
+        if flows else (None, None)
+    return {"the draw": draw, "its gradient with respect to the mean": by_mean,
+            "its gradient with respect to the std": by_std}
+
+
+RSAMPLE = Exercise(
+    name="rsample",
+    lesson="03_newtonian_vae",
+    points=2,
+    reference="tsnvae_lite.models.distributions:rsample",
+    make_inputs=_gaussian_with_noise,
+    probe=_draw_and_gradients,
+    hint="draw the noise from the generator with the mean's shape and dtype, then build the sample from it; "
+         "the training needs the gradient with respect to both the mean and the std.",
+)
+
+
+def _latent_and_truth(rng: np.random.Generator) -> dict:
+    episodes, frames = int(rng.integers(2, 6)), int(rng.integers(2, 8))
+    position = rng.uniform(-0.02, 0.02, size=(episodes, frames, 2))  # true TCP XY, m
+    scale = rng.uniform(-2, 2, size=2)  # a latent may be flipped or scaled along each axis
+    latent = position * scale + rng.normal(0, 0.002, size=position.shape) + rng.uniform(-1, 1, size=2)
+    return {"latent": latent, "position": position}
+
+
+FIT_AXES = Exercise(
+    name="fit_axes",
+    lesson="04_sigma_x_failure",
+    points=3,
+    reference="tsnvae_lite.latent_metrics:fit_axes",
+    make_inputs=_latent_and_truth,
+    hint="flatten episodes and frames together; per axis, r and the least-squares line use the values minus "
+         "their means; return three lists (r, slope, intercept) of plain floats, one value an axis.",
+)
+
+
+def _images_and_means(rng: np.random.Generator) -> dict:
+    import torch
+
+    shape = (int(rng.integers(1, 4)), 3, int(rng.integers(2, 6)), int(rng.integers(2, 6)))
+    std = float(rng.choice([1.0, 0.1])) if rng.random() < 0.5 else torch.tensor(rng.uniform(0.05, 1.5, shape))
+    return {"x": torch.tensor(rng.uniform(0, 1, shape)), "mean": torch.tensor(rng.uniform(0, 1, shape)), "std": std}
+
+
+GAUSSIAN_LOG_LIKELIHOOD = Exercise(
+    name="gaussian_log_likelihood",
+    lesson="05_ts_nvae",
+    points=2,
+    reference="tsnvae_lite.models.distributions:gaussian_log_likelihood",
+    make_inputs=_images_and_means,
+    hint="log of the normal density, element by element, nothing summed; std may be a number or a tensor.",
+)
+
+
+def _command_and_limit(rng: np.random.Generator) -> dict:
+    return {"u": rng.normal(0, 0.05, size=2), "max_speed": float(rng.choice([0.01, 0.05, 0.2]))}  # m/s
+
+
+LIMIT_SPEED = Exercise(
+    name="limit_speed",
+    lesson="06_control_vs_cfil",
+    points=1,
+    reference="tsnvae_lite.control:limit_speed",
+    make_inputs=_command_and_limit,
+    hint="a command already slow enough is returned as it is; a faster one keeps its direction.",
+)
+
+
 EXERCISES: tuple[Exercise, ...] = (
     TRANSITION_MEAN,
     INSERTION_POSITION,
+    DH_FORWARD,
     SURFACE_NORMALS,
     SHADE,
     GAUSSIAN_KL,
+    RSAMPLE,
     NEWTONIAN_TRANSITION_MEAN,
+    FIT_AXES,
+    GAUSSIAN_LOG_LIKELIHOOD,
     ADDITIONAL_KL,
     P_CONTROL,
+    LIMIT_SPEED,
     COMPENSATED_GOAL,
 )
 

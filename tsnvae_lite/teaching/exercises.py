@@ -60,6 +60,21 @@ def _short(value: Any) -> str:
     return text if len(text) < 120 else text[:117] + "..."
 
 
+def _fresh(value: Any) -> Any:
+    """A copy of one input that the call cannot change for the other: arrays, tensors (a new leaf) and generators."""
+    import copy
+
+    if isinstance(value, np.ndarray):
+        return np.copy(value)
+    if hasattr(value, "get_state") and hasattr(value, "manual_seed"):  # a torch.Generator: the same stream again
+        twin = type(value)(device=value.device)
+        twin.set_state(value.get_state())
+        return twin
+    if hasattr(value, "detach"):  # a torch tensor
+        return value.detach().clone().requires_grad_(value.requires_grad)
+    return copy.deepcopy(value) if isinstance(value, np.random.Generator) else value
+
+
 def _as_array(value: Any) -> np.ndarray:
     if hasattr(value, "detach"):  # a torch tensor
         value = value.detach().cpu().numpy()
@@ -76,6 +91,14 @@ def _compare(expected: Any, got: Any, exercise: Exercise) -> str | None:
             if why:
                 return f"item {i}: {why}"
         return None
+    if isinstance(expected, dict):  # a probe's named values
+        for key, value in expected.items():
+            why = _compare(value, got.get(key), exercise)
+            if why:
+                return f"{key}: {why}"
+        return None
+    if got is None:
+        return f"expected {_short(expected)}, got None"
     try:
         e, g = _as_array(expected), _as_array(got)
     except (TypeError, ValueError):
@@ -92,12 +115,13 @@ def evaluate(function: Callable[..., Any], name: str | None = None, seed: int = 
     exercise = get(name or function.__name__)
     reference = exercise.reference_function()
     rng = np.random.default_rng(seed)
+    call = exercise.probe or (lambda f, inputs: f(**inputs))
     for case in range(exercise.cases):
         kwargs = exercise.make_inputs(rng)
-        expected = reference(**{k: np.copy(v) if isinstance(v, np.ndarray) else v for k, v in kwargs.items()})
-        args = ", ".join(f"{k}={_short(v)}" for k, v in kwargs.items())
+        expected = call(reference, {k: _fresh(v) for k, v in kwargs.items()})
+        args = ", ".join(f"{k}={_short(v)}" for k, v in kwargs.items() if not hasattr(v, "manual_seed"))
         try:
-            got = function(**kwargs)
+            got = call(function, {k: _fresh(v) for k, v in kwargs.items()})
         except NotImplementedError:
             line = (f"[not done] {exercise.name}: not implemented yet. The rest of this notebook uses the "
                     f"library's reference, {exercise.reference}.")
