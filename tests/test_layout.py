@@ -137,3 +137,24 @@ def test_the_readme_is_short_and_shows_the_committed_table():
     assert shown == reproduce.reference_table(paths.REFERENCE_RESULTS / "table1.md")
     for method in methods.METHODS:  # the table is Table I: every row, with the paper's figures beside the kit's
         assert f"| `{method.name}` | " in shown and method.paper_accuracy_mm in shown
+
+
+LAB_NOTEBOOK = re.compile(r"last run|last table|previous run|an earlier model|once left|in the kit's \d+-minute runs",
+                          re.I)  # a measurement from another run, told as a story
+
+
+def test_the_lessons_speak_of_this_run_not_of_earlier_ones():
+    found = [f"{path.name}: {match.group(0)}" for path, text in _texts() if path.suffix == ".ipynb"
+             for match in LAB_NOTEBOOK.finditer(text)]
+    assert not found, found
+
+
+def test_every_departure_from_the_paper_links_a_record_entry_or_a_result():
+    departures = (paths.DOCS / "departures.md").read_text()
+    anchors = set(re.findall(r"^## ([\w-]+)$", RECORD.read_text(), re.M))
+    rows = [line for line in departures.splitlines() if line.startswith("| ") and not line.startswith("| what")]
+    assert len(rows) >= 10
+    for row in rows:
+        links = re.findall(r"\]\(([^)]+)\)", row)
+        assert links and all(link.split("#")[1] in anchors if "#" in link else (paths.DOCS / link).exists()
+                             for link in links), row
