@@ -210,6 +210,14 @@ def test_training_and_trials_refuse_unwritable_outputs_before_the_work(kit, tmp_
             names=("/proc/trials.json",), keep=(kit["ts-nvae"],))
 
 
+@pytest.mark.parametrize("command", [("release", "--out"), ("course", "--out"), ("reproduce", "--fast", "--out"),
+                                     ("grade", str(ROOT / "notebooks"), "--csv")])
+def test_the_lecturers_commands_refuse_an_output_under_a_file(tmp_path, command):
+    (tmp_path / "file").write_text("x")
+    under = str(tmp_path / "file" / "out")
+    refused(*command, under, names=(under, "is a file"))
+
+
 def test_validation_and_goal_data_of_another_resolution_are_refused(kit, tmp_path):
     refused("train", "--data", str(kit["data"]), "--val", str(kit["data128"]), "--out", str(tmp_path / "run"),
             names=("--resolution",), keep=(kit["data"], kit["data128"]))

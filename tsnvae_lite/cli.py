@@ -112,6 +112,7 @@ def _lessons(args: argparse.Namespace) -> int:
 def _release(args: argparse.Namespace) -> int:
     from tsnvae_lite.teaching import release
 
+    _check_outputs([(args.out, "run")])
     written = release.build(args.out)
     print(f"wrote {len(written)} files into {args.out}: the student notebooks, the library and its set-up, "
           f"no solutions; students run `make lab` there.")
