@@ -226,6 +226,21 @@ def _compensation_frames(rng: np.random.Generator) -> dict:
     }
 
 
+def _rigid_transform(rng: np.random.Generator) -> dict:
+    return {"T": _rigid(rng, float(rng.choice([0.01, 0.5])))}  # a sensor or plug pose (cm), or the arm's (m)
+
+
+INVERT = Exercise(
+    name="invert",
+    lesson="06_control_vs_cfil",
+    points=2,
+    reference="tsnvae_lite.baselines.compensation:invert",
+    make_inputs=_rigid_transform,
+    hint="a rotation's inverse is its transpose, and the translation must be undone in the inverted frame; "
+         "build the 4x4 from those two parts rather than calling a general matrix inverse.",
+)
+
+
 COMPENSATED_GOAL = Exercise(
     name="compensated_goal",
     lesson="06_control_vs_cfil",
@@ -354,6 +369,7 @@ EXERCISES: tuple[Exercise, ...] = (
     ADDITIONAL_KL,
     P_CONTROL,
     LIMIT_SPEED,
+    INVERT,
     COMPENSATED_GOAL,
 )
 
