@@ -21,7 +21,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from tsnvae_lite import data, insertion_trials, methods, models, paths, train
-from tsnvae_lite.sim import CellConfig
+from tsnvae_lite.sim import Cell, CellConfig
 
 CONFIGS = {"model": "the world model (ModelConfig)", "train": "training (TrainConfig)",
            "cell": "the data protocol (CellConfig)"}
@@ -69,8 +69,10 @@ def measure(name: str, out: Path, changes: dict, seed: int, steps: int, trials: 
     if kept.is_file():
         report = json.loads(kept.read_text())["summary"]
     else:
-        full = insertion_trials.run_trials(methods.load("ts-nvae", run),
-                                           insertion_trials.TrialConfig(trials=trials, seed=seed), progress=False)
+        with Cell(replace(CellConfig(), **changes["cell"])) as cell:  # the trials see what the data saw
+            full = insertion_trials.run_trials(methods.load("ts-nvae", run),
+                                               insertion_trials.TrialConfig(trials=trials, seed=seed), cell,
+                                               progress=False)
         insertion_trials.write(full, kept)
         report = full["summary"]
     print(f"{name} data {seed} inserted: {report['successes']}/{report['trials']} trials")
