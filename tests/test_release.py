@@ -42,6 +42,7 @@ def test_the_released_notebooks_run_in_the_release_with_its_own_library(handout)
                            env=env, capture_output=True, text=True, check=True).stdout
     assert where.startswith(str(handout)), where
     done = subprocess.run([sys.executable, "-m", "pytest", "--nbmake", "notebooks", "-p", "no:cacheprovider", "-q",
-                           "--nbmake-timeout=900"], cwd=handout, env=env, capture_output=True, text=True, timeout=3000)
+                           "-n", "2", "--nbmake-timeout=900"],  # often the last test left: both cores
+                          cwd=handout, env=env, capture_output=True, text=True, timeout=3000)
     assert done.returncode == 0, done.stdout[-4000:]
     assert (handout / "runs" / "lessons").is_dir()  # the lessons trained inside the release
