@@ -226,6 +226,61 @@ def _compensation_frames(rng: np.random.Generator) -> dict:
     }
 
 
+class _Plant:
+    """A synthetic plant for the controller exercise: an ideal arm whose "image" is its position, m."""
+
+    def __init__(self, start: np.ndarray):
+        self.xy = np.array(start, float)
+
+    def camera_image(self) -> np.ndarray:
+        return self.xy.copy()
+
+    def step(self, velocity_xy: np.ndarray, period: float) -> np.ndarray:
+        self.xy = self.xy + np.asarray(velocity_xy, float) * period
+        return self.xy
+
+
+class _Estimator:
+    """Reads the synthetic plant's "image" with a fixed offset of the latent's origin, and a fixed goal."""
+
+    def __init__(self, goal: np.ndarray, offset: np.ndarray):
+        self.goal_xy, self.offset = np.asarray(goal, float), np.asarray(offset, float)
+
+    def position(self, camera_image: np.ndarray) -> np.ndarray:
+        return camera_image + self.offset
+
+    def goal(self, tactile_image: np.ndarray) -> np.ndarray:
+        return self.goal_xy
+
+
+def _approach(rng: np.random.Generator) -> dict:
+    from tsnvae_lite.control import ControlConfig
+
+    return {"start": rng.uniform(-0.02, 0.02, size=2), "goal": rng.uniform(-0.02, 0.02, size=2),  # m
+            "offset": rng.uniform(-0.01, 0.01, size=2),
+            "config": ControlConfig(alpha=float(rng.choice([0.5, 1.0, 8.0])), max_steps=int(rng.choice([5, 200])))}
+
+
+def _trajectory(function: Callable[..., Any], kwargs: dict) -> dict:
+    """Run the loop on a fresh synthetic plant; what it saw, commanded and concluded."""
+    done = function(plant=_Plant(kwargs["start"]), estimator=_Estimator(kwargs["goal"], kwargs["offset"]),
+                    tactile_image=np.zeros((1, 1, 3), np.uint8), config=kwargs["config"])
+    return {"the latent x_t of every step": np.asarray(done.latent), "the commands u_t": np.asarray(done.commands),
+            "converged": float(done.converged), "seconds": done.seconds}
+
+
+CONTROL_LOOP = Exercise(
+    name="control_loop",
+    lesson="06_control_vs_cfil",
+    points=3,
+    reference="tsnvae_lite.control:run",
+    make_inputs=_approach,
+    probe=_trajectory,
+    hint="read x_g once; each step read x_t from a fresh image and test the stopping rule before commanding; "
+         "cap the command's speed; seconds counts the commands sent, at the control period.",
+)
+
+
 def _rigid_transform(rng: np.random.Generator) -> dict:
     return {"T": _rigid(rng, float(rng.choice([0.01, 0.5])))}  # a sensor or plug pose (cm), or the arm's (m)
 
@@ -369,6 +424,7 @@ EXERCISES: tuple[Exercise, ...] = (
     ADDITIONAL_KL,
     P_CONTROL,
     LIMIT_SPEED,
+    CONTROL_LOOP,
     INVERT,
     COMPENSATED_GOAL,
 )
