@@ -4,11 +4,13 @@ Prints ``name: value unit`` lines: every student notebook run headless (nbclient
 environment sets (``TSNVAE_LITE_TEST=1``: test mode), on the runs that ``runs/lessons/`` holds now
 (``python -m tsnvae_lite lessons prepare`` first, to time a prepared lab); and its reading time at
 150 words a minute, code included. A fixed numpy workload timed in the same run is the reference
-for comparing machines. With ``--guide`` the figures of this mode go into docs/results/lesson_times.json
+for comparing machines. ``--prepare`` first times ``lessons prepare`` (from an empty runs/lessons/ for a
+lab's cost from nothing); a lesson's time from nothing is then its prepared running time plus the
+training its runs recorded. With ``--guide`` the figures of this mode go into docs/results/lesson_times.json
 and LECTURERS.md's table of lesson times is written from that file (both modes).
 
     TSNVAE_LITE_TEST=1 python bench/bench_lessons.py --guide   # test mode, all lessons
-    python bench/bench_lessons.py 03_newtonian_vae              # full mode, one lesson
+    python bench/bench_lessons.py --prepare --guide             # full mode: prepare, then every lesson
 """
 
 from __future__ import annotations
@@ -25,10 +27,9 @@ from nbclient import NotebookClient
 
 from tsnvae_lite import files, paths, runmode
 from tsnvae_lite.experiments.reproduce import machine
+from tsnvae_lite.teaching import guide, lessons
 
 TIMES = paths.REFERENCE_RESULTS / "lesson_times.json"
-GUIDE = paths.ROOT / "LECTURERS.md"
-BEGIN, END = "<!-- lesson-times: begin -->", "<!-- lesson-times: end -->"
 
 WORDS_PER_MINUTE = 150  # a careful reading of text with equations and code
 
@@ -42,12 +43,33 @@ def reference_seconds() -> float:
     return time.perf_counter() - started
 
 
-def measure(wanted: set[str]) -> dict:
+def training_seconds() -> dict[str, float]:
+    """Each lesson's training as its runs recorded it (s), CFIL's included: what running it from nothing adds."""
+    from tsnvae_lite.baselines import cfil
+
+    data = lessons.datasets()
+    seconds = {lesson: sum(m["train_seconds"] + m["tactile_phase_seconds"]
+                           for _, _, m in lessons.train_lesson(lesson, data, progress=False).values())
+               for lesson in lessons.WORLD_MODELS}
+    seconds["06_control_vs_cfil"] += sum(json.loads((folder / cfil.METRICS).read_text())["train_seconds"]
+                                         for folder in lessons.train_cfil(data, progress=False).values())
+    return seconds
+
+
+def measure(wanted: set[str], prepare: bool) -> dict:
     mode = "test" if runmode.is_test_mode() else "full"
     figures = {"mode": mode, "reference_matmul_s": round(reference_seconds(), 3), "machine": machine(),
                "date": datetime.date.today().isoformat(), "lessons": {}}
     print(f"mode: {mode}")
     print(f"reference_matmul: {figures['reference_matmul_s']:.3f} s")
+    training = {}
+    if prepare:
+        empty = not paths.LESSON_RUNS.exists() or not any(paths.LESSON_RUNS.iterdir())
+        started = time.perf_counter()
+        lessons.prepare(progress=False)
+        figures["prepare"] = {"seconds": round(time.perf_counter() - started), "from_empty": empty}
+        print(f"lessons_prepare: {figures['prepare']['seconds']} s ({'from' if empty else 'not from'} an empty runs/lessons/)")
+        training = training_seconds()
     for path in sorted(paths.NOTEBOOKS.glob("*.ipynb")):
         if wanted and path.stem not in wanted:
             continue
@@ -59,38 +81,49 @@ def measure(wanted: set[str]) -> dict:
         seconds = time.perf_counter() - started
         print(f"{path.stem}_running: {seconds:.0f} s", flush=True)
         figures["lessons"][path.stem] = {"reading_min": round(words / WORDS_PER_MINUTE), "running_s": round(seconds)}
+        if path.stem in training:
+            figures["lessons"][path.stem]["from_nothing_s"] = round(seconds + training[path.stem])
+            print(f"{path.stem}_from_nothing: {seconds + training[path.stem]:.0f} s "
+                  f"(its own training: {training[path.stem]:.0f} s)", flush=True)
     return figures
 
 
+COLUMNS = (("test", "running_s", "running, test mode [s]"), ("full", "running_s", "running, full mode, runs prepared [s]"),
+           ("full", "from_nothing_s", "full mode, from nothing [s]"))
+
+
 def table(times: dict) -> str:
-    """The guide's table: reading time, and running time in each measured mode."""
-    modes = [m for m in ("test", "full") if m in times]
-    rows = ["| lesson | reading [min] | " + " | ".join(f"running, {m} mode [s]" for m in modes) + " |",
-            "|---|---|" + "---|" * len(modes)]
-    lessons = sorted({name for m in modes for name in times[m]["lessons"]})
-    for name in lessons:
-        reading = next(times[m]["lessons"][name]["reading_min"] for m in modes if name in times[m]["lessons"])
-        running = [str(times[m]["lessons"].get(name, {}).get("running_s", "not measured")) for m in modes]
-        rows.append(f"| `{name}` | {reading} | " + " | ".join(running) + " |")
+    """The guide's table: reading time, and running time in each measured mode; then the preparation's time."""
+    columns = [c for c in COLUMNS if c[0] in times]
+    rows = ["| lesson | reading [min] | " + " | ".join(title for *_, title in columns) + " |",
+            "|---|---|" + "---|" * len(columns)]
+    for name in sorted({name for m in times for name in times[m]["lessons"]}):
+        reading = next(times[m]["lessons"][name]["reading_min"] for m in times if name in times[m]["lessons"])
+        cells = [str(times[m]["lessons"].get(name, {}).get(key, "–")) for m, key, _ in columns]
+        rows.append(f"| `{name}` | {reading} | " + " | ".join(cells) + " |")
     notes = [f"{m} mode: {times[m]['date']}, {times[m]['machine']}, reference workload {times[m]['reference_matmul_s']} s"
-             for m in modes]
-    return "\n".join(rows) + "\n\nMeasured by `bench/bench_lessons.py --guide` (" + "; ".join(notes) + ")."
+             for m in ("test", "full") if m in times]
+    text = "\n".join(rows) + "\n\nMeasured by `bench/bench_lessons.py --guide` (" + "; ".join(notes) + ")."
+    prepared = times.get("full", {}).get("prepare")
+    if prepared:
+        text += (f" `lessons prepare` took {prepared['seconds'] / 60:.1f} min in the full setting"
+                 + (" from an empty `runs/lessons/`." if prepared["from_empty"] else "."))
+    return text
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("lessons", nargs="*", help="lesson stems (default: all)")
     p.add_argument("--guide", action="store_true", help="record the figures and rewrite LECTURERS.md's table")
+    p.add_argument("--prepare", action="store_true", help="time `lessons prepare` first, and each lesson from nothing")
     args = p.parse_args()
-    figures = measure(set(args.lessons))
+    figures = measure(set(args.lessons), args.prepare)
     if args.guide:
         times = json.loads(TIMES.read_text()) if TIMES.exists() else {}
         kept = times.get(figures["mode"], {}).get("lessons", {})
-        times[figures["mode"]] = {**figures, "lessons": {**kept, **figures["lessons"]}}
+        times[figures["mode"]] = {**times.get(figures["mode"], {}), **figures, "lessons": {**kept, **figures["lessons"]}}
         files.write_json(TIMES, times)
-        text = GUIDE.read_text()
-        head, rest = text.split(BEGIN, 1)
-        files.write_text(GUIDE, f"{head}{BEGIN}\n{table(times)}\n{END}{rest.split(END, 1)[1]}")
+        guide.write_section("lesson-times", table(times))
 
 
 if __name__ == "__main__":

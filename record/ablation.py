@@ -1,13 +1,14 @@
 """A design choice switched off (or changed), judged on several data seeds: the script behind the entries
 of docs/experiments.md that compare a setting of ``ModelConfig``, ``TrainConfig`` or ``CellConfig``.
 
-For each data seed k it collects new training (30 episodes, seed 2k) and validation (70 episodes,
-seed 2k + 1) data, trains ts-nvae as the kit does and with the change, both for ``--steps``, and
+For each data seed k it collects new training (``--train-episodes``, 30, seed 2k) and validation (70
+episodes, seed 2k + 1) data, trains ts-nvae as the kit does and with the change, both for ``--steps``, and
 prints each one's validation figures and its insertion trials (seed k), as ``name: value unit``
 lines. Data seed 0 is Table I's data. Runs and their trials are kept in ``--out`` and picked up when run again.
 
     python record/ablation.py --set model.linear_skip=False --data-seeds 0 1
     python record/ablation.py --set train.average_decay=0 --set cell.mask_robot=False
+    python record/ablation.py --set model.additional_kl=False --train-episodes 5 --steps 1200 --tactile-phase-steps 1750
 
 Each training takes 6 to 8 minutes on the 2-core CPU (2437 steps); the trials about 2 minutes.
 """
@@ -23,6 +24,7 @@ from pathlib import Path
 from tsnvae_lite import data, insertion_trials, methods, models, paths, train
 from tsnvae_lite.sim import Cell, CellConfig
 
+DEFAULT_BUDGET = (30, 2437, train.TrainConfig.tactile_phase_steps)  # Table I's: training episodes, steps, phase steps
 CONFIGS = {"model": "the world model (ModelConfig)", "train": "training (TrainConfig)",
            "cell": "the data protocol (CellConfig)"}
 
@@ -43,11 +45,11 @@ def tag(changes: dict[str, dict]) -> str:
     return "-".join(f"{c}.{f}={v}" for c, fields in changes.items() for f, v in fields.items()).replace(" ", "") or "kit"
 
 
-def datasets(out: Path, seed: int, cell_changes: dict) -> tuple[data.Dataset, data.Dataset]:
+def datasets(out: Path, seed: int, cell_changes: dict, train_episodes: int) -> tuple[data.Dataset, data.Dataset]:
     loaded = []
-    for name, episodes, data_seed in (("train", 30, 2 * seed), ("val", 70, 2 * seed + 1)):
+    for name, episodes, data_seed in (("train", train_episodes, 2 * seed), ("val", 70, 2 * seed + 1)):
         config = replace(CellConfig(episodes=episodes, seed=data_seed), **cell_changes)
-        path = out / f"data-{tag({'cell': cell_changes})}" / f"{name}-{data_seed}.npz"
+        path = out / f"data-{tag({'cell': cell_changes})}" / f"{name}-{data_seed}-{episodes}.npz"
         if path.is_file() and data.same_protocol(data.load(path), config):
             loaded.append(data.load(path))
         else:
@@ -56,11 +58,15 @@ def datasets(out: Path, seed: int, cell_changes: dict) -> tuple[data.Dataset, da
     return loaded[0], loaded[1]
 
 
-def measure(name: str, out: Path, changes: dict, seed: int, steps: int, trials: int, threads: int) -> None:
-    train_data, val_data = datasets(out, seed, changes["cell"])
+def measure(name: str, out: Path, changes: dict, seed: int, args: argparse.Namespace) -> dict:
+    """Train (or pick up) one run and its trials; prints its figures and returns them with the run's metrics."""
+    train_data, val_data = datasets(out, seed, changes["cell"], args.train_episodes)
     config = models.variant("ts-nvae", **changes["model"])
-    train_config = replace(train.TrainConfig(steps=steps, threads=threads), **changes["train"])
-    run = out / "runs" / f"{tag(changes)}-data-{seed}"
+    train_config = replace(train.TrainConfig(steps=args.steps, threads=args.threads,
+                                             tactile_phase_steps=args.tactile_phase_steps), **changes["train"])
+    budget = (args.train_episodes, args.steps, args.tactile_phase_steps)
+    run = out / "runs" / (f"{tag(changes)}-data-{seed}" + ("" if budget == DEFAULT_BUDGET else "-n{}-s{}-p{}".format(*budget)))
+    name, trials = f"{name} n {args.train_episodes}", args.trials
     result = train.train(config, train_config, train_data, run, val_data, progress=False)
     print(f"{name} data {seed} r: {result['r'][0]:.4f} / {result['r'][1]:.4f} X / Y")
     print(f"{name} data {seed} slope: {result['slope'][0]:.3f} / {result['slope'][1]:.3f} X / Y")
@@ -77,21 +83,24 @@ def measure(name: str, out: Path, changes: dict, seed: int, steps: int, trials: 
         report = full["summary"]
     print(f"{name} data {seed} inserted: {report['successes']}/{report['trials']} trials")
     print(f"{name} data {seed} error: {report['error_mm_mean']:.3f} ± {report['error_mm_std']:.3f} mm", flush=True)
+    return {"run": run.name, "metrics": result, "trials": report}
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE", help="the change (repeatable)")
     p.add_argument("--data-seeds", type=int, nargs="+", default=[0, 1], help="data seeds k (0 is Table I's data)")
-    p.add_argument("--steps", type=int, default=2437, help="optimiser steps of every run (Table I's budget)")
+    p.add_argument("--train-episodes", type=int, default=DEFAULT_BUDGET[0], help="training episodes (paper: 30)")
+    p.add_argument("--steps", type=int, default=DEFAULT_BUDGET[1], help="optimiser steps of every run (Table I's budget)")
+    p.add_argument("--tactile-phase-steps", type=int, default=DEFAULT_BUDGET[2], help="steps of the closing tactile phase")
     p.add_argument("--trials", type=int, default=40, help="insertion trials a run")
     p.add_argument("--threads", type=int, default=0, help="CPU threads for torch (0: the idle cores)")
     p.add_argument("--out", default=str(paths.ROOT / "runs" / "record"), help="where data and runs are kept")
     args = p.parse_args()
     changes = parse_changes(args.set)
     for seed in args.data_seeds:
-        measure("kit", Path(args.out), {name: {} for name in CONFIGS}, seed, args.steps, args.trials, args.threads)
-        measure(tag(changes), Path(args.out), changes, seed, args.steps, args.trials, args.threads)
+        measure("kit", Path(args.out), {name: {} for name in CONFIGS}, seed, args)
+        measure(tag(changes), Path(args.out), changes, seed, args)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ def _solution_functions() -> dict[str, object]:
     found = {}
     for path in SOLUTIONS:
         for index, cell in enumerate(nbformat.read(path, as_version=4).cells):
-            if cell.cell_type == "code" and notebooks.BEGIN in cell.source:
+            if cell.cell_type == "code" and (notebooks.BEGIN in cell.source or notebooks.BEGIN_FIX in cell.source):
                 namespace: dict = {}
                 try:
                     exec(compile(cell.source, f"{path.name} cell {index}", "exec"), namespace)
@@ -29,15 +29,45 @@ def _solution_functions() -> dict[str, object]:
 
 
 def test_every_exercise_is_in_a_solution_notebook():
-    missing = set(exercises.registered()) - set(_solution_functions())
+    missing = {e.function_name for e in exercises.EXERCISES} - set(_solution_functions())
     assert not missing, f"registered exercises with no solution cell: {sorted(missing)}"
 
 
-@pytest.mark.parametrize("name, function", sorted(_solution_functions().items()))
-def test_reference_solutions_pass_their_checks(name, function):
-    outcome = evaluate(function, name)
+@pytest.mark.parametrize("exercise", exercises.EXERCISES, ids=lambda e: e.name)
+def test_reference_solutions_pass_their_checks(exercise):
+    function = _solution_functions()[exercise.function_name]
+    outcome = evaluate(function, exercise.name)
     assert outcome.passed, outcome.line
     assert outcome.function is function
+
+
+def test_every_lesson_has_two_checked_exercises_and_the_catalogue_sixteen():
+    per_lesson = {lesson: sum(e.lesson == lesson for e in exercises.EXERCISES)
+                  for lesson in ("01_the_cell", "02_gelsight_sensor_model", "03_newtonian_vae", "04_sigma_x_failure",
+                                 "05_ts_nvae", "06_control_vs_cfil")}
+    assert min(per_lesson.values()) >= 2 and len(exercises.EXERCISES) >= 16, per_lesson
+
+
+def test_the_planted_bug_fails_its_check_and_says_what_it_did_to_the_latent():
+    source = next(c.source for c in nbformat.read(paths.NOTEBOOKS / "04_sigma_x_failure.ipynb", as_version=4).cells
+                  if c.cell_type == "code" and "def debugged_lx(" in c.source)  # what students get
+    namespace: dict = {}
+    exec(source, namespace)
+    outcome = evaluate(namespace["debugged_lx"])
+    assert not outcome.passed
+    assert "held-out latent has r = [" in outcome.line and "slope = [" in outcome.line, outcome.line
+
+
+def test_a_loss_that_matches_on_batches_but_not_in_kind_is_caught():
+    from tsnvae_lite.models import tsnvae
+
+    def ts_nvae_lx(model, batch, generator=None):  # the image term of the posterior's draw instead of the prior's
+        terms = tsnvae.lx(model, batch, generator)
+        mean, _ = model.camera_posterior_of(batch.camera)
+        return {"nll": model.camera_nll(batch.camera[:, 1:], mean[:, 1:]).sum(1).mean(), "kl": terms["kl"]}
+
+    outcome = evaluate(ts_nvae_lx)
+    assert not outcome.passed and outcome.line.startswith("[wrong] ts_nvae_lx: case 1 of 3") and "nll: expected" in outcome.line
 
 
 def _wrong(x, u, dt):

@@ -14,8 +14,8 @@ GUIDE = (ROOT / "LECTURERS.md").read_text()
 
 
 def test_the_guide_lists_every_exercise_and_question_with_its_points_in_its_lesson():
-    rows = {line.split("|")[1].strip(" `"): line for line in GUIDE.splitlines()
-            if line.startswith("| `0") and line.count("|") == 6}  # the lessons' table, not the times'
+    lessons_table = GUIDE.split("<!-- lesson-times: begin -->")[0]  # the lessons' table, not the times'
+    rows = {line.split("|")[1].strip(" `"): line for line in lessons_table.splitlines() if line.startswith("| `0")}
     for item in EXERCISES + QUESTIONS:
         assert f"`{item.name}` ({item.points})" in rows[item.lesson], item.name
 

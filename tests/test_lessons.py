@@ -2,22 +2,48 @@
 
 from __future__ import annotations
 
-from tsnvae_lite import models
+import pytest
+
+from tsnvae_lite import models, runmode
 from tsnvae_lite.teaching import lessons
 
 
-def test_prepare_trains_every_lesson_run_and_the_cfil_baselines_on_the_lesson_budget(monkeypatch):
+def test_prepare_trains_every_lesson_run_and_the_cfil_baselines_on_the_lesson_budgets(monkeypatch):
     trained, cfil = [], []
     monkeypatch.setattr(lessons, "datasets", lambda: ("train", "val"))
-    monkeypatch.setattr(lessons, "run", lambda config, data, steps, minutes, progress: trained.append(
-        (config, steps, minutes, data)))
+    monkeypatch.setattr(lessons, "run", lambda config, data, budget, progress: trained.append((config, budget, data)))
     monkeypatch.setattr(lessons, "train_cfil", lambda data, progress: cfil.append(data) or {"cfil": None})
     prepared = lessons.prepare(progress=False)
-    expected = [models.variant(v, **settings) for runs in lessons.WORLD_MODELS.values() for _, v, settings in runs]
-    assert [config for config, *_ in trained] == expected
-    assert {(steps, minutes) for _, steps, minutes, _ in trained} == {lessons.budget()}
+    expected = [(models.variant(v, **settings), lessons.budget(lesson)) for lesson, runs in lessons.WORLD_MODELS.items()
+                for _, v, settings in runs]
+    assert [(config, budget) for config, budget, _ in trained] == expected
     assert {data for *_, data in trained} == {("train", "val")} and cfil == [("train", "val")]
     assert len(prepared) == len(expected) + 1
+
+
+def test_every_lesson_trains_a_fixed_number_of_steps_in_either_mode(monkeypatch):
+    assert set(lessons.BUDGETS) == set(lessons.WORLD_MODELS)
+    for mode in ("0", "1"):
+        monkeypatch.setenv(runmode.ENV_VAR, mode)
+        for lesson in lessons.WORLD_MODELS:
+            budget = lessons.budget(lesson)
+            assert budget.steps > 0 and budget.tactile_phase_steps <= budget.steps * 2
+    # lesson 06 reuses lesson 05's ts-nvae: the same variant on the same budget
+    assert lessons.BUDGETS["06_control_vs_cfil"] == lessons.BUDGETS["05_ts_nvae"]
+    with pytest.raises(KeyError, match="trains no world model"):
+        lessons.budget("02_gelsight_sensor_model")
+
+
+def test_table_one_never_starts_the_long_pipeline_unasked(monkeypatch, tmp_path, capsys):
+    from tsnvae_lite.experiments import reproduce
+
+    monkeypatch.setenv(runmode.ENV_VAR, "0")
+    monkeypatch.setattr(reproduce, "run", lambda *a, **k: pytest.fail("reproduce ran without run=True"))
+    assert lessons.table_one(tmp_path) is None
+    assert "make reproduce" in capsys.readouterr().out
+    (tmp_path / "table1.md").write_text("| a table |")
+    (tmp_path / "reproduce.json").write_text("{}")
+    assert lessons.table_one(tmp_path) == ("| a table |", tmp_path / "errors.png")
 
 
 def test_lesson_04_sweeps_sigma_x_from_newtonian_vae_to_the_paper():

@@ -67,6 +67,28 @@ def test_bad_markers_name_the_notebook_and_cell(tmp_path, source, message):
         notebooks.build(layout)
 
 
+PLANTED = ("def transition_mean(x, u, dt):\n    ### BEGIN FIX\n    return x + dt * u\n    ### PLANTED BUG\n"
+           "    # return x - dt * u\n    ### END FIX\n")
+
+
+def test_a_debugging_exercise_hands_out_its_planted_bug_in_an_ordinary_cell(tmp_path):
+    layout = _layout(tmp_path, new_code_cell(PLANTED), new_code_cell("transition_mean = check(transition_mean)"))
+    notebooks.build(layout)
+    cells = nbformat.read(layout.notebooks / "x.ipynb", as_version=4).cells
+    assert cells[0].source == "def transition_mean(x, u, dt):\n    return x - dt * u"
+    assert "nbgrader" not in cells[0].metadata and cells[1].metadata["nbgrader"]["grade_id"] == "check_transition_mean"
+
+
+@pytest.mark.parametrize("source, message", [
+    (PLANTED.replace("    ### END FIX\n", ""), "never closed"),
+    (PLANTED.replace("    ### PLANTED BUG\n", ""), "out of order"),
+    (PLANTED.replace("    # return", "    return"), "commented out"),
+])
+def test_bad_planted_bug_markers_are_named(tmp_path, source, message):
+    with pytest.raises(notebooks.NotebookError, match=message):
+        notebooks.build(_layout(tmp_path, new_code_cell(source)))
+
+
 def test_check_command_fails_on_a_hand_edited_notebook(tmp_path):
     layout = _layout(tmp_path, new_code_cell(EXERCISE))
     args = ("--solutions", str(layout.solutions), "--notebooks", str(layout.notebooks))
@@ -94,7 +116,8 @@ def test_every_exercise_and_question_is_graded_in_its_own_lesson():
         for cell in notebooks.nbgrader_source(path).cells:
             if "nbgrader" in cell.metadata:
                 found[cell.metadata["nbgrader"]["grade_id"]] = (path.stem, cell.metadata["nbgrader"].get("points"))
-    expected = {e.name: (e.lesson, None) for e in EXERCISES} | {f"check_{e.name}": (e.lesson, e.points) for e in EXERCISES}
+    expected = {e.function_name: (e.lesson, None) for e in EXERCISES if not e.planted}  # the solution cells
+    expected |= {f"check_{e.name}": (e.lesson, e.points) for e in EXERCISES}
     expected |= {q.name: (q.lesson, q.points) for q in QUESTIONS}
     assert found == expected
 
@@ -120,3 +143,12 @@ def test_a_check_cell_raises_only_while_nbgrader_grades(monkeypatch, capsys):
     with pytest.raises(exercises.ExerciseFailed, match="wrong"):
         exec("transition_mean = check(transition_mean)", namespace)
     assert namespace["transition_mean"] is not transition_mean  # the reference, for the cells after
+
+
+@pytest.mark.parametrize("path", ALL, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_no_code_cell_is_over_15_lines(path):
+    # a notebook explains and shows; the library computes (grading markers do not count)
+    long = [(i, len(lines)) for i, cell in enumerate(nbformat.read(path, as_version=4).cells) if cell.cell_type == "code"
+            for lines in [[line for line in cell.source.splitlines() if not line.strip().startswith("### ")]]
+            if len(lines) > 15]
+    assert not long, f"{path.name}: (cell, lines) {long}"

@@ -103,6 +103,14 @@ def _lessons(args: argparse.Namespace) -> int:
     from tsnvae_lite.teaching import lessons
 
     started = time.perf_counter()
+    if args.action == "key":
+        from tsnvae_lite.teaching import answer_key, guide
+
+        key = lessons.measure_key(progress=not args.quiet)
+        guide.write_section("answer-key", answer_key.table(key))
+        print(f"wrote {answer_key.KEY} and LECTURERS.md's answer key after {time.perf_counter() - started:.0f} s "
+              f"({runmode.describe()})")
+        return 0
     prepared = lessons.prepare(progress=not args.quiet)
     print(f"{len(prepared)} runs ready in {paths.LESSON_RUNS} after {time.perf_counter() - started:.0f} s "
           f"({runmode.describe()})" + "".join(f"\n  {line}" for line in prepared))
@@ -335,7 +343,9 @@ def parser() -> argparse.ArgumentParser:
     p = commands.add_parser("lessons", help="for lecturers: train, once, every run the lessons reuse (before a class)",
                             description="Trains each lesson's world models and lesson 06's CFIL baselines into "
                                         "runs/lessons/, where the notebooks pick them up; run again, it resumes.")
-    p.add_argument("action", choices=("prepare",), help="prepare: train what is not there yet")
+    p.add_argument("action", choices=("prepare", "key"),
+                   help="prepare: train what is not there yet; key: that, then lesson 06's trials, and write the answer "
+                        "key of this mode (TSNVAE_LITE_TEST=1: test mode) into the library and LECTURERS.md")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(run=_lessons)
 

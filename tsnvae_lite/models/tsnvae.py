@@ -35,9 +35,17 @@ class TSNVAE(WorldModel):
 
     def loss(self, batch: Batch, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         posterior = self.camera_posterior_of(batch.camera)  # q(x_t|I_t), t = 0..H
-        x = rsample(*posterior, generator)  # E_{q(x_t|I_t)}
-        prior_mean = transition_mean(x[:, :-1], batch.action, self.config.dt)  # eq:transition_prior
-        sigma_x = self.config.sigma_x / self.unit
-        terms = self.transition_terms(batch.camera[:, 1:], prior_mean, sigma_x, generator)  # eq:Lx
+        terms = lx(self, batch, generator, posterior)  # eq:Lx
         terms.update(self.tactile_terms(batch, posterior, generator))  # eq:Lz, eq:additional_kl
         return sum(terms.values()), terms
+
+
+def lx(model: WorldModel, batch: Batch, generator: torch.Generator | None = None,
+       posterior: tuple[torch.Tensor, torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
+    """L_x (eq:Lx) of a batch, nats a sequence: {"nll": the image term decoded from the transition prior's
+    draw, "kl": the transition KL}, with the prior of eq:transition_prior. ``posterior``: q(x_t|I_t) of every
+    frame, if the caller has it already."""
+    posterior = model.camera_posterior_of(batch.camera) if posterior is None else posterior
+    x = rsample(*posterior, generator)  # E_{q(x_t|I_t)}
+    prior_mean = transition_mean(x[:, :-1], batch.action, model.config.dt)  # eq:transition_prior
+    return model.transition_terms(batch.camera[:, 1:], prior_mean, model.config.sigma_x / model.unit, generator)

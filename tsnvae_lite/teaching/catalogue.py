@@ -31,10 +31,17 @@ class Exercise:
     make_inputs: InputMaker  # seeded generator -> keyword arguments
     probe: Callable[[Callable[..., Any], dict], Any] | None = None  # what to compare: (function, inputs) -> value;
     #                                                                 None: the function's return value
+    function: str = ""  # the notebook function it checks, when not ``name`` (a second check of one function)
+    expected: Any = None  # the probe's value for a right answer, when known without the reference (an outcome)
+    planted: bool = False  # a debugging exercise: students get a function with a planted bug, not a solution cell
     cases: int = 20
     rtol: float = 1e-6
     atol: float = 1e-9
     hint: str = ""
+
+    @property
+    def function_name(self) -> str:
+        return self.function or self.name
 
     def reference_function(self) -> Callable[..., Any]:
         module, _, attr = self.reference.partition(":")
@@ -410,6 +417,65 @@ LIMIT_SPEED = Exercise(
 )
 
 
+def _model_and_batch(rng: np.random.Generator) -> dict:
+    """A freshly initialised camera-only TS-NVAE and a batch of random images and actions, all seeded."""
+    import torch
+
+    from tsnvae_lite import models
+    from tsnvae_lite.models.base import Batch
+
+    torch.manual_seed(int(rng.integers(2 ** 31)))
+    model = models.build(models.variant("ts-nvae", tactile=False, additional_kl=False, decoded_frames=0,
+                                        sigma_x=float(rng.choice([1e-4, 1e-3]))))
+    sequences, steps = int(rng.integers(1, 3)), int(rng.integers(2, 5))
+    camera = torch.tensor(rng.uniform(0, 1, (sequences, steps + 1, 3, 64, 64)), dtype=torch.float32)
+    action = torch.tensor(rng.uniform(-1, 1, (sequences, steps, 2)), dtype=torch.float32)  # internal units / s
+    return {"model": model, "batch": Batch(camera, action), "generator": torch.Generator().manual_seed(int(rng.integers(2 ** 31)))}
+
+
+TS_NVAE_LX = Exercise(
+    name="ts_nvae_lx",
+    lesson="04_sigma_x_failure",
+    points=3,
+    reference="tsnvae_lite.models.tsnvae:lx",
+    make_inputs=_model_and_batch,
+    cases=3,
+    rtol=1e-4,
+    atol=1e-6,
+    hint="draw from q first and from the prior second, both with the generator given; the image term decodes the "
+         "prior's draw, and both terms sum over transitions (and dimensions) before the mean over sequences.",
+)
+
+
+def _data_seed(rng: np.random.Generator) -> dict:
+    return {"seed": int(rng.integers(0, 1000))}
+
+
+def _trained_latent(function: Callable[..., Any], kwargs: dict) -> bool:
+    """Train the small model with ``function`` as L_x; True when its latent meets the bars (else AssertionError)."""
+    from tsnvae_lite.teaching import small_model
+
+    figures = small_model.train_latent(function, kwargs["seed"])
+    if not small_model.meets_bars(figures):
+        raise AssertionError(small_model.judged(figures))
+    print(f"({small_model.judged(figures)})")
+    return True
+
+
+def _trains_a_latent(name: str, points: int, hint: str, **fields) -> Exercise:
+    """An outcome-graded L_x exercise (lesson 04): the function trains the small model, and its latent is judged."""
+    return Exercise(name=name, lesson="04_sigma_x_failure", points=points, reference="tsnvae_lite.models.tsnvae:lx",
+                    make_inputs=_data_seed, probe=_trained_latent, expected=True, cases=1, hint=hint, **fields)
+
+
+TS_NVAE_LX_TRAINS = _trains_a_latent(
+    "ts_nvae_lx_trains", 2, function="ts_nvae_lx",
+    hint="a loss that matches the reference on the seeded batches trains this latent; if yours did not match, fix that first.")
+DEBUGGED_LX = _trains_a_latent(
+    "debugged_lx", 3, planted=True,
+    hint="read each line against eq:Lx and eq:transition_prior, and ask of every number what unit it is in.")
+
+
 EXERCISES: tuple[Exercise, ...] = (
     TRANSITION_MEAN,
     INSERTION_POSITION,
@@ -420,6 +486,9 @@ EXERCISES: tuple[Exercise, ...] = (
     RSAMPLE,
     NEWTONIAN_TRANSITION_MEAN,
     FIT_AXES,
+    TS_NVAE_LX,
+    TS_NVAE_LX_TRAINS,
+    DEBUGGED_LX,
     GAUSSIAN_LOG_LIKELIHOOD,
     ADDITIONAL_KL,
     P_CONTROL,

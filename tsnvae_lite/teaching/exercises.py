@@ -92,6 +92,8 @@ def _compare(expected: Any, got: Any, exercise: Exercise) -> str | None:
                 return f"item {i}: {why}"
         return None
     if isinstance(expected, dict):  # a probe's named values
+        if not isinstance(got, dict):
+            return f"expected a dict with keys {sorted(expected)}, got {_short(got)}"
         for key, value in expected.items():
             why = _compare(value, got.get(key), exercise)
             if why:
@@ -118,8 +120,10 @@ def evaluate(function: Callable[..., Any], name: str | None = None, seed: int = 
     call = exercise.probe or (lambda f, inputs: f(**inputs))
     for case in range(exercise.cases):
         kwargs = exercise.make_inputs(rng)
-        expected = call(reference, {k: _fresh(v) for k, v in kwargs.items()})
-        args = ", ".join(f"{k}={_short(v)}" for k, v in kwargs.items() if not hasattr(v, "manual_seed"))
+        expected = exercise.expected if exercise.expected is not None else \
+            call(reference, {k: _fresh(v) for k, v in kwargs.items()})
+        args = ", ".join(f"{k}={_short(v)}" for k, v in kwargs.items()
+                         if not hasattr(v, "manual_seed") and not hasattr(v, "parameters"))
         try:
             got = call(function, {k: _fresh(v) for k, v in kwargs.items()})
         except NotImplementedError:
@@ -149,6 +153,6 @@ def check(function: Callable[..., Any], name: str | None = None, seed: int = VIS
     line = outcome.line.replace(f"(seed {HIDDEN_SEED})", "(held-out cases)") if hidden else outcome.line
     print(line)
     if not outcome.passed and os.environ.get(GRADING):
-        inspect.currentframe().f_back.f_globals[outcome.name] = outcome.function  # the cells after run on
+        inspect.currentframe().f_back.f_globals[get(outcome.name).function_name] = outcome.function  # the cells after run on
         raise ExerciseFailed(line)
     return outcome.function

@@ -25,7 +25,7 @@ from pathlib import Path
 from tsnvae_lite import files
 from tsnvae_lite.teaching.catalogue import EXERCISES, HIDDEN_SEED, VISIBLE_SEED, Exercise
 
-TIMEOUT_S = 60.0  # s for one exercise's subprocess: imports, definitions and both checks
+TIMEOUT_S = 180.0  # s for one exercise's subprocess: imports, definitions and both checks (an outcome check trains twice)
 MARK = "@@tsnvae-lite-grade@@"  # prefixes the subprocess's answer among whatever the student's code prints
 LESSONS = sorted({e.lesson for e in EXERCISES})
 
@@ -78,7 +78,7 @@ def _lesson_of(notebook: dict, path: Path) -> str | None:
         if stem in LESSONS:
             return stem
     text = "\n".join(_source(c) for c in notebook["cells"] if isinstance(c, dict))
-    defined = {e.lesson: sum(f"def {f.name}(" in text for f in EXERCISES if f.lesson == e.lesson) for e in EXERCISES}
+    defined = {e.lesson: sum(f"def {f.function_name}(" in text for f in EXERCISES if f.lesson == e.lesson) for e in EXERCISES}
     best = max(defined, key=defined.get)
     return best if defined[best] else None
 
@@ -91,7 +91,7 @@ def _source(cell: dict) -> str:
 def _exercise_code(cells: list[dict], exercise: Exercise) -> tuple[str | None, str]:
     """The code to run for ``exercise``: the imports and definitions of the cell that defines it; or (None, why)."""
     code_cells = [c for c in cells if isinstance(c, dict) and c.get("cell_type") == "code"]
-    tagged = [c for c in code_cells if c.get("metadata", {}).get("nbgrader", {}).get("grade_id") == exercise.name]
+    tagged = [c for c in code_cells if c.get("metadata", {}).get("nbgrader", {}).get("grade_id") == exercise.function_name]
     for cell in tagged + code_cells:
         try:
             tree = ast.parse(_source(cell))
@@ -99,15 +99,15 @@ def _exercise_code(cells: list[dict], exercise: Exercise) -> tuple[str | None, s
             if cell in tagged:
                 return None, f"a syntax error in its cell, line {err.lineno}: {err.msg}"
             continue
-        if any(isinstance(n, ast.FunctionDef) and n.name == exercise.name for n in tree.body):
+        if any(isinstance(n, ast.FunctionDef) and n.name == exercise.function_name for n in tree.body):
             kept = [n for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom, ast.FunctionDef, ast.ClassDef))]
             return ast.unparse(ast.Module(body=kept, type_ignores=[])), ""
-    return None, f"no function named {exercise.name}: its cell was deleted, or the function renamed"
+    return None, f"no function named {exercise.function_name}: its cell was deleted, or the function renamed"
 
 
 def _run(code: str, exercise: Exercise, timeout_s: float) -> tuple[bool, str]:
     """Define and check the function in a fresh interpreter, in an empty temporary folder."""
-    request = json.dumps({"code": code, "name": exercise.name})
+    request = json.dumps({"code": code, "name": exercise.name, "function": exercise.function_name})
     with tempfile.TemporaryDirectory() as empty:
         try:
             done = subprocess.run([sys.executable, "-c", "from tsnvae_lite.teaching import grading; grading.answer()"],
@@ -130,10 +130,10 @@ def answer() -> None:
     namespace: dict = {"__name__": "__submission__"}
     try:
         exec(compile(request["code"], "<submission>", "exec"), namespace)  # noqa: S102 (the point of grading)
-        outcome = exercises.evaluate(namespace[request["name"]], request["name"], VISIBLE_SEED)
+        outcome = exercises.evaluate(namespace[request["function"]], request["name"], VISIBLE_SEED)
         line = outcome.line
         if outcome.passed:
-            hidden = exercises.evaluate(namespace[request["name"]], request["name"], HIDDEN_SEED)
+            hidden = exercises.evaluate(namespace[request["function"]], request["name"], HIDDEN_SEED)
             line = line.replace("cases (seed", "cases and on held-out ones (seed") if hidden.passed else hidden.line
             outcome = hidden
         result = {"passed": outcome.passed, "outcome": line.split(" The rest of this notebook")[0]}

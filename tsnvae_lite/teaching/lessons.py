@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
-from tsnvae_lite import paths, runmode
+from tsnvae_lite import limits, paths, runmode
+from tsnvae_lite.teaching import answer_key
 
 SIGMA_SWEEP = (1.0, 1e-2, 1e-4)  # σ_x, m: lesson 04's sweep, from NewtonianVAE's 1 to the paper's 1e-4
 WORLD_MODELS = {  # lesson -> (the label it shows, the variant, its settings), trained by train_lesson
@@ -68,20 +69,42 @@ def datasets(train_episodes: int = 30, val_episodes: int = 70):
                  for episodes, seed in ((train_episodes, 0), (val_episodes, 1)))
 
 
-def budget() -> tuple[int, float]:
-    """(steps, minutes) of a lesson's training: the paper's 200 k steps, stopped by a 10-minute cap first;
-    a short run in test mode."""
-    return runmode.pick(full=200_000, test=150), runmode.pick(full=10.0, test=0.0)
+@dataclass(frozen=True)
+class Budget:
+    """A lesson's training, in steps rather than minutes, so a seed gives the same figures on any machine."""
+
+    steps: int  # joint optimiser steps of each world model (paper: 200 000)
+    tactile_phase_steps: int  # of the closing tactile phase (train.tactile_phase); 0 for a model without the branch
+
+
+BUDGETS = {  # full mode: each lesson's own training stays under 10 minutes on a 2-core CPU (docs/experiments.md#lesson-budgets)
+    "03_newtonian_vae": Budget(1200, 0),
+    "04_sigma_x_failure": Budget(800, 800),  # three runs; the latent's scale shows long before the paper's budget
+    "05_ts_nvae": Budget(1200, 1750),
+    "06_control_vs_cfil": Budget(1200, 1750),  # lesson 05's, so its ts-nvae run is reused
+}
+TEST_BUDGET = Budget(150, 150)  # test mode: a short run that still shows the trend
+
+
+def budget(lesson: str) -> Budget:
+    """The training budget of ``lesson`` in this mode."""
+    if lesson not in BUDGETS:
+        raise KeyError(f"lesson {lesson!r} trains no world model; these do: {', '.join(BUDGETS)}.")
+    return runmode.pick(full=BUDGETS[lesson], test=TEST_BUDGET)
+
+
+def threads() -> int:
+    """Torch threads of every lesson run, fixed because sums split over another count round otherwise and the
+    answer key holds for one count: two in the full setting (one on a single core); one in test mode, where
+    CI runs two notebooks at once and two threads each would fight over the cores (docs/experiments.md#thread-choice)."""
+    return runmode.pick(full=min(2, limits.cores()), test=1)
 
 
 def train_lesson(lesson: str, datasets, progress: bool = True) -> dict[str, tuple]:
     """Train (or pick up) the world models of ``lesson``: {label: (model, Evaluation, metrics)}."""
     from tsnvae_lite import models
 
-    if lesson not in WORLD_MODELS:
-        raise KeyError(f"lesson {lesson!r} trains no world model; these do: {', '.join(WORLD_MODELS)}.")
-    steps, minutes = budget()
-    return {label: run(models.variant(variant, **settings), datasets, steps, minutes, progress=progress)
+    return {label: run(models.variant(variant, **settings), datasets, budget(lesson), progress=progress)
             for label, variant, settings in WORLD_MODELS[lesson]}
 
 
@@ -94,8 +117,10 @@ def cfil_config():
 
 def train_cfil(datasets, cell=None, progress: bool = True) -> dict[str, Path]:
     """Train (or pick up) lesson 06's three CFIL baselines on the lessons' data: {variant: run folder}."""
+    from tsnvae_lite import compute
     from tsnvae_lite.baselines import cfil
 
+    compute.use_cpu(threads())  # as the world models train: the answer key holds for one thread count
     config = cfil_config()
     key = hashlib.sha1(json.dumps(config.to_dict(), sort_keys=True).encode())
     for array in (datasets[0].camera, datasets[0].tactile, datasets[1].camera):
@@ -107,6 +132,53 @@ def train_cfil(datasets, cell=None, progress: bool = True) -> dict[str, Path]:
             cfil.train(variant, datasets[0], folder, seconds=3600, validation=datasets[1], config=config, cell=cell,
                        progress=progress)
     return folders
+
+
+def trials(estimators: dict, cell, progress: bool = True) -> dict[str, dict]:
+    """Lesson 06's insertion trials: the same seeded grasps and starts for each estimator (40, as the paper
+    ran for its main rows; 4 in test mode)."""
+    from tsnvae_lite import insertion_trials
+
+    config = insertion_trials.TrialConfig(trials=runmode.pick(full=40, test=4), seed=0)
+    return {name: insertion_trials.run_trials(estimator, config, cell, progress=progress)
+            for name, estimator in estimators.items()}
+
+
+def measure_key(progress: bool = True) -> dict:
+    """Train (or pick up) every lesson run, run lesson 06's trials, and record the figures in the answer key."""
+    from tsnvae_lite import insertion_trials
+    from tsnvae_lite.baselines import cfil
+    from tsnvae_lite.experiments.reproduce import machine
+    from tsnvae_lite.sim import Cell
+
+    data, cell = datasets(), Cell()
+    figures = {lesson: answer_key.world_model_figures(train_lesson(lesson, data, progress)) for lesson in WORLD_MODELS}
+    model = train_lesson("06_control_vs_cfil", data, progress)["ts-nvae"][0]
+    estimators = {"ts-nvae": insertion_trials.WorldModelEstimator(model),
+                  **{variant: cfil.load(folder) for variant, folder in train_cfil(data, cell, progress).items()}}
+    figures["06_control_vs_cfil"].update(answer_key.trial_figures(trials(estimators, cell, progress)))
+    return answer_key.record(figures, {lesson: asdict(budget(lesson)) for lesson in BUDGETS}, machine())
+
+
+def table_one(out: Path, run: bool = False) -> tuple[str, Path] | None:
+    """Lesson 06's Table I: (markdown, error figure) of the finished ``reproduce`` in ``out``, or, with
+    ``run``, of one run now (about 45 minutes on a 2-core CPU; seconds in test mode, in a temporary folder).
+    None, with what to do printed, when there is none and ``run`` is off."""
+    import tempfile
+
+    from tsnvae_lite.experiments import reproduce
+
+    if runmode.is_test_mode():
+        out = Path(tempfile.mkdtemp())
+        return reproduce.run(out, reproduce.ReproduceConfig.fast(), progress=False), out / "errors.png"
+    if run:
+        return reproduce.run(out), out / "errors.png"
+    if (out / "reproduce.json").is_file() and (out / "table1.md").is_file():
+        return (out / "table1.md").read_text(), out / "errors.png"
+    print(f"No finished reproduce run in {out}. In a terminal, run `make reproduce` (about 45 minutes on a 2-core "
+          f"CPU; it resumes if stopped), then run this cell again, or set RUN_REPRODUCE = True to run it here. "
+          f"The kit's reference table, measured the same way, is docs/results/table1.md.")
+    return None
 
 
 def prepare(progress: bool = True) -> list[str]:
@@ -123,7 +195,7 @@ def prepare(progress: bool = True) -> list[str]:
     return done
 
 
-def run(config, datasets, steps: int, minutes: float = 0.0, seed: int = 0, progress: bool = True):
+def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True):
     """Train ``config`` (or pick up its finished run) for a lesson; returns (model, Evaluation, metrics).
 
     Runs live in runs/lessons/, one folder per settings and budget, so a notebook run again, or
@@ -134,14 +206,13 @@ def run(config, datasets, steps: int, minutes: float = 0.0, seed: int = 0, progr
     train_data, val_data = datasets
     # The key names everything the run depends on: the settings, the checkpoint format and the training
     # data's content (so a changed simulator or model, which changes those, never serves an old run).
-    digest = hashlib.sha1(json.dumps([config.to_dict(), steps, minutes, seed, train.FORMAT_VERSION],
+    digest = hashlib.sha1(json.dumps([config.to_dict(), asdict(budget), seed, threads(), train.FORMAT_VERSION],
                                      sort_keys=True).encode())
     for array in (train_data.camera, train_data.tactile, train_data.action):
         digest.update(np.ascontiguousarray(array).data)
     out = paths.LESSON_RUNS / f"{config.variant}-sigma_x{config.sigma_x:g}-{digest.hexdigest()[:8]}"
-    # a short (test-mode) run gets a tactile phase no longer than itself
-    train_config = train.TrainConfig(steps=steps, time_budget_s=60 * minutes, seed=seed,
-                                     tactile_phase_steps=min(steps, train.TrainConfig.tactile_phase_steps))
+    train_config = train.TrainConfig(steps=budget.steps, tactile_phase_steps=budget.tactile_phase_steps, seed=seed,
+                                     threads=threads())
     result = train.train(config, train_config, train_data, out, val_data, progress=progress)
     model = train.load_model(out)
     return model, latent_metrics.evaluate(model, val_data), result

@@ -5,6 +5,8 @@
 convention); in a markdown cell it becomes ``YOUR ANSWER HERE``. Regions must sit inside a
 function body, so the unsolved notebook still runs: the function raises only when called, and
 :func:`tsnvae_lite.teaching.check` catches it. ``### BEGIN HIDDEN TESTS`` regions are removed.
+A debugging exercise keeps its fix between ``### BEGIN FIX`` and ``### PLANTED BUG``, and the bug, commented
+out, from there to ``### END FIX``: both generated versions carry the bug instead, in an ordinary cell.
 Both versions carry nbgrader's cell metadata (:func:`grading_metadata`), points from the catalogue.
 """
 
@@ -23,6 +25,7 @@ from tsnvae_lite.teaching.catalogue import EXERCISES, QUESTIONS
 BEGIN = "### BEGIN SOLUTION"
 END = "### END SOLUTION"
 BEGIN_HIDDEN, END_HIDDEN = "### BEGIN HIDDEN TESTS", "### END HIDDEN TESTS"
+BEGIN_FIX, PLANTED, END_FIX = "### BEGIN FIX", "### PLANTED BUG", "### END FIX"
 CODE_STUB = ("# YOUR CODE HERE", "raise NotImplementedError()")
 MARKDOWN_STUB = "YOUR ANSWER HERE"
 QUESTION = re.compile(r"<!--\s*question:\s*([\w-]+)\s*-->")  # names an answer cell's question in the catalogue
@@ -56,6 +59,32 @@ def _strip_region(source: str, where: str, code: bool) -> str:
             out.append(line)
     if inside_since is not None:
         raise NotebookError(f"{where}, line {inside_since}: {BEGIN!r} is never closed by {END!r}.")
+    return "\n".join(out)
+
+
+def _plant_bugs(source: str, where: str) -> str:
+    """A debugging exercise's cell as students get it: each fix replaced by its planted bug, uncommented."""
+    out, part = [], None  # part: None outside a region, "fix" or "bug" inside one
+    for number, line in enumerate(source.splitlines(), start=1):
+        marker = line.strip()
+        if marker.startswith(BEGIN_FIX) and part is None:
+            part = "fix"
+        elif marker.startswith(PLANTED) and part == "fix":
+            part = "bug"
+        elif marker.startswith(END_FIX) and part == "bug":
+            part = None
+        elif marker.startswith((BEGIN_FIX, PLANTED, END_FIX)):
+            raise NotebookError(f"{where}, line {number}: {marker!r} out of order; a region reads {BEGIN_FIX!r}, "
+                                f"the fix, {PLANTED!r}, the bug commented out with '# ', {END_FIX!r}.")
+        elif part == "bug":
+            indent = line[: len(line) - len(line.lstrip())]
+            if not line.lstrip().startswith("# "):
+                raise NotebookError(f"{where}, line {number}: a planted bug's lines are commented out with '# '.")
+            out.append(indent + line.lstrip()[2:])
+        elif part is None:
+            out.append(line)
+    if part is not None:
+        raise NotebookError(f"{where}: {BEGIN_FIX!r} is never closed by {END_FIX!r}.")
     return "\n".join(out)
 
 
@@ -101,13 +130,14 @@ def grading_metadata(cell: nbformat.NotebookNode, where: str) -> dict | None:
     if cell.cell_type != "code":
         return None
     tree = ast.parse(cell.source)
+    functions = {e.function_name for e in EXERCISES}
     if BEGIN in cell.source:
-        defined = [node.name for node in tree.body if isinstance(node, ast.FunctionDef) and node.name in exercises]
+        defined = [node.name for node in tree.body if isinstance(node, ast.FunctionDef) and node.name in functions]
         if len(defined) != 1:
             raise NotebookError(f"{where}: a solution cell must define exactly one exercise of the catalogue, "
                                 f"it defines {defined or 'none'}.")
         return _metadata(defined[0], solution=True)
-    checked = {node.args[0].id for node in ast.walk(tree) if isinstance(node, ast.Call)
+    checked = {_checked_exercise(node) for node in ast.walk(tree) if isinstance(node, ast.Call)
                and isinstance(node.func, ast.Name) and node.func.id == "check" and node.args
                and isinstance(node.args[0], ast.Name)}
     if not checked:
@@ -116,6 +146,13 @@ def grading_metadata(cell: nbformat.NotebookNode, where: str) -> dict | None:
         raise NotebookError(f"{where}: a check cell checks one exercise of the catalogue, this one {sorted(checked)}.")
     name = checked.pop()
     return _metadata(f"check_{name}", points=exercises[name].points)
+
+
+def _checked_exercise(call: ast.Call) -> str:
+    """The exercise a ``check(function)`` or ``check(function, "name")`` call checks."""
+    if len(call.args) > 1 and isinstance(call.args[1], ast.Constant) and isinstance(call.args[1].value, str):
+        return call.args[1].value
+    return call.args[0].id
 
 
 def clean(nb: nbformat.NotebookNode) -> nbformat.NotebookNode:
@@ -135,6 +172,8 @@ def nbgrader_source(solution_path: Path) -> nbformat.NotebookNode:
         where = f"{solution_path.name}, cell {index}"
         if cell.cell_type in ("code", "markdown"):
             _strip_region(cell.source, where, code=cell.cell_type == "code")  # its regions first: clearer errors
+        if cell.cell_type == "code" and BEGIN_FIX in cell.source:
+            cell.source = _plant_bugs(cell.source, where)
         meta = grading_metadata(cell, where)
         cell.metadata.pop("nbgrader", None)
         if meta is not None:

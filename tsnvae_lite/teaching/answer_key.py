@@ -1,0 +1,116 @@
+"""The lessons' answer key: the figures each lesson's training and trials give, with their tolerances.
+
+The lessons train on fixed step budgets (``lessons.BUDGETS``) with fixed seeds and threads, so their
+figures are the same on every run of the same kit. ``python -m tsnvae_lite lessons key`` measures them
+(in the mode the environment sets) into answer_key.json; a lesson prints its own figures beside the key's
+with :func:`show`, which in test mode raises when one is outside its tolerance, so CI notices a change.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from tsnvae_lite import files, runmode
+
+KEY = Path(__file__).with_name("answer_key.json")
+# figure -> (absolute, relative) tolerance: another CPU or BLAS rounds sums otherwise, and training grows that
+TOLERANCES = {
+    "r": (0.01, 0.0),  # Pearson r of the latent against the true position, per axis
+    "slope": (0.02, 0.05),  # latent units per metre, per axis (nvae's has no scale of its own)
+    "xg_error_mm": (0.1, 0.05),  # mean insertion-position error on the validation episodes, mm
+    "successes": (2, 0.0),  # inserted trials
+    "error_mm_mean": (0.15, 0.05),  # mean positioning error of the trials, mm
+}
+
+
+class AnswerKeyMismatch(AssertionError):
+    """A lesson's figure is outside the answer key's tolerance (raised in test mode)."""
+
+
+def world_model_figures(runs: dict[str, tuple]) -> dict[str, float]:
+    """The key's figures of trained world models, ``{label: (model, Evaluation, metrics)}``: r and slope per
+    axis, and the insertion-position error where the model has a tactile branch."""
+    figures = {}
+    for label, (_, evaluation, metrics) in runs.items():
+        for axis, name in enumerate("XY"):
+            figures[f"{label}: r {name}"] = float(evaluation.r[axis])
+            figures[f"{label}: slope {name}"] = float(evaluation.slope[axis])
+        if metrics.get("xg_error_mm") is not None:
+            figures[f"{label}: xg_error_mm"] = float(metrics["xg_error_mm"])
+    return figures
+
+
+def trial_figures(reports: dict[str, dict]) -> dict[str, float]:
+    """The key's figures of insertion trials, ``{estimator: run_trials report}``."""
+    return {f"{name}: {kind}": float(report["summary"][kind]) for name, report in reports.items()
+            for kind in ("successes", "error_mm_mean")}
+
+
+def tolerance(figure: str, expected: float) -> float:
+    absolute, relative = TOLERANCES[figure.rsplit(": ", 1)[1].split(" ")[0]]
+    return max(absolute, relative * abs(expected))
+
+
+def mode() -> str:
+    return runmode.pick(full="full", test="test")
+
+
+def load() -> dict:
+    """The whole key: {mode: {"budgets": ..., "lessons": {lesson: {figure: value}}}}."""
+    return files.read_json(KEY, "run `python -m tsnvae_lite lessons key` to measure it again") if KEY.exists() else {}
+
+
+def compare(lesson: str, figures: dict[str, float], key: dict | None = None) -> list[tuple[str, float, float | None, float | None]]:
+    """(figure, this run's value, the key's value, tolerance) for each figure; None where the key has none."""
+    expected = (load() if key is None else key).get(mode(), {}).get("lessons", {}).get(lesson, {})
+    return [(name, value, expected.get(name), None if name not in expected else tolerance(name, expected[name]))
+            for name, value in figures.items()]
+
+
+def show(lesson: str, figures: dict[str, float], key: dict | None = None) -> list[str]:
+    """Print this run's figures beside the key's; returns those outside the tolerance (test mode: raises)."""
+    rows = compare(lesson, figures, key)
+    width = max(len(name) for name, *_ in rows)
+    print(f"{'':{width}s} {'this run':>10s} {'answer key':>11s}  ({mode()} mode)")
+    off = []
+    for name, value, expected, tol in rows:
+        if expected is None:
+            off.append(name)
+            print(f"{name:{width}s} {value:10.4f} {'none':>11s}")
+            continue
+        within = abs(value - expected) <= tol
+        off += [] if within else [name]
+        print(f"{name:{width}s} {value:10.4f} {expected:11.4f}  ± {tol:g}{'' if within else '  <- outside'}")
+    if off and runmode.is_test_mode():
+        raise AnswerKeyMismatch(f"{lesson}: {', '.join(off)} differ from the answer key ({KEY.name}) by more than its "
+                                f"tolerance; if the kit changed on purpose, run `TSNVAE_LITE_TEST=1 python -m "
+                                f"tsnvae_lite lessons key` to measure the key again.")
+    if off:
+        print(f"{len(off)} figure(s) outside the key's tolerance: expected where a machine's arithmetic differs from "
+              f"the one that measured the key (another CPU or torch build), or where the library was changed.")
+    return off
+
+
+def record(lesson_figures: dict[str, dict[str, float]], budgets: dict[str, dict], machine: str) -> dict:
+    """Write this mode's figures into the key, keeping the other mode's; returns the whole key."""
+    key = load()
+    key[mode()] = {"machine": machine, "budgets": budgets, "lessons": lesson_figures}
+    files.write_json(KEY, key)
+    return key
+
+
+def table(key: dict) -> str:
+    """The lecturers' guide's answer key: each figure in each mode, with its tolerance."""
+    modes = [m for m in ("full", "test") if m in key]
+    rows = ["| lesson | figure | " + " | ".join(f"{m} mode" for m in modes) + " | tolerance |",
+            "|---|---|" + "---|" * len(modes) + "---|"]
+    lessons = dict.fromkeys(lesson for m in modes for lesson in key[m]["lessons"])
+    for lesson in lessons:
+        names = dict.fromkeys(name for m in modes for name in key[m]["lessons"].get(lesson, {}))
+        for name in names:
+            values = [key[m]["lessons"].get(lesson, {}).get(name) for m in modes]
+            absolute, relative = TOLERANCES[name.rsplit(": ", 1)[1].split(" ")[0]]
+            tol = f"± {absolute:g}" + (f" or {relative:.0%}" if relative else "")
+            rows.append(f"| `{lesson}` | {name} | " + " | ".join("–" if v is None else f"{v:.4g}" for v in values)
+                        + f" | {tol} |")
+    return "\n".join(rows)
