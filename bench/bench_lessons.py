@@ -92,14 +92,22 @@ COLUMNS = (("test", "running_s", "running, test mode [s]"), ("full", "running_s"
            ("full", "from_nothing_s", "full mode, from nothing [s]"))
 
 
+def _figure(times: dict, lesson: str, key: str):
+    entry = times["lessons"].get(lesson, {})
+    if key == "from_nothing_s" and lesson not in lessons.WORLD_MODELS and "prepare" in times:
+        key = "running_s"  # a lesson that trains nothing runs the same from nothing
+    return entry.get(key, "–")
+
+
 def table(times: dict) -> str:
     """The guide's table: reading time, and running time in each measured mode; then the preparation's time."""
     columns = [c for c in COLUMNS if c[0] in times]
     rows = ["| lesson | reading [min] | " + " | ".join(title for *_, title in columns) + " |",
             "|---|---|" + "---|" * len(columns)]
     for name in sorted({name for m in times for name in times[m]["lessons"]}):
-        reading = next(times[m]["lessons"][name]["reading_min"] for m in times if name in times[m]["lessons"])
-        cells = [str(times[m]["lessons"].get(name, {}).get(key, "–")) for m, key, _ in columns]
+        reading = next(times[m]["lessons"][name]["reading_min"] for m in ("full", "test")
+                       if m in times and name in times[m]["lessons"])
+        cells = [str(_figure(times[m], name, key)) for m, key, _ in columns]
         rows.append(f"| `{name}` | {reading} | " + " | ".join(cells) + " |")
     notes = [f"{m} mode: {times[m]['date']}, {times[m]['machine']}, reference workload {times[m]['reference_matmul_s']} s"
              for m in ("test", "full") if m in times]

@@ -4,9 +4,12 @@ For each number of training episodes N and each data seed it runs (or picks up) 
 measurement of ``model.additional_kl=False`` on lesson 05's budget, then reads from each run where its
 latent puts the insertion frames (q(x_g|I_g) of the validation episodes' first frames) and the
 predictions E[p(x_g|z)]. Prints every figure and writes them, with the command, to
-docs/results/additional_kl.json, which lesson 05 shows.
+docs/results/additional_kl.json, and the latent maps of data seed 0 (the paper's latent figure) to
+docs/results/additional_kl.png; lesson 05 shows both.
 
     python record/additional_kl.py --episodes 5 10 30 --data-seeds 0 1 --threads 1
+
+Thirty episodes is the paper's N and lesson 05's (whose own runs train on two threads, so they differ a little).
 """
 
 from __future__ import annotations
@@ -19,10 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
-from tsnvae_lite import files, paths, train
+from tsnvae_lite import files, latent_metrics, paths, train
 from tsnvae_lite.teaching import lessons
 
 OUT = paths.REFERENCE_RESULTS / "additional_kl.json"
+FIGURE = OUT.with_suffix(".png")
 BUDGET = lessons.BUDGETS["05_ts_nvae"]
 
 
@@ -54,7 +58,7 @@ def main() -> None:
     args = p.parse_args()
     ablation = _ablation()
     changes = ablation.parse_changes(["model.additional_kl=False"])
-    rows = []
+    rows, maps = [], {}
     for episodes in args.episodes:
         for seed in args.data_seeds:
             settings = argparse.Namespace(train_episodes=episodes, steps=BUDGET.steps, threads=args.threads,
@@ -63,6 +67,9 @@ def main() -> None:
             for variant, change in (("ts-nvae", {name: {} for name in ablation.CONFIGS}), ("ts-nvae-noaddkl", changes)):
                 measured = ablation.measure(variant, Path(args.out), change, seed, settings)
                 where = placement(Path(args.out) / "runs" / measured["run"], val_data)
+                if seed == args.data_seeds[0]:
+                    maps[f"{variant}, N = {episodes}"] = latent_metrics.evaluate(
+                        train.load_model(Path(args.out) / "runs" / measured["run"]), val_data)
                 print(f"{variant} n {episodes} data {seed} insertion frames at: {where['insertion_frames_mean_mm']} mm")
                 m, t = measured["metrics"], measured["trials"]
                 rows.append({"variant": variant, "episodes": episodes, "data_seed": seed, "r": m["r"], "slope": m["slope"],
@@ -72,7 +79,9 @@ def main() -> None:
     command = "python record/additional_kl.py " + shlex.join(sys.argv[1:])
     files.write_json(OUT, {"command": command.strip(), "steps": BUDGET.steps, "tactile_phase_steps": BUDGET.tactile_phase_steps,
                            "validation_episodes": 70, "rows": rows})
-    print(f"wrote {OUT}")
+    files.savefig(latent_metrics.latent_figure(maps, f"TS-NVAE with and without eq:additional_kl, data seed "
+                                                    f"{args.data_seeds[0]}"), FIGURE, dpi=70)
+    print(f"wrote {OUT} and {FIGURE}")
 
 
 if __name__ == "__main__":

@@ -59,5 +59,5 @@ def test_the_committed_key_covers_every_lesson_on_the_budgets_it_was_measured_on
     monkeypatch.setenv(runmode.ENV_VAR, "1" if mode == "test" else "0")
     assert key[mode]["budgets"] == {lesson: asdict(lessons.budget(lesson)) for lesson in lessons.BUDGETS}, \
         "the budgets changed since the key was measured: run `python -m tsnvae_lite lessons key` again"
-    assert set(key[mode]["lessons"]) == set(lessons.WORLD_MODELS)
+    assert set(key[mode]["lessons"]) == {"01_the_cell", "02_gelsight_sensor_model", *lessons.WORLD_MODELS}
     assert any(name.endswith(": successes") for name in key[mode]["lessons"]["06_control_vs_cfil"])

@@ -6,6 +6,7 @@ from __future__ import annotations
 import re
 
 import nbformat
+import pytest
 
 from tsnvae_lite.paths import ROOT, SOLUTIONS
 from tsnvae_lite.teaching.catalogue import EXERCISES, QUESTIONS
@@ -31,3 +32,22 @@ def test_the_guide_repeats_each_rubric_exactly():
 
 def test_the_readme_links_the_guide_on_its_first_screen():
     assert "(LECTURERS.md)" in "\n".join((ROOT / "README.md").read_text().splitlines()[:20])
+
+
+def test_a_generated_section_is_written_between_its_markers_and_nowhere_else(tmp_path):
+    from tsnvae_lite.teaching import guide
+
+    page = tmp_path / "guide.md"
+    page.write_text("intro\n<!-- times: begin -->\nold\n<!-- times: end -->\noutro\n")
+    guide.write_section("times", "| new |", page)
+    assert page.read_text() == "intro\n<!-- times: begin -->\n| new |\n<!-- times: end -->\noutro\n"
+    assert guide.section("times", page) == "| new |"
+    page.write_text("no markers here\n")
+    with pytest.raises(ValueError, match="<!-- times: begin -->"):
+        guide.write_section("times", "| new |", page)
+
+
+def test_the_guide_shows_the_committed_answer_key():
+    from tsnvae_lite.teaching import answer_key, guide
+
+    assert guide.section("answer-key") == answer_key.table(answer_key.load())

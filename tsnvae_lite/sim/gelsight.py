@@ -521,6 +521,13 @@ class TactileSensor:
         depth = np.full(self.config.resolution, self.config.camera_distance_mm / 1000 + 0.010)
         return self.render(depth, **{**switches, "noise": False})
 
+    def corner_darkening(self) -> float:
+        """How much darker the no-contact image's corners are than its centre (a fraction): the LEDs' falloff."""
+        image = self.background().astype(float)
+        rows, cols = self.config.resolution
+        centre = image[rows // 2 - 1: rows // 2 + 1, cols // 2 - 1: cols // 2 + 1].mean()
+        return float(1 - image[[0, 0, -1, -1], [0, -1, 0, -1]].mean() / centre)
+
     def plug(self, x_mm: Any = 0.0, y_mm: Any = 0.0, tilt_deg: Any = 0.0, press_mm: Any = 0.8, yaw_deg: Any = 0.0,
              rng: np.random.Generator | None = None, **switches: bool) -> np.ndarray:
         """The tactile image of the USB-A plug shell at an in-hand pose (arguments as :func:`plug_depth`)."""

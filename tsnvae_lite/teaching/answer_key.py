@@ -1,7 +1,8 @@
 """The lessons' answer key: the figures each lesson's training and trials give, with their tolerances.
 
-The lessons train on fixed step budgets (``lessons.BUDGETS``) with fixed seeds and threads, so their
-figures are the same on every run of the same kit. ``python -m tsnvae_lite lessons key`` measures them
+The lessons train on fixed step budgets (``lessons.BUDGETS``) with fixed seeds and threads, and lessons
+01 and 02 measure seeded physics and a deterministic sensor, so their figures are the same on every run
+of the same kit. ``python -m tsnvae_lite lessons key`` measures them
 (in the mode the environment sets) into answer_key.json; a lesson prints its own figures beside the key's
 with :func:`show`, which in test mode raises when one is outside its tolerance, so CI notices a change.
 """
@@ -20,6 +21,8 @@ TOLERANCES = {
     "xg_error_mm": (0.1, 0.05),  # mean insertion-position error on the validation episodes, mm
     "successes": (2, 0.0),  # inserted trials
     "error_mm_mean": (0.15, 0.05),  # mean positioning error of the trials, mm
+    "success_rate": (0.1, 0.0),  # inserted share of the physics trials at one offset (lesson 01)
+    "corner_darkening": (0.005, 0.0),  # the no-contact tactile image's corners against its centre (lesson 02)
 }
 
 
@@ -44,6 +47,11 @@ def trial_figures(reports: dict[str, dict]) -> dict[str, float]:
     """The key's figures of insertion trials, ``{estimator: run_trials report}``."""
     return {f"{name}: {kind}": float(report["summary"][kind]) for name, report in reports.items()
             for kind in ("successes", "error_mm_mean")}
+
+
+def curve_figures(rows: list[dict]) -> dict[str, float]:
+    """The key's figures of an insertion success curve (``insertion.success_curve``)."""
+    return {f"offset {row['offset_mm']:g} mm: success_rate": float(row["success_rate"]) for row in rows}
 
 
 def tolerance(figure: str, expected: float) -> float:

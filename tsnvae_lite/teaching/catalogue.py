@@ -510,4 +510,5 @@ class Question:
 
 QUESTIONS: tuple[Question, ...] = (
     Question("sigma_x_prediction", "04_sigma_x_failure", 3),
+    Question("additional_kl_role", "05_ts_nvae", 3),
 )

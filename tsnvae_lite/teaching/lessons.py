@@ -100,6 +100,15 @@ def threads() -> int:
     return runmode.pick(full=min(2, limits.cores()), test=1)
 
 
+def warn_if_cores_busy() -> None:
+    """Say so when another process keeps a core busy: two training threads then wait on it, several times slower."""
+    from tsnvae_lite import compute
+
+    if threads() >= 2 and compute.busy_cores_of_others() >= 0.5:
+        print("Another process keeps a core busy (another notebook's kernel?): the two training threads will wait on "
+              "it and train several times slower. Stop it, or shut the other kernels down, before training.")
+
+
 def train_lesson(lesson: str, datasets, progress: bool = True) -> dict[str, tuple]:
     """Train (or pick up) the world models of ``lesson``: {label: (model, Evaluation, metrics)}."""
     from tsnvae_lite import models
@@ -144,15 +153,28 @@ def trials(estimators: dict, cell, progress: bool = True) -> dict[str, dict]:
             for name, estimator in estimators.items()}
 
 
+INSERTION_OFFSETS_MM = (0, 0.25, 0.5, 0.75, 1, 1.25, 1.5, 2, 3)  # lesson 01's success curve
+
+
+def insertion_curve() -> list[dict]:
+    """Lesson 01's success curve: physics trials at each offset, 100 an offset (8 in test mode), seeded."""
+    from tsnvae_lite.sim import insertion
+
+    return insertion.success_curve(list(INSERTION_OFFSETS_MM), trials=runmode.pick(full=100, test=8), seed=0)
+
+
 def measure_key(progress: bool = True) -> dict:
-    """Train (or pick up) every lesson run, run lesson 06's trials, and record the figures in the answer key."""
+    """Measure every figure the lessons print beside the answer key (training or picking up the runs, and
+    running lesson 06's trials), and record them in the key."""
     from tsnvae_lite import insertion_trials
     from tsnvae_lite.baselines import cfil
     from tsnvae_lite.experiments.reproduce import machine
-    from tsnvae_lite.sim import Cell
+    from tsnvae_lite.sim import Cell, gelsight
 
     data, cell = datasets(), Cell()
-    figures = {lesson: answer_key.world_model_figures(train_lesson(lesson, data, progress)) for lesson in WORLD_MODELS}
+    figures = {"01_the_cell": answer_key.curve_figures(insertion_curve()),
+               "02_gelsight_sensor_model": {"no contact: corner_darkening": gelsight.TactileSensor().corner_darkening()}}
+    figures |= {lesson: answer_key.world_model_figures(train_lesson(lesson, data, progress)) for lesson in WORLD_MODELS}
     model = train_lesson("06_control_vs_cfil", data, progress)["ts-nvae"][0]
     estimators = {"ts-nvae": insertion_trials.WorldModelEstimator(model),
                   **{variant: cfil.load(folder) for variant, folder in train_cfil(data, cell, progress).items()}}
@@ -213,6 +235,8 @@ def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True):
     out = paths.LESSON_RUNS / f"{config.variant}-sigma_x{config.sigma_x:g}-{digest.hexdigest()[:8]}"
     train_config = train.TrainConfig(steps=budget.steps, tactile_phase_steps=budget.tactile_phase_steps, seed=seed,
                                      threads=threads())
+    if not (out / train.METRICS).is_file():
+        warn_if_cores_busy()
     result = train.train(config, train_config, train_data, out, val_data, progress=progress)
     model = train.load_model(out)
     return model, latent_metrics.evaluate(model, val_data), result

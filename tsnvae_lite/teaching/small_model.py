@@ -10,7 +10,6 @@ from __future__ import annotations
 import functools
 from typing import Callable
 
-import numpy as np
 import torch
 
 R_BAR = 0.9  # Pearson r the latent must reach on both axes
