@@ -418,7 +418,8 @@ LIMIT_SPEED = Exercise(
 
 
 def _model_and_batch(rng: np.random.Generator) -> dict:
-    """A freshly initialised camera-only TS-NVAE and a batch of random images and actions, all seeded."""
+    """A freshly initialised camera-only TS-NVAE and a batch of random images and actions, all seeded, in float64:
+    at initialisation the decoder barely depends on its latent, and only double precision tells which draw it decoded."""
     import torch
 
     from tsnvae_lite import models
@@ -426,10 +427,10 @@ def _model_and_batch(rng: np.random.Generator) -> dict:
 
     torch.manual_seed(int(rng.integers(2 ** 31)))
     model = models.build(models.variant("ts-nvae", tactile=False, additional_kl=False, decoded_frames=0,
-                                        sigma_x=float(rng.choice([1e-4, 1e-3]))))
+                                        sigma_x=float(rng.choice([1e-4, 1e-3])))).double()
     sequences, steps = int(rng.integers(1, 3)), int(rng.integers(2, 5))
-    camera = torch.tensor(rng.uniform(0, 1, (sequences, steps + 1, 3, 64, 64)), dtype=torch.float32)
-    action = torch.tensor(rng.uniform(-1, 1, (sequences, steps, 2)), dtype=torch.float32)  # internal units / s
+    camera = torch.tensor(rng.uniform(0, 1, (sequences, steps + 1, 3, 64, 64)))
+    action = torch.tensor(rng.uniform(-1, 1, (sequences, steps, 2)))  # internal units / s
     return {"model": model, "batch": Batch(camera, action), "generator": torch.Generator().manual_seed(int(rng.integers(2 ** 31)))}
 
 
@@ -440,8 +441,8 @@ TS_NVAE_LX = Exercise(
     reference="tsnvae_lite.models.tsnvae:lx",
     make_inputs=_model_and_batch,
     cases=3,
-    rtol=1e-4,
-    atol=1e-6,
+    rtol=1e-10,
+    atol=1e-8,
     hint="draw from q first and from the prior second, both with the generator given; the image term decodes the "
          "prior's draw, and both terms sum over transitions (and dimensions) before the mean over sequences.",
 )
