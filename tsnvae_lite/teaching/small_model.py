@@ -2,7 +2,8 @@
 
 The outcome-graded checks train this model with a student's L_x (eq:Lx) for a fixed number of steps on
 a few seeded episodes, then measure its latent against the true positions of held-out episodes. Same
-seed, same figures; about ten seconds on a 2-core CPU.
+seed, same figures; the bars tell a right L_x from a wrong one on every seed tried
+(docs/experiments.md#outcome-bars).
 """
 
 from __future__ import annotations
