@@ -14,6 +14,14 @@ from tsnvae_lite import data
 from tsnvae_lite.paths import ROOT
 
 
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(item, call):
+    """Keep each phase's report on the test (``item.report_call``), so a fixture can tell a failure."""
+    report = yield
+    setattr(item, f"report_{report.when}", report)
+    return report
+
+
 def run_kit(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     """Run `python -m tsnvae_lite ARGS` in a fresh interpreter (GL is chosen at import)."""
     full_env = {**os.environ, **(env or {})}

@@ -43,3 +43,16 @@ def test_lab_serves_on_loopback_with_a_token_at_the_first_notebook(tmp_path):
     finally:
         lab.terminate()
         lab.wait(timeout=30)
+
+
+def test_the_class_image_installs_what_ci_installs_and_copies_the_kit_where_its_kernels_import_it():
+    dockerfile = (ROOT / "hub" / "Dockerfile").read_text()
+    ci = (ROOT / ".ci" / "run").read_text()
+    ci_packages = set(re.search(r"--no-install-recommends \\\n(.*?)>", ci, re.S).group(1).split())
+    image_packages = set(re.search(r"--no-install-recommends (.*?)\\", dockerfile).group(1).split())
+    assert ci_packages - {"chromium"} <= image_packages, ci_packages - image_packages
+    assert "-r environment.txt" in dockerfile and "--out /opt/handout" in dockerfile
+    home = re.search(r"ENV HOME=(\S+) PYTHONPATH=(\S+)", dockerfile)
+    start = (ROOT / "hub" / "start.sh").read_text()
+    assert home.group(2) == home.group(1) + "/tsnvae-lite" and 'cp -r /opt/handout "$HOME/tsnvae-lite"' in start
+    assert os.access(ROOT / "hub" / "start.sh", os.X_OK)

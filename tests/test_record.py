@@ -33,7 +33,24 @@ def test_same_result_leaves_out_wall_times_and_places():
     assert same.stripped(record) == {"steps": 20, "rows": [{"error_mm": 0.2}]}
 
 
-def test_the_tolerance_script_says_when_there_is_no_reproduce_run(tmp_path):
-    done = subprocess.run([sys.executable, str(paths.RECORD / "tolerance.py"), str(tmp_path)], capture_output=True,
+@pytest.mark.parametrize("script", ["tolerance", "trial_noise"])
+def test_scripts_on_a_reproduce_folder_say_when_there_is_no_run(tmp_path, script):
+    done = subprocess.run([sys.executable, str(paths.RECORD / f"{script}.py"), str(tmp_path)], capture_output=True,
                           text=True, timeout=120)
     assert done.returncode == 0 and "no ts-nvae run" in done.stdout
+
+
+def test_the_grasp_coverage_finds_the_empty_edge_and_the_ridge_recovers_a_linear_map():
+    import numpy as np
+
+    from tsnvae_lite.sim import GraspPose
+
+    stratified = _script("stratified_grasps")
+    corners = [GraspPose(-0.003, -0.003), GraspPose(0.003, 0.001), GraspPose(0.0, 0.002)]
+    assert stratified.empty_edge_mm(corners) == pytest.approx(1.0)  # nothing within 1 mm of the +Y edge
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(60, 5))
+    y = x @ rng.normal(size=(5, 2)) + 0.3
+    mean, scale, weights = stratified.ridge(x, y)
+    fitted = np.c_[(x - mean) / scale, np.ones(len(x))] @ weights
+    assert np.abs(fitted - y).max() < 1e-2

@@ -140,3 +140,53 @@ def test_live_view_embeds_the_loopback_server_and_closes_it(scene):
     assert "new MeshCat.Viewer" in view.html()
     view.close()
     assert process.poll() is not None and view.window.live is None
+
+
+def test_the_live_page_connects_to_the_socket_beside_it_so_a_proxy_can_carry_both():
+    import urllib.request
+
+    live = window.start_server()
+    try:
+        page = urllib.request.urlopen(live.web_url, timeout=30).read().decode()
+        assert 'new URL("..", location.href)' in page and 'src="main.min.js"' in page
+        script = urllib.request.urlopen(live.web_url + "main.min.js", timeout=30).read()
+        assert b"MeshCat" in script
+    finally:
+        window.stop_server(live)
+
+
+@pytest.fixture
+def jupyter_server(monkeypatch, tmp_path):
+    """This process posing as a kernel started by a Jupyter server at /user/ana/ (its runtime file)."""
+    import json
+    import os
+
+    info = {"pid": os.getpid(), "url": "http://127.0.0.1:1/user/ana/", "base_url": "/user/ana/"}
+    (tmp_path / f"jpserver-{os.getpid()}.json").write_text(json.dumps(info))
+    monkeypatch.setenv("JUPYTER_RUNTIME_DIR", str(tmp_path))
+    monkeypatch.setenv("JPY_PARENT_PID", str(os.getpid()))
+    return info
+
+
+def test_in_jupyterlab_the_live_view_loads_through_the_jupyter_servers_proxy(jupyter_server, monkeypatch):
+    from tsnvae_lite.viz import jupyter
+
+    assert jupyter.kernel_server()["base_url"] == "/user/ana/"
+    monkeypatch.setattr(jupyter, "has_proxy", lambda server: True)
+    assert jupyter.browser_url("http://127.0.0.1:7003/static/") == "/user/ana/proxy/7003/static/"
+
+
+def test_without_the_proxy_the_live_view_keeps_meshcats_address_and_says_why(jupyter_server, monkeypatch, capsys):
+    from tsnvae_lite.viz import jupyter
+
+    monkeypatch.setattr(jupyter, "has_proxy", lambda server: False)
+    assert jupyter.browser_url("http://127.0.0.1:7003/static/") == "http://127.0.0.1:7003/static/"
+    assert "Install it into that server's environment" in capsys.readouterr().err
+
+
+def test_a_script_or_nbmake_kernel_keeps_meshcats_address(monkeypatch):
+    from tsnvae_lite.viz import jupyter
+
+    monkeypatch.delenv("JPY_PARENT_PID", raising=False)
+    assert jupyter.kernel_server() is None
+    assert jupyter.browser_url("http://127.0.0.1:7003/static/") == "http://127.0.0.1:7003/static/"

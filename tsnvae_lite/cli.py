@@ -131,13 +131,12 @@ def _lab(args: argparse.Namespace) -> int:
     import os
     import platform
 
-    command = [sys.executable, "-m", "jupyterlab", "--ServerApp.ip=127.0.0.1", f"--ServerApp.port={args.port}",
-               f"--ServerApp.root_dir={paths.ROOT}", "--LabApp.default_url=/lab/tree/notebooks/00_start_here.ipynb"]
+    from tsnvae_lite.viz import jupyter
+
     headless = not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or platform.system() == "Darwin")
-    if headless or args.no_browser:  # else Python's webbrowser may start a text browser in this terminal
-        command.append("--no-browser")
-    if hasattr(os, "getuid") and os.getuid() == 0:  # containers often run as root; Jupyter refuses it otherwise
-        command.append("--allow-root")
+    # Without a desktop, Python's webbrowser may start a text browser in this terminal.
+    command = jupyter.lab_command(args.port, paths.ROOT, open_browser=not (headless or args.no_browser),
+                                  as_root=hasattr(os, "getuid") and os.getuid() == 0)
     print("Starting JupyterLab on 127.0.0.1; open the URL with the token that it prints below.", flush=True)
     os.execv(sys.executable, command)
     return 0  # not reached

@@ -217,6 +217,21 @@ def prepare(progress: bool = True) -> list[str]:
     return done
 
 
+def run_folder(config, train_data, budget: Budget, seed: int = 0) -> Path:
+    """Where a lesson's run of ``config`` lives in runs/lessons/.
+
+    Its name holds a digest of everything the run depends on: the settings, the checkpoint format and
+    the training data's content (so a changed simulator or model never serves an old run).
+    """
+    from tsnvae_lite import train
+
+    digest = hashlib.sha1(json.dumps([config.to_dict(), asdict(budget), seed, threads(), train.FORMAT_VERSION],
+                                     sort_keys=True).encode())
+    for array in (train_data.camera, train_data.tactile, train_data.action):
+        digest.update(np.ascontiguousarray(array).data)
+    return paths.LESSON_RUNS / f"{config.variant}-sigma_x{config.sigma_x:g}-{digest.hexdigest()[:8]}"
+
+
 def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True):
     """Train ``config`` (or pick up its finished run) for a lesson; returns (model, Evaluation, metrics).
 
@@ -226,13 +241,7 @@ def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True):
     from tsnvae_lite import latent_metrics, train
 
     train_data, val_data = datasets
-    # The key names everything the run depends on: the settings, the checkpoint format and the training
-    # data's content (so a changed simulator or model, which changes those, never serves an old run).
-    digest = hashlib.sha1(json.dumps([config.to_dict(), asdict(budget), seed, threads(), train.FORMAT_VERSION],
-                                     sort_keys=True).encode())
-    for array in (train_data.camera, train_data.tactile, train_data.action):
-        digest.update(np.ascontiguousarray(array).data)
-    out = paths.LESSON_RUNS / f"{config.variant}-sigma_x{config.sigma_x:g}-{digest.hexdigest()[:8]}"
+    out = run_folder(config, train_data, budget, seed)
     train_config = train.TrainConfig(steps=budget.steps, tactile_phase_steps=budget.tactile_phase_steps, seed=seed,
                                      threads=threads())
     if not (out / train.METRICS).is_file():

@@ -3,7 +3,8 @@
 ``CellView(model, data)`` mirrors every visual geom, draws the wrist camera's and the gel camera's
 viewing pyramids, and frames the robot, the hub and the plug. ``html()`` is a self-contained page
 (no server: it works in exported notebooks, in CI and on remote kernels); ``live=True`` also starts
-a meshcat server on 127.0.0.1 and ``show()`` embeds it. ``animate`` turns a sequence of states into
+a meshcat server on 127.0.0.1 and ``show()`` embeds it (through the Jupyter server in JupyterLab,
+see ``viz.jupyter``). ``animate`` turns a sequence of states into
 a meshcat animation, with a translucent "ghost" plug where a model believes the plug is.
 """
 
@@ -17,7 +18,7 @@ import numpy as np
 
 from tsnvae_lite import files
 from tsnvae_lite.gl import mujoco
-from tsnvae_lite.viz import mirror
+from tsnvae_lite.viz import jupyter, mirror
 from tsnvae_lite.viz.window import Recorder, start_server, stop_server
 
 import meshcat  # noqa: E402  (tsnvae_lite.viz.window filters its import warning)
@@ -145,8 +146,8 @@ class CellView:
         """An IPython display object: the live server's page if there is one, else the static page."""
         from IPython.display import HTML, IFrame
 
-        if self.window.live:
-            return IFrame(self.window.web_url, width="100%", height=height)
+        if self.window.live:  # through the Jupyter server's proxy when a Jupyter server runs this kernel
+            return IFrame(jupyter.browser_url(self.window.web_url), width="100%", height=height)
         srcdoc = self.html().replace("&", "&amp;").replace('"', "&quot;")
         return HTML(f'<div><iframe srcdoc="{srcdoc}" style="width: 100%; height: {height}px; border: none"></iframe></div>')
 

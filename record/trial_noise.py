@@ -1,0 +1,68 @@
+"""docs/experiments.md#trial-noise: a trial does not depend on the trials before it, because each one
+reseeds the tactile sensor's noise, and would without that reseeding.
+
+On Table I's ts-nvae (a finished ``reproduce`` folder), the first ``K`` trials of seed 0 run in order in
+one cell; then trial K-1 runs alone in a fresh cell. With the reseeding (``noise_seed``, as the kit
+runs trials) both runs of trial K-1 must agree to the bit; without it (the sensor's noise stream
+going on from whatever the cell drew before) they may not.
+
+    python record/trial_noise.py [RESULTS] [K]      # defaults: the kit's results/, K = 10
+
+Prints ``name: value unit`` lines; about a minute on one core.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from tsnvae_lite import insertion_trials, methods, paths
+from tsnvae_lite.sim import Cell, GraspPose
+
+
+def starts(config: insertion_trials.TrialConfig, cell: Cell, count: int) -> list[tuple[GraspPose, np.ndarray]]:
+    """The grasps and starts of the first ``count`` trials, drawn as ``run_trials`` draws them."""
+    rng = np.random.default_rng(config.seed)
+    out = []
+    for _ in range(count):
+        grasp = GraspPose.sample(rng, config.grasp_offset)
+        out.append((grasp, cell.insertion_position(grasp) + rng.uniform(-config.start_range, config.start_range, 2)))
+    return out
+
+
+def last_trial(estimator, config, count: int, reseed: bool, alone: bool) -> dict:
+    with Cell() as cell:
+        drawn = starts(config, cell, count)
+        for k, (grasp, start) in enumerate(drawn):
+            if alone and k < count - 1:
+                continue
+            # Without reseeding, the noise stream carries on from the cell's previous images.
+            record = insertion_trials.trial(cell, estimator, grasp, start, config.control,
+                                            noise_seed=(config.seed, k) if reseed else None)
+    return record
+
+
+def main() -> None:
+    results = Path(sys.argv[1]) if len(sys.argv) > 1 else paths.ROOT / "results"
+    count = int(sys.argv[2]) if len(sys.argv) > 2 else 10
+    run = results / "runs" / "ts-nvae"
+    if not (run / "checkpoint.pt").is_file():
+        print(f"trial-noise: no ts-nvae run in {results}; run `python -m tsnvae_lite reproduce --out {results}` first")
+        return
+    torch.set_num_threads(1)
+    estimator = methods.load("ts-nvae", run)
+    config = insertion_trials.TrialConfig(trials=count, seed=0)
+    for reseed in (True, False):
+        after, alone = (last_trial(estimator, config, count, reseed, a) for a in (False, True))
+        name = f"trial {count - 1} {'reseeded' if reseed else 'not reseeded'}"
+        print(f"{name} after {count - 1} others: {after['error_mm']:.4f} mm, {after['steps']} steps")
+        print(f"{name} alone: {alone['error_mm']:.4f} mm, {alone['steps']} steps")
+        same = after["error_mm"] == alone["error_mm"] and after["steps"] == alone["steps"]
+        print(f"{name} identical: {'yes' if same else 'no'}")
+
+
+if __name__ == "__main__":
+    main()
