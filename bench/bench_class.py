@@ -5,7 +5,7 @@ PYTHONPATH as ``hub/Dockerfile`` sets it up. Every student notebook runs there h
 the mode this environment sets, and is saved with its outputs, as a student's would be. Per lesson it
 prints the kernel's peak memory (the peak resident sets of the kernel and its children, the meshcat
 server among them), its CPU time and the cores that makes on average, and the disk the lesson added.
-Then one short training at lesson 05's settings: the peak memory of a lesson whose run is not prepared.
+Then the memory of the student's JupyterLab server, and one short training at lesson 05's settings: the peak memory of a lesson whose run is not prepared.
 ``--guide`` writes docs/results/class_resources.json and LECTURERS.md's table of per-student resources.
 
     python -m tsnvae_lite lessons prepare && python bench/bench_class.py --guide
@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import os
 import shutil
 import subprocess
@@ -80,6 +81,32 @@ def peak_memory(process: psutil.Process) -> int:
     return total
 
 
+def server_memory(root: Path) -> int:
+    """Peak resident set of the kit's JupyterLab server (the `lab` command's settings) once it answers (bytes)."""
+    import socket
+    import urllib.request
+
+    from tsnvae_lite.viz import jupyter
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    command = jupyter.lab_command(port, root, as_root=os.getuid() == 0) + ["--IdentityProvider.token=bench"]
+    server = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              env={**os.environ, "JUPYTER_RUNTIME_DIR": str(root / ".runtime")})
+    try:
+        for _ in range(240):
+            try:
+                urllib.request.urlopen(f"http://127.0.0.1:{port}/lab?token=bench", timeout=5).read()
+                break
+            except OSError:
+                time.sleep(0.5)
+        return peak_memory(psutil.Process(server.pid))
+    finally:
+        server.terminate()
+        server.wait(timeout=60)
+
+
 def run_lesson(path: Path) -> dict:
     nb = nbformat.read(path, as_version=4)
     client = NotebookClient(nb, timeout=7200, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}})
@@ -118,6 +145,8 @@ def measure(wanted: set[str]) -> dict:
             print(f"{path.stem}_peak_memory: {entry['peak_memory_mib']} MiB")
             print(f"{path.stem}_cpu: {entry['cpu_s']} s over {entry['running_s']} s, {entry['cores']} cores")
             print(f"{path.stem}_disk_added: {entry['disk_added_mib']} MiB", flush=True)
+        figures["server_memory_mib"] = round(server_memory(copy) / MiB)
+        print(f"jupyter_server_memory: {figures['server_memory_mib']} MiB (JupyterLab, the page served)")
         training = subprocess.run([sys.executable, "-c", TRAINING], capture_output=True, text=True, check=True,
                                   env={**os.environ, "TSNVAE_LITE_TEST": "0"})
         figures["training_peak_memory_mib"] = round(int(training.stdout.split()[-1]) / MiB)
@@ -135,7 +164,8 @@ def table(figures: dict) -> str:
     return "\n".join(rows) + (
         f"\n\nEach student's copy of the kit with the prepared runs: {figures['copy_mib']} MiB (runs "
         f"{figures['runs_mib']} MiB). A lesson whose run is not prepared trains in the kernel: "
-        f"{figures['training_peak_memory_mib']} MiB at its peak. The environment, shared by all: "
+        f"{figures['training_peak_memory_mib']} MiB at its peak. The student's JupyterLab server: "
+        f"{figures['server_memory_mib']} MiB. The environment, shared by all: "
         f"{figures['environment_mib']} MiB. Lessons train on {figures['threads']} threads. Measured by "
         f"`bench/bench_class.py --guide` ({figures['mode']} mode, prepared runs, {figures['date']}, {figures['machine']}).")
 
@@ -146,7 +176,9 @@ def main() -> None:
     p.add_argument("--guide", action="store_true", help="record the figures and rewrite LECTURERS.md's table")
     args = p.parse_args()
     figures = measure(set(args.lessons))
-    if args.guide:
+    if args.guide:  # lessons not run this time keep their recorded figures
+        kept = json.loads(RESOURCES.read_text())["lessons"] if RESOURCES.is_file() else {}
+        figures["lessons"] = {**kept, **figures["lessons"]}
         files.write_json(RESOURCES, figures)
         guide.write_section("class-resources", table(figures))
 

@@ -58,14 +58,16 @@ def datasets(out: Path, seed: int, cell_changes: dict, train_episodes: int) -> t
     return loaded[0], loaded[1]
 
 
-def measure(name: str, out: Path, changes: dict, seed: int, args: argparse.Namespace) -> dict:
-    """Train (or pick up) one run and its trials; prints its figures and returns them with the run's metrics."""
+def measure(name: str, out: Path, changes: dict, seed: int, args: argparse.Namespace, run_tag: str = "") -> dict:
+    """Train (or pick up) one run and its trials; prints its figures and returns them with the run's metrics.
+
+    ``run_tag`` names the run's folder when the change is not in ``changes`` (a script's own)."""
     train_data, val_data = datasets(out, seed, changes["cell"], args.train_episodes)
     config = models.variant("ts-nvae", **changes["model"])
     train_config = replace(train.TrainConfig(steps=args.steps, threads=args.threads,
                                              tactile_phase_steps=args.tactile_phase_steps), **changes["train"])
     budget = (args.train_episodes, args.steps, args.tactile_phase_steps)
-    run = out / "runs" / (f"{tag(changes)}-data-{seed}" + ("" if budget == DEFAULT_BUDGET else "-n{}-s{}-p{}".format(*budget)))
+    run = out / "runs" / (f"{run_tag or tag(changes)}-data-{seed}" + ("" if budget == DEFAULT_BUDGET else "-n{}-s{}-p{}".format(*budget)))
     name, trials = f"{name} n {args.train_episodes}", args.trials
     result = train.train(config, train_config, train_data, run, val_data, progress=False)
     print(f"{name} data {seed} r: {result['r'][0]:.4f} / {result['r'][1]:.4f} X / Y")
@@ -86,9 +88,9 @@ def measure(name: str, out: Path, changes: dict, seed: int, args: argparse.Names
     return {"run": run.name, "metrics": result, "trials": report}
 
 
-def main() -> None:
+def parser() -> argparse.ArgumentParser:
+    """The options of every run: data seeds, budget, trials, threads, where runs are kept."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE", help="the change (repeatable)")
     p.add_argument("--data-seeds", type=int, nargs="+", default=[0, 1], help="data seeds k (0 is Table I's data)")
     p.add_argument("--train-episodes", type=int, default=DEFAULT_BUDGET[0], help="training episodes (paper: 30)")
     p.add_argument("--steps", type=int, default=DEFAULT_BUDGET[1], help="optimiser steps of every run (Table I's budget)")
@@ -96,6 +98,12 @@ def main() -> None:
     p.add_argument("--trials", type=int, default=40, help="insertion trials a run")
     p.add_argument("--threads", type=int, default=0, help="CPU threads for torch (0: the idle cores)")
     p.add_argument("--out", default=str(paths.ROOT / "runs" / "record"), help="where data and runs are kept")
+    return p
+
+
+def main() -> None:
+    p = parser()
+    p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE", help="the change (repeatable)")
     args = p.parse_args()
     changes = parse_changes(args.set)
     for seed in args.data_seeds:

@@ -54,3 +54,10 @@ def test_the_grasp_coverage_finds_the_empty_edge_and_the_ridge_recovers_a_linear
     mean, scale, weights = stratified.ridge(x, y)
     fitted = np.c_[(x - mean) / scale, np.ones(len(x))] @ weights
     assert np.abs(fitted - y).max() < 1e-2
+
+
+def test_the_kits_camera_field_keeps_the_board_in_view_at_the_workspace_edge():
+    done = subprocess.run([sys.executable, str(paths.RECORD / "camera_field.py"), "56"], capture_output=True,
+                          text=True, timeout=300)
+    least = int(done.stdout.split("least ")[1].split("%")[0])
+    assert done.returncode == 0 and least >= 40, done.stdout + done.stderr

@@ -1,0 +1,97 @@
+"""A training step on a shared machine: ts-nvae's step time with 1 and 2 torch threads while another process
+keeps one core busy, for the whole run, from halfway, or until halfway.
+
+Prints ``name: value unit`` lines: each setting's mean step time over the first and the second half
+of ``--steps`` steps (the paper's mini-batch, as bench/bench_train.py), and its ratio to the idle
+1-thread step measured in the same run. The busy process is a pure-Python loop (one core, like a
+second notebook's kernel at work). Run it on an otherwise idle machine.
+
+    python bench/bench_contention.py --steps 20
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+
+import numpy as np
+import torch
+
+from tsnvae_lite import compute, models
+
+# (name, the other process: busy in the first half, busy in the second half)
+SETTINGS = (("idle", False, False), ("busy_from_start", True, True), ("busy_from_halfway", False, True),
+            ("busy_then_idle", True, False))
+
+
+def step_function():
+    """One ts-nvae optimiser step on a fixed random batch (8 sequences of 21 frames)."""
+    rng = np.random.default_rng(0)
+    camera = rng.integers(0, 256, size=(8, 21, 64, 64, 3), dtype=np.uint8)
+    action = rng.uniform(-0.01, 0.01, size=(8, 20, 2))
+    tactile = rng.uniform(0.018, 0.025, size=(8, 64, 64)).astype(np.float32)  # raw gel depth, m
+    torch.manual_seed(0)
+    model = models.build("ts-nvae")
+    model.fit_normaliser(tactile)
+    optimizer = torch.optim.Adam(model.parameters(), lr=3e-4)
+    batch = model.batch(camera, action, tactile)
+
+    def step() -> None:
+        loss, _ = model.loss(batch, torch.Generator().manual_seed(0))
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+
+    return step
+
+
+def busy() -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-c", "while True: pass"])
+
+
+def halves(step, steps: int, first_busy: bool, second_busy: bool) -> tuple[float, float]:
+    """Mean step time (ms) over each half, the other process running as the setting says."""
+    other = busy() if first_busy else None
+    times = []
+    try:
+        for k in range(steps):
+            if k == steps // 2 and first_busy != second_busy:
+                if other is None:
+                    other = busy()
+                else:
+                    other.kill()
+                    other.wait()
+                    other = None
+            started = time.perf_counter()
+            step()
+            times.append(time.perf_counter() - started)
+    finally:
+        if other is not None:
+            other.kill()
+            other.wait()
+    half = steps // 2
+    return float(np.mean(times[:half]) * 1e3), float(np.mean(times[half:]) * 1e3)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--steps", type=int, default=20, help="steps a setting (two halves)")
+    args = p.parse_args()
+    compute.flush_subnormals()
+    step = step_function()
+    reference = None
+    for threads in (1, 2):
+        torch.set_num_threads(threads)
+        step()  # warm up at this thread count
+        for name, first, second in SETTINGS:
+            first_ms, second_ms = halves(step, args.steps, first, second)
+            reference = reference or first_ms  # the idle 1-thread step
+            for half, ms in (("first_half", first_ms), ("second_half", second_ms)):
+                print(f"step_{threads}_threads_{name}_{half}: {ms:.0f} ms ({ms / reference:.2f}x the idle 1-thread step)",
+                      flush=True)
+
+
+if __name__ == "__main__":
+    main()
