@@ -1,12 +1,13 @@
-"""A training step on a shared machine: ts-nvae's step time with 1 and 2 torch threads while another process
-keeps one core busy, for the whole run, from halfway, or until halfway.
+"""A training step on a shared machine: ts-nvae's step time with 1 and 2 torch threads, and with the
+count training chooses (threads = 0: ``compute.use_cpu`` at the start, then ``compute.CoreWatch`` every
+step), while another process keeps one core busy for the whole run, from halfway, or until halfway.
 
 Prints ``name: value unit`` lines: each setting's mean step time over the first and the second half
 of ``--steps`` steps (the paper's mini-batch, as bench/bench_train.py), and its ratio to the idle
 1-thread step measured in the same run. The busy process is a pure-Python loop (one core, like a
 second notebook's kernel at work). Run it on an otherwise idle machine.
 
-    python bench/bench_contention.py --steps 20
+    python bench/bench_contention.py --steps 40
 """
 
 from __future__ import annotations
@@ -51,9 +52,15 @@ def busy() -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-c", "while True: pass"])
 
 
-def halves(step, steps: int, first_busy: bool, second_busy: bool) -> tuple[float, float]:
-    """Mean step time (ms) over each half, the other process running as the setting says."""
+def halves(step, steps: int, first_busy: bool, second_busy: bool, threads: int) -> tuple[float, float]:
+    """Mean step time (ms) over each half, the other process running as the setting says; threads 0: chosen."""
     other = busy() if first_busy else None
+    if threads:
+        torch.set_num_threads(threads)
+    else:
+        time.sleep(0.5)  # the other process under way, as a training that starts beside it finds it
+        compute.use_cpu(0)
+    watch = None if threads else compute.CoreWatch()
     times = []
     try:
         for k in range(steps):
@@ -67,6 +74,8 @@ def halves(step, steps: int, first_busy: bool, second_busy: bool) -> tuple[float
             started = time.perf_counter()
             step()
             times.append(time.perf_counter() - started)
+            if watch is not None:
+                watch.tick(k)
     finally:
         if other is not None:
             other.kill()
@@ -77,19 +86,20 @@ def halves(step, steps: int, first_busy: bool, second_busy: bool) -> tuple[float
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--steps", type=int, default=20, help="steps a setting (two halves)")
+    p.add_argument("--steps", type=int, default=40, help="steps a setting (two halves)")
     args = p.parse_args()
     compute.flush_subnormals()
     step = step_function()
     reference = None
-    for threads in (1, 2):
-        torch.set_num_threads(threads)
+    for threads in (1, 2, 0):
+        torch.set_num_threads(threads or 2)
         step()  # warm up at this thread count
         for name, first, second in SETTINGS:
-            first_ms, second_ms = halves(step, args.steps, first, second)
+            first_ms, second_ms = halves(step, args.steps, first, second, threads)
             reference = reference or first_ms  # the idle 1-thread step
+            label = f"{threads}_threads" if threads else "chosen_threads"
             for half, ms in (("first_half", first_ms), ("second_half", second_ms)):
-                print(f"step_{threads}_threads_{name}_{half}: {ms:.0f} ms ({ms / reference:.2f}x the idle 1-thread step)",
+                print(f"step_{label}_{name}_{half}: {ms:.0f} ms ({ms / reference:.2f}x the idle 1-thread step)",
                       flush=True)
 
 

@@ -2,16 +2,15 @@
 ``teaching/small_model.py`` trained on several data seeds with the library's L_x (eq:Lx) and with lesson
 04's planted bug (σ_x read as 0.1 m), printing r and slope per axis and whether each clears the bars.
 
-    python record/outcome_bars.py --seeds 0 1 2 3 4 5 6 7 850 353 --threads 1
+    python record/outcome_bars.py --seeds 0 1 2 3 4 5 6 7 850 353 --planted
 
-Seeds 850 and 353 are the ones the visible and the held-out checks draw.
+Seeds 850 and 353 are the ones the visible and the held-out checks draw. The small model trains on one
+thread, as the checks do.
 """
 
 from __future__ import annotations
 
 import argparse
-
-import torch
 
 from tsnvae_lite.models import tsnvae
 from tsnvae_lite.teaching import small_model
@@ -30,10 +29,8 @@ def planted(model, batch, generator=None):
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4, 5, 6, 7, 850, 353])
-    p.add_argument("--threads", type=int, default=1)
     p.add_argument("--planted", action="store_true", help="also train lesson 04's planted bug")
     args = p.parse_args()
-    torch.set_num_threads(args.threads)
     losses = {"reference": tsnvae.lx, **({"planted": planted} if args.planted else {})}
     for seed in args.seeds:
         for name, lx in losses.items():

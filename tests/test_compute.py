@@ -65,3 +65,39 @@ def test_device_is_cuda_when_torch_sees_a_gpu_else_the_cpu(monkeypatch):
     monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
     assert compute.pick_device("auto").type == "cuda"
     assert compute.pick_device("cpu").type == "cpu"
+
+
+def _feed(monkeypatch, others: list[float]):
+    """compute._Sample.now yields samples 3 s apart in which other processes kept ``others`` cores busy."""
+    cores = os.cpu_count() or 1
+    samples, busy, wall = [], 0, 0.0
+    for load in [0.0, *others]:
+        wall += 3.0
+        busy += int(round(load * 300 / cores * 100))  # 300 total jiffies a sample; this process: no CPU time
+        samples.append(compute._Sample(busy, len(samples) * 300 * 100, 0.0, wall))
+    feed = iter(samples)
+    monkeypatch.setattr(compute._Sample, "now", classmethod(lambda cls: next(feed)))
+    monkeypatch.setattr(compute.time, "perf_counter", lambda: 1e9)  # every tick is past its period
+
+
+@pytest.mark.skipif(compute.cores() < 2, reason="one core: there is only one thread count")
+def test_the_core_watch_drops_to_one_thread_beside_a_busy_core_and_comes_back_when_it_is_free(monkeypatch):
+    threads = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        _feed(monkeypatch, [1.0, 1.0, 0.45, 0.0, 0.45])
+        watch = compute.CoreWatch(step=10)
+        counts = [watch.tick(step) for step in (11, 12, 13, 14, 15)]
+        assert counts == [1, 1, 1, 2, 2]  # half a core neither drops nor raises the count
+        assert watch.changes == [(10, 2), (11, 1), (14, 2)]
+    finally:
+        torch.set_num_threads(threads)
+
+
+def test_automatic_threads_are_recorded_with_the_run_and_fixed_ones_are_not(tmp_path):
+    auto = train.train(models.variant("ts-nvae"), train.TrainConfig(steps=2, **{**QUICK, "threads": 0}),
+                       synthetic_dataset(), tmp_path / "auto", progress=False)
+    assert auto["cpu_threads"][0][0] == 0 and auto["cpu_threads"][0][1] in (1, 2)
+    fixed = train.train(models.variant("ts-nvae"), train.TrainConfig(steps=2, **QUICK), synthetic_dataset(),
+                        tmp_path / "fixed", progress=False)
+    assert "cpu_threads" not in fixed

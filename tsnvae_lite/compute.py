@@ -1,16 +1,18 @@
 """Where the arithmetic runs: the torch device, and on a CPU its threads and subnormal floats.
 
 Training on a 2-core machine that JupyterLab and a browser share needs three things torch does not
-do by itself: a thread count that leaves other processes' cores alone (:func:`cpu_threads`),
-subnormal floats flushed on every worker thread (:func:`flush_subnormals`), and a measure of how
+do by itself: a thread count that leaves other processes' cores alone (:func:`cpu_threads`, and
+:class:`CoreWatch` while a run trains), subnormal floats flushed on every worker thread (:func:`flush_subnormals`), and a measure of how
 busy the other processes keep the machine (:func:`busy_cores_of_others`). The measurements behind
 each are in docs/experiments.md (#thread-choice, #subnormal-flushing).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import torch
@@ -62,6 +64,18 @@ def use_cpu(threads: int = 0) -> int:
     return count
 
 
+@contextlib.contextmanager
+def threads_for(count: int) -> Iterator[None]:
+    """Torch on ``count`` threads (subnormals flushed) inside the block, and on its earlier count after it."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(count)
+    flush_subnormals(True)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def flush_subnormals(on: bool = True) -> None:
     """Flush subnormal floats (below 1.2e-38 in float32) to zero, on this thread and torch's worker threads.
 
@@ -94,18 +108,63 @@ def busy_cores_of_others(window_s: float = 0.5) -> float:
     it still counts the previous model's training. This process's own CPU time is taken off. Where
     /proc/stat is missing (not Linux), the 1-minute load average stands in.
     """
-    def busy_and_total() -> tuple[int, int]:
-        jiffies = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
-        idle = jiffies[3] + (jiffies[4] if len(jiffies) > 4 else 0)  # idle + iowait
-        return sum(jiffies[:8]) - idle, sum(jiffies[:8])
-
     try:
-        busy0, total0 = busy_and_total()
+        before = _Sample.now()
     except (OSError, ValueError, IndexError):
         return os.getloadavg()[0]
-    own0, wall0 = time.process_time(), time.perf_counter()
     time.sleep(window_s)
-    busy1, total1 = busy_and_total()
-    own = (time.process_time() - own0) / (time.perf_counter() - wall0)
-    busy = (os.cpu_count() or 1) * (busy1 - busy0) / max(total1 - total0, 1)
-    return max(0.0, busy - own)
+    return _Sample.now().others_since(before)
+
+
+class _Sample:
+    """The machine's busy and total jiffies (/proc/stat), this process's CPU time and the clock, at one moment."""
+
+    def __init__(self, busy: int, total: int, own: float, wall: float) -> None:
+        self.busy, self.total, self.own, self.wall = busy, total, own, wall
+
+    @classmethod
+    def now(cls) -> "_Sample":
+        jiffies = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+        idle = jiffies[3] + (jiffies[4] if len(jiffies) > 4 else 0)  # idle + iowait
+        return cls(sum(jiffies[:8]) - idle, sum(jiffies[:8]), time.process_time(), time.perf_counter())
+
+    def others_since(self, before: "_Sample") -> float:
+        """Cores other processes kept busy between ``before`` and this sample."""
+        busy = (os.cpu_count() or 1) * (self.busy - before.busy) / max(self.total - before.total, 1)
+        own = (self.own - before.own) / max(self.wall - before.wall, 1e-9)
+        return max(0.0, busy - own)
+
+
+class CoreWatch:
+    """Keeps torch's thread count at the cores other processes leave idle while training runs (threads = 0).
+
+    Every ``period_s`` it compares /proc/stat and this process's CPU time with the last look (no
+    sleeping), so a process that starts or ends halfway through a run moves training to one thread
+    or back to two within a period: two threads beside a busy core are slower than one
+    (docs/experiments.md#thread-choice). It switches down above ``down`` busy cores of others and up
+    below ``up``, so a process at half a core does not flip it every period. ``changes`` lists
+    (step, threads) from the start.
+    """
+
+    def __init__(self, step: int = 0, period_s: float = 2.0, down: float = 0.6, up: float = 0.3) -> None:
+        self.period_s, self.down, self.up = period_s, down, up
+        self.changes = [(step, torch.get_num_threads())]
+        try:
+            self._last = _Sample.now()
+        except (OSError, ValueError, IndexError):  # no /proc/stat (not Linux): the count stays as it is
+            self._last = None
+
+    def tick(self, step: int) -> int:
+        """Call once a step; returns the thread count for the next step."""
+        threads = torch.get_num_threads()
+        if self._last is None or time.perf_counter() - self._last.wall < self.period_s:
+            return threads
+        sample = _Sample.now()
+        others = sample.others_since(self._last)
+        self._last = sample
+        wanted = 1 if others > self.down else (min(2, cores()) if others < self.up else threads)
+        if wanted != threads:
+            torch.set_num_threads(wanted)
+            flush_subnormals(True)  # a new worker thread starts without the flag
+            self.changes.append((step, wanted))
+        return wanted

@@ -25,7 +25,7 @@ import torch
 
 from tsnvae_lite import checkpoints, files, latent_metrics, limits, models, settings
 from tsnvae_lite.checkpoints import CHECKPOINT
-from tsnvae_lite.compute import check_device, pick_device, use_cpu
+from tsnvae_lite.compute import CoreWatch, check_device, pick_device, use_cpu
 from tsnvae_lite.models import DataShapeError, ModelConfig, WorldModel
 from tsnvae_lite.models.tactile import TactileBranch
 
@@ -49,7 +49,7 @@ class TrainConfig:
     seed: int = 0  # seeds the initial weights and, with the step number, every draw of every step
     checkpoint_every: int = 200  # steps between checkpoints (and one at the end)
     average_decay: float = 0.995  # kit: most weight a step keeps in the trained model's running average; 0 = none
-    threads: int = 0  # CPU threads for torch; 0 = the cores other processes leave idle, 1 or 2
+    threads: int = 0  # CPU threads for torch; 0 = the cores other processes leave idle, 1 or 2, followed as the run goes
     device: str = "auto"  # auto (CUDA when available, else the CPU), cpu or cuda
 
     def __post_init__(self) -> None:
@@ -100,6 +100,8 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
     bar = tqdm(total=train_config.steps, initial=run.step, desc=f"train {run.config.variant}", unit="step",
                disable=not progress, dynamic_ncols=True)
     model.train()
+    # With threads = 0 the count follows the other processes' load as the run goes, not only at its start.
+    watch = CoreWatch(run.step) if run.device.type == "cpu" and not train_config.threads else None
     with _Interruption() as interruption:
         while run.step < stop_at and run.train_seconds < budget and not interruption.asked:
             started = time.perf_counter()
@@ -123,9 +125,12 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
                     run.history.append([run.step, float(loss.detach())] + [values[k] for k in history_columns(run.config)[2:]])
                 bar.set_postfix({k: f"{v:.3g}" for k, v in values.items()}, refresh=False)
             bar.update(1)
+            if watch is not None:
+                watch.tick(run.step)
             if run.step - run.saved_at >= train_config.checkpoint_every:
                 run.save(keep_phase=False)  # a phase trained on an earlier camera is stale now
     bar.close()
+    run.thread_changes = None if watch is None else watch.changes
     if interruption.asked:
         if run.step != run.saved_at:
             run.save(keep_phase=False)
@@ -174,6 +179,7 @@ class _Run:
     history: list[list[float]] = field(default_factory=list)  # rows of history_columns
     phase: dict | None = None  # the closing tactile phase: at_step, steps, seconds, weights
     saved_at: int = 0  # the step of the last checkpoint
+    thread_changes: list | None = None  # (step, torch threads) of this call, when the count follows the load
 
     @classmethod
     def start(cls, model_config: ModelConfig, train_config: TrainConfig, dataset, out: Path) -> "_Run":
@@ -245,6 +251,8 @@ class _Run:
                   "train_seconds": round(self.train_seconds + phase_seconds, 3),
                   "tactile_phase_seconds": round(phase_seconds, 3), "device": str(self.device),
                   "history_columns": history_columns(self.config), "seed": self.train_config.seed}
+        if self.thread_changes is not None:  # the sums split otherwise with another count: part of the result
+            result["cpu_threads"] = [list(change) for change in self.thread_changes]
         if validation is not None:
             _load_trained(self.model, self.average.weights, self.phase)
             result.update(latent_metrics.evaluate(self.model.eval(), validation).summary())

@@ -44,22 +44,24 @@ def train_latent(lx: Callable, seed: int = 0) -> dict[str, list[float]]:
     from tsnvae_lite import compute, latent_metrics, models, train
 
     train_data, held_out = episodes(seed)
-    compute.flush_subnormals(True)  # a wrong loss can drive the weights' updates subnormal, which is slow
-    torch.manual_seed(seed)
-    model = models.build(model_config())
-    optimizer = torch.optim.Adam(model.parameters(), lr=LEARNING_RATE)
-    for step in range(STEPS):
-        rows = train.batch_indices(seed, step, len(train_data.camera), BATCH)
-        batch = model.batch(train_data.camera[rows, :FRAMES], train_data.action[rows, :FRAMES - 1])
-        terms = lx(model, batch, train.step_generator(seed, step, model.device))
-        loss = sum(terms.values())
-        if not torch.isfinite(loss):
-            raise ValueError(f"the loss is {float(loss)} at step {step}: every term must be a finite number of nats.")
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-    model.eval()
-    r, slope, _ = latent_metrics.fit_axes(model.encode(held_out.camera), held_out.eval_position)
+    # One thread, flushing subnormals (a wrong loss can drive the updates there, which is slow): as the record
+    # measured the bars, and no waiting on a core that another notebook keeps busy.
+    with compute.threads_for(1):
+        torch.manual_seed(seed)
+        model = models.build(model_config())
+        optimizer = torch.optim.Adam(model.parameters(), lr=LEARNING_RATE)
+        for step in range(STEPS):
+            rows = train.batch_indices(seed, step, len(train_data.camera), BATCH)
+            batch = model.batch(train_data.camera[rows, :FRAMES], train_data.action[rows, :FRAMES - 1])
+            terms = lx(model, batch, train.step_generator(seed, step, model.device))
+            loss = sum(terms.values())
+            if not torch.isfinite(loss):
+                raise ValueError(f"the loss is {float(loss)} at step {step}: every term must be a finite number of nats.")
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+        model.eval()
+        r, slope, _ = latent_metrics.fit_axes(model.encode(held_out.camera), held_out.eval_position)
     return {"r": [round(v, 3) for v in r], "slope": [round(v, 3) for v in slope]}
 
 
