@@ -20,32 +20,12 @@ import time
 import numpy as np
 import torch
 
-from tsnvae_lite import compute, models
+from bench_train import optimiser_step  # bench/ is the script's folder, first on the path
+from tsnvae_lite import compute
 
 # (name, the other process: busy in the first half, busy in the second half)
 SETTINGS = (("idle", False, False), ("busy_from_start", True, True), ("busy_from_halfway", False, True),
             ("busy_then_idle", True, False))
-
-
-def step_function():
-    """One ts-nvae optimiser step on a fixed random batch (8 sequences of 21 frames)."""
-    rng = np.random.default_rng(0)
-    camera = rng.integers(0, 256, size=(8, 21, 64, 64, 3), dtype=np.uint8)
-    action = rng.uniform(-0.01, 0.01, size=(8, 20, 2))
-    tactile = rng.uniform(0.018, 0.025, size=(8, 64, 64)).astype(np.float32)  # raw gel depth, m
-    torch.manual_seed(0)
-    model = models.build("ts-nvae")
-    model.fit_normaliser(tactile)
-    optimizer = torch.optim.Adam(model.parameters(), lr=3e-4)
-    batch = model.batch(camera, action, tactile)
-
-    def step() -> None:
-        loss, _ = model.loss(batch, torch.Generator().manual_seed(0))
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-
-    return step
 
 
 def busy() -> subprocess.Popen:
@@ -89,7 +69,7 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=40, help="steps a setting (two halves)")
     args = p.parse_args()
     compute.flush_subnormals()
-    step = step_function()
+    step = optimiser_step("ts-nvae")
     reference = None
     for threads in (1, 2, 0):
         torch.set_num_threads(threads or 2)

@@ -25,15 +25,32 @@ def per_call_ms(fn, repeats: int = 5) -> float:
     return (time.perf_counter() - start) / repeats * 1e3
 
 
+def optimiser_step(variant: str):
+    """One optimiser step of ``variant`` on a fixed random mini-batch (8 sequences of 21 frames, raw gel depth)."""
+    rng = np.random.default_rng(0)
+    camera = rng.integers(0, 256, size=(8, 21, 64, 64, 3), dtype=np.uint8)
+    action = rng.uniform(-0.01, 0.01, size=(8, 20, 2))
+    tactile = rng.uniform(0.018, 0.025, size=(8, 64, 64)).astype(np.float32)
+    torch.manual_seed(0)
+    model = models.build(variant)
+    model.fit_normaliser(tactile)
+    optimizer = torch.optim.Adam(model.parameters(), lr=3e-4)
+    batch = model.batch(camera, action, tactile)
+
+    def step() -> None:
+        loss, _ = model.loss(batch, torch.Generator().manual_seed(0))
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+
+    return step
+
+
 def main() -> None:
     threads = int(os.environ.get("TSNVAE_LITE_BENCH_THREADS", "1"))
     torch.set_num_threads(threads)
     print(f"threads: {threads} count")
     print(f"load_average_1min: {os.getloadavg()[0]:.2f} runnable")
-    rng = np.random.default_rng(0)
-    camera = rng.integers(0, 256, size=(8, 21, 64, 64, 3), dtype=np.uint8)
-    action = rng.uniform(-0.01, 0.01, size=(8, 20, 2))
-    tactile = rng.uniform(0.018, 0.025, size=(8, 64, 64)).astype(np.float32)
 
     images = torch.rand(168, 3, 64, 64)
     for name, encoder in (("keypoints", KeypointEncoder(3)), ("conv_stack", ConvEncoder(3))):
@@ -44,19 +61,7 @@ def main() -> None:
     print(f"camera_decoder_168_images: {per_call_ms(lambda: decoder(latents).sum().backward()):.0f} ms")
 
     for name in models.VARIANTS:
-        torch.manual_seed(0)
-        model = models.build(name)
-        model.fit_normaliser(tactile)
-        optimizer = torch.optim.Adam(model.parameters(), lr=3e-4)
-        batch = model.batch(camera, action, tactile)
-
-        def step() -> None:
-            loss, _ = model.loss(batch, torch.Generator().manual_seed(0))
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-
-        ms = per_call_ms(step)
+        ms = per_call_ms(optimiser_step(name))
         print(f"train_step_{name.replace('-', '_')}: {ms:.0f} ms")
         print(f"train_steps_in_10_min_{name.replace('-', '_')}: {600e3 / ms:.0f} steps")
 

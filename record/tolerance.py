@@ -16,15 +16,23 @@ from tsnvae_lite import insertion_trials, methods, paths
 from tsnvae_lite.control import ControlConfig
 
 
-def main() -> None:
+def table_one_ts_nvae(entry: str):
+    """Table I's ts-nvae from the ``reproduce`` folder on the command line (default results/), on one thread;
+    None after saying what to run."""
     results = Path(sys.argv[1]) if len(sys.argv) > 1 else paths.ROOT / "results"
-    tolerances = [float(v) for v in sys.argv[2:]] or [1e-4, 5e-5, 3e-5]
     run = results / "runs" / "ts-nvae"
     if not (run / "checkpoint.pt").is_file():
-        print(f"tolerance: no ts-nvae run in {results}; run `python -m tsnvae_lite reproduce --out {results}` first")
-        return
+        print(f"{entry}: no ts-nvae run in {results}; run `python -m tsnvae_lite reproduce --out {results}` first")
+        return None
     torch.set_num_threads(1)
-    estimator = methods.load("ts-nvae", run)
+    return methods.load("ts-nvae", run)
+
+
+def main() -> None:
+    estimator = table_one_ts_nvae("tolerance")
+    if estimator is None:
+        return
+    tolerances = [float(v) for v in sys.argv[2:]] or [1e-4, 5e-5, 3e-5]
     for tolerance in tolerances:
         config = insertion_trials.TrialConfig(trials=40, seed=0, control=ControlConfig(tolerance=tolerance))
         s = insertion_trials.run_trials(estimator, config, progress=False)["summary"]

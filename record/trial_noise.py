@@ -14,12 +14,11 @@ Prints ``name: value unit`` lines; about a minute on one core.
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import numpy as np
-import torch
 
-from tsnvae_lite import insertion_trials, methods, paths
+from tolerance import table_one_ts_nvae  # record/ is the script's folder, first on the path
+from tsnvae_lite import insertion_trials
 from tsnvae_lite.sim import Cell, GraspPose
 
 
@@ -46,14 +45,10 @@ def last_trial(estimator, config, count: int, reseed: bool, alone: bool) -> dict
 
 
 def main() -> None:
-    results = Path(sys.argv[1]) if len(sys.argv) > 1 else paths.ROOT / "results"
-    count = int(sys.argv[2]) if len(sys.argv) > 2 else 10
-    run = results / "runs" / "ts-nvae"
-    if not (run / "checkpoint.pt").is_file():
-        print(f"trial-noise: no ts-nvae run in {results}; run `python -m tsnvae_lite reproduce --out {results}` first")
+    estimator = table_one_ts_nvae("trial-noise")
+    if estimator is None:
         return
-    torch.set_num_threads(1)
-    estimator = methods.load("ts-nvae", run)
+    count = int(sys.argv[2]) if len(sys.argv) > 2 else 10
     config = insertion_trials.TrialConfig(trials=count, seed=0)
     for reseed in (True, False):
         after, alone = (last_trial(estimator, config, count, reseed, a) for a in (False, True))
