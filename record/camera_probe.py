@@ -2,13 +2,14 @@
 a supervised probe: the encoder and the paper's 2x16 MLP trained to regress the true TCP position from
 one frame, on Table I's training episodes (30, data seed 0), judged on its validation episodes (70, seed 1).
 
-- the kit's keypoint encoder (``networks.KeypointEncoder``, dilations 1, 2, 4), and undilated (1, 1);
+- the kit's keypoint encoder (``networks.KeypointEncoder``, dilations 1, 2, 4; the dilations themselves
+  are judged in joint runs by ``record/ablation.py``);
 - the "World Models" conv stack of public NewtonianVAE code (``networks.ConvEncoder``, 16-128).
 
     python record/camera_probe.py --seeds 0 1 --steps 3000
 
-Prints ``name: value unit`` lines: validation RMS per axis (mm) and the time of a step; a few minutes an
-encoder on one core.
+Prints ``name: value unit`` lines: validation RMS per axis (mm) and the time of a step; about 6 minutes
+a probe on one core.
 """
 
 from __future__ import annotations
@@ -20,13 +21,12 @@ import numpy as np
 import torch
 from torch import nn
 
-from tsnvae_lite import data
+from tsnvae_lite import compute, data
 from tsnvae_lite.models.networks import MLP, ConvEncoder, KeypointEncoder
 from tsnvae_lite.sim import CellConfig
 
 BATCH = 168  # frames a step, a training step's count
 ENCODERS = {"keypoints (1, 2, 4)": lambda: KeypointEncoder(3, dilations=(1, 2, 4)),
-            "keypoints (1, 1)": lambda: KeypointEncoder(3, dilations=(1, 1)),
             "conv stack 16-128": lambda: ConvEncoder(3)}
 
 
@@ -65,6 +65,7 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=3000, help="Adam steps a probe")
     args = p.parse_args()
     torch.set_num_threads(1)
+    compute.flush_subnormals()  # as training does: trained weights drift into the slow subnormal range
     train, val = (frames(data.collect(CellConfig(episodes=n, seed=s), progress=False)) for n, s in ((30, 0), (70, 1)))
     for name, make in ENCODERS.items():
         for seed in args.seeds:

@@ -146,7 +146,7 @@ class CoreWatch:
     (step, threads) from the start.
     """
 
-    def __init__(self, step: int = 0, period_s: float = 2.0, down: float = 0.6, up: float = 0.3) -> None:
+    def __init__(self, step: int = 0, period_s: float = 0.5, down: float = 0.6, up: float = 0.3) -> None:
         self.period_s, self.down, self.up = period_s, down, up
         self.changes = [(step, torch.get_num_threads())]
         try:
