@@ -5,8 +5,8 @@ environment sets (``TSNVAE_LITE_TEST=1``: test mode), on the runs that ``runs/le
 (``python -m tsnvae_lite lessons prepare`` first, to time a prepared lab); and its reading time at
 150 words a minute, code included. A fixed numpy workload timed in the same run is the reference
 for comparing machines. ``--prepare`` first times ``lessons prepare`` (from an empty runs/lessons/ for a
-lab's cost from nothing); a lesson's time from nothing is then its prepared running time plus the
-training its runs recorded. With ``--guide`` the figures of this mode go into docs/results/lesson_times.json
+lab's cost from nothing). In the full setting a lesson's time from nothing is its running time on
+prepared runs plus the training its runs recorded. With ``--guide`` the figures of this mode go into docs/results/lesson_times.json
 and LECTURERS.md's table of lesson times is written from that file (both modes).
 
     TSNVAE_LITE_TEST=1 python bench/bench_lessons.py --guide   # test mode, all lessons
@@ -43,16 +43,18 @@ def reference_seconds() -> float:
     return time.perf_counter() - started
 
 
-def training_seconds() -> dict[str, float]:
-    """Each lesson's training as its runs recorded it (s), CFIL's included: what running it from nothing adds."""
+def training_seconds(wanted: list[str]) -> dict[str, float]:
+    """The training of each ``wanted`` lesson that trains, as its runs recorded it (s), CFIL's included: what
+    running it from nothing adds. The lessons have just run, so their runs are there to read."""
     from tsnvae_lite.baselines import cfil
 
     data = lessons.datasets()
     seconds = {lesson: sum(m["train_seconds"] + m["tactile_phase_seconds"]
                            for _, _, m in lessons.train_lesson(lesson, data, progress=False).values())
-               for lesson in lessons.WORLD_MODELS}
-    seconds["06_control_vs_cfil"] += sum(json.loads((folder / cfil.METRICS).read_text())["train_seconds"]
-                                         for folder in lessons.train_cfil(data, progress=False).values())
+               for lesson in lessons.WORLD_MODELS if lesson in wanted}
+    if "06_control_vs_cfil" in seconds:
+        seconds["06_control_vs_cfil"] += sum(json.loads((folder / cfil.METRICS).read_text())["train_seconds"]
+                                             for folder in lessons.train_cfil(data, progress=False).values())
     return seconds
 
 
@@ -62,14 +64,12 @@ def measure(wanted: set[str], prepare: bool) -> dict:
                "date": datetime.date.today().isoformat(), "lessons": {}}
     print(f"mode: {mode}")
     print(f"reference_matmul: {figures['reference_matmul_s']:.3f} s")
-    training = {}
     if prepare:
         empty = not paths.LESSON_RUNS.exists() or not any(paths.LESSON_RUNS.iterdir())
         started = time.perf_counter()
         lessons.prepare(progress=False)
         figures["prepare"] = {"seconds": round(time.perf_counter() - started), "from_empty": empty}
         print(f"lessons_prepare: {figures['prepare']['seconds']} s ({'from' if empty else 'not from'} an empty runs/lessons/)")
-        training = training_seconds()
     for path in sorted(paths.NOTEBOOKS.glob("*.ipynb")):
         if wanted and path.stem not in wanted:
             continue
@@ -81,10 +81,10 @@ def measure(wanted: set[str], prepare: bool) -> dict:
         seconds = time.perf_counter() - started
         print(f"{path.stem}_running: {seconds:.0f} s", flush=True)
         figures["lessons"][path.stem] = {"reading_min": round(words / WORDS_PER_MINUTE), "running_s": round(seconds)}
-        if path.stem in training:
-            figures["lessons"][path.stem]["from_nothing_s"] = round(seconds + training[path.stem])
-            print(f"{path.stem}_from_nothing: {seconds + training[path.stem]:.0f} s "
-                  f"(its own training: {training[path.stem]:.0f} s)", flush=True)
+    for lesson, trained in (training_seconds(list(figures["lessons"])) if mode == "full" else {}).items():
+        entry = figures["lessons"][lesson]
+        entry["from_nothing_s"] = entry["running_s"] + round(trained)
+        print(f"{lesson}_from_nothing: {entry['from_nothing_s']} s (its own training: {trained:.0f} s)", flush=True)
     return figures
 
 

@@ -96,8 +96,11 @@ def test_the_core_watch_drops_to_one_thread_beside_a_busy_core_and_comes_back_wh
 
 def test_automatic_threads_are_recorded_with_the_run_and_fixed_ones_are_not(tmp_path):
     auto = train.train(models.variant("ts-nvae"), train.TrainConfig(steps=2, **{**QUICK, "threads": 0}),
-                       synthetic_dataset(), tmp_path / "auto", progress=False)
+                       synthetic_dataset(), tmp_path / "auto", synthetic_dataset(), progress=False)
     assert auto["cpu_threads"][0][0] == 0 and auto["cpu_threads"][0][1] in (1, 2)
+    again = train.train(models.variant("ts-nvae"), train.TrainConfig(steps=2, **{**QUICK, "threads": 0}),
+                        synthetic_dataset(), tmp_path / "auto", synthetic_dataset(), progress=False)
+    assert again["cpu_threads"] == auto["cpu_threads"]  # picked up, not trained: the record stands
     fixed = train.train(models.variant("ts-nvae"), train.TrainConfig(steps=2, **QUICK), synthetic_dataset(),
                         tmp_path / "fixed", progress=False)
     assert "cpu_threads" not in fixed

@@ -2,8 +2,9 @@
 
 Training on a 2-core machine that JupyterLab and a browser share needs three things torch does not
 do by itself: a thread count that leaves other processes' cores alone (:func:`cpu_threads`, and
-:class:`CoreWatch` while a run trains), subnormal floats flushed on every worker thread (:func:`flush_subnormals`), and a measure of how
-busy the other processes keep the machine (:func:`busy_cores_of_others`). The measurements behind
+:class:`CoreWatch` while a run trains), subnormal floats flushed on every worker thread
+(:func:`flush_subnormals`), and a measure of how busy the other processes keep the machine
+(:func:`busy_cores_of_others`). The measurements behind
 each are in docs/experiments.md (#thread-choice, #subnormal-flushing).
 """
 

@@ -130,7 +130,10 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
             if run.step - run.saved_at >= train_config.checkpoint_every:
                 run.save(keep_phase=False)  # a phase trained on an earlier camera is stale now
     bar.close()
-    run.thread_changes = None if watch is None else watch.changes
+    if watch is not None and run.step > watch.changes[0][0]:
+        run.thread_changes = watch.changes
+    elif (run.out / METRICS).is_file():  # nothing trained in this call: what the training recorded stands
+        run.thread_changes = files.read_json(run.out / METRICS, "delete it, and train again with --val").get("cpu_threads")
     if interruption.asked:
         if run.step != run.saved_at:
             run.save(keep_phase=False)
@@ -179,7 +182,7 @@ class _Run:
     history: list[list[float]] = field(default_factory=list)  # rows of history_columns
     phase: dict | None = None  # the closing tactile phase: at_step, steps, seconds, weights
     saved_at: int = 0  # the step of the last checkpoint
-    thread_changes: list | None = None  # (step, torch threads) of this call, when the count follows the load
+    thread_changes: list | None = None  # (step, torch threads) of the last call that trained, when the count follows the load
 
     @classmethod
     def start(cls, model_config: ModelConfig, train_config: TrainConfig, dataset, out: Path) -> "_Run":
