@@ -5,7 +5,8 @@ PYTHONPATH as ``hub/Dockerfile`` sets it up. Every student notebook runs there h
 the mode this environment sets, and is saved with its outputs, as a student's would be. Per lesson it
 prints the kernel's peak memory (the peak resident sets of the kernel and its children, the meshcat
 server among them), its CPU time and the cores that makes on average, and the disk the lesson added.
-Then the memory of the student's JupyterLab server, and one short training at lesson 05's settings: the peak memory of a lesson whose run is not prepared.
+Then the memory of the student's JupyterLab server, and one short training at lesson 05's settings:
+the peak memory of a lesson whose run is not prepared.
 ``--guide`` writes docs/results/class_resources.json and LECTURERS.md's table of per-student resources.
 
     python -m tsnvae_lite lessons prepare && python bench/bench_class.py --guide
