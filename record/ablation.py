@@ -10,7 +10,7 @@ lines. Data seed 0 is Table I's data. Runs and their trials are kept in ``--out`
     python record/ablation.py --set train.average_decay=0 --set cell.mask_robot=False
     python record/ablation.py --set model.additional_kl=False --train-episodes 5 --steps 1200 --tactile-phase-steps 1750
 
-Each training takes 6 to 8 minutes on the 2-core CPU (2437 steps); the trials about 2 minutes.
+Its runs take minutes each (docs/experiments.md says how long a record took).
 """
 
 from __future__ import annotations
@@ -88,9 +88,9 @@ def measure(name: str, out: Path, changes: dict, seed: int, args: argparse.Names
     return {"run": run.name, "metrics": result, "trials": report}
 
 
-def parser() -> argparse.ArgumentParser:
+def parser(description: str = __doc__.splitlines()[0]) -> argparse.ArgumentParser:
     """The options of every run: data seeds, budget, trials, threads, where runs are kept."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(description=description)
     p.add_argument("--data-seeds", type=int, nargs="+", default=[0, 1], help="data seeds k (0 is Table I's data)")
     p.add_argument("--train-episodes", type=int, default=DEFAULT_BUDGET[0], help="training episodes (paper: 30)")
     p.add_argument("--steps", type=int, default=DEFAULT_BUDGET[1], help="optimiser steps of every run (Table I's budget)")

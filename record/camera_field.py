@@ -8,7 +8,7 @@ For each field the robot mask is found again (as ``Cell.robot_mask`` does), and 
 
     python record/camera_field.py [FIELDS_DEG...]
 
-Prints ``name: value unit`` lines; a few seconds.
+Prints ``name: value unit`` lines.
 """
 
 from __future__ import annotations

@@ -8,8 +8,7 @@ one frame, on Table I's training episodes (30, data seed 0), judged on its valid
 
     python record/camera_probe.py --seeds 0 1 --steps 3000
 
-Prints ``name: value unit`` lines: validation RMS per axis (mm) and the time of a step; about 6 minutes
-a probe on one core.
+Prints ``name: value unit`` lines: validation RMS per axis (mm) and the time of a step.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@
 
     python record/decoder.py [--threads 1]
 
-Prints ``name: value unit`` lines; a minute.
+Prints ``name: value unit`` lines.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ from ``--out`` when there) and with the origin held, each run's validation figur
 
     python record/latent_origin.py --data-seeds 0 1 --threads 1
 
-Prints ``name: value unit`` lines; each training takes 6 to 8 minutes on the 2-core CPU.
+Prints ``name: value unit`` lines.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ def hold_origin() -> None:
 
 
 def main() -> None:
-    args = ablation.parser().parse_args()
+    args = ablation.parser(__doc__.splitlines()[0]).parse_args()
     kit = {name: {} for name in ablation.CONFIGS}
     for seed in args.data_seeds:
         ablation.measure("kit", Path(args.out), kit, seed, args)

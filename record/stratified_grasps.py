@@ -12,7 +12,7 @@ Two measurements:
 
     python record/stratified_grasps.py --seeds 0 1 2 3 4
 
-Prints ``name: value unit`` lines; about a minute.
+Prints ``name: value unit`` lines.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ frame, on the data of Table I (30 training grasps, data seed 0; 70 validation gr
 
     python record/tactile_cnn.py [--seeds 0 1]
 
-Prints ``name: value unit`` lines (RMS error per axis, x_m / y_m, mm); a few minutes on one core.
+Prints ``name: value unit`` lines (RMS error per axis, x_m / y_m, mm).
 """
 
 from __future__ import annotations

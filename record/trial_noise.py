@@ -8,7 +8,7 @@ going on from whatever the cell drew before) they may not.
 
     python record/trial_noise.py [RESULTS] [K]      # defaults: the kit's results/, K = 10
 
-Prints ``name: value unit`` lines; about a minute on one core.
+Prints ``name: value unit`` lines.
 """
 
 from __future__ import annotations

@@ -36,7 +36,7 @@ except ImportError:
 
 pytestmark = pytest.mark.xdist_group("lab-browser")  # one JupyterLab for the module
 LESSONS = ("01_the_cell.ipynb", "02_gelsight_sensor_model.ipynb")
-RUN_TIMEOUT_S = 600  # a lesson's run-all in test mode; about 10 s on the 2-core CPU
+RUN_TIMEOUT_S = 600  # a lesson's run-all in test mode, with room for a slow machine
 VIEWPORT = {"width": 1280, "height": 900}
 if browser.find_chromium() is None:
     MISSING = f"no Chromium on this machine ({browser.INSTALL})"

@@ -52,8 +52,9 @@ def has_proxy(server: dict, timeout: float = 5.0) -> bool:
     redirects the unknown path to one without it)."""
     parts = urlsplit(server["url"])
     if parts.scheme == "https":  # the kernel's own machine: its certificate may be self-signed
-        connection = http.client.HTTPSConnection(parts.hostname, parts.port, timeout=timeout,
-                                                 context=ssl._create_unverified_context())
+        context = ssl.create_default_context()
+        context.check_hostname, context.verify_mode = False, ssl.CERT_NONE
+        connection = http.client.HTTPSConnection(parts.hostname, parts.port, timeout=timeout, context=context)
     else:
         connection = http.client.HTTPConnection(parts.hostname, parts.port, timeout=timeout)
     try:
