@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import http.client
 import http.server
+import json
 import os
 import re
 import secrets
@@ -119,26 +120,57 @@ def _shoot(target, folder: Path, name: str, shots: list[Path]) -> np.ndarray:
     return np.asarray(Image.open(path).convert("RGB")).astype(int)
 
 
-def _run_all(lab, chromium, lesson: str, shots: list[Path]):
-    """Open ``lesson`` by the token URL, run all cells from the Run menu, and wait until every cell has run."""
-    page = chromium.new_page(viewport=VIEWPORT)
-    page.goto(f"http://127.0.0.1:{lab.port}/lab/tree/{lesson}?token={lab.token}")
-    page.wait_for_selector("#jp-main-statusbar >> text=Idle", timeout=120_000)  # the kernel started
+def _kernel_state(lab, lesson: str) -> str | None:
+    """The execution state of ``lesson``'s kernel from the server's sessions API, or None before it has one."""
+    status, body = _get(lab.port, "/api/sessions", lab.token)
+    sessions = [s for s in json.loads(body) if s.get("path", "").endswith(lesson)] if status == 200 else []
+    return sessions[0]["kernel"]["execution_state"] if sessions else None
+
+
+def _run_all(lab, page, lesson: str, shots: list[Path]):
+    """Open ``lesson`` by the token URL, run all cells from the Run menu, and wait until every cell has run.
+
+    Each lesson opens in a workspace of its own, reset, so the page does not restore (and re-save) the
+    other lesson. The wait ends early, with what the page shows, when a dialog blocks the page or the
+    kernel stays idle with cells still unrun (an error stops Run All).
+    """
+    page.goto(f"http://127.0.0.1:{lab.port}/lab/workspaces/{Path(lesson).stem}/tree/{lesson}?reset&token={lab.token}")
+    deadline = time.monotonic() + 120
+    while _kernel_state(lab, lesson) != "idle":  # the notebook's own kernel started
+        assert time.monotonic() < deadline, f"{lesson}'s kernel did not start: {lab.log.read_text()[-3000:]}"
+        time.sleep(0.5)
+    page.wait_for_selector("#jp-main-statusbar >> text=Idle", timeout=60_000)
     page.click("li.lm-MenuBar-item >> text=Run")
     page.click("li.lm-Menu-item >> text=Run All Cells")
     panel = page.locator(".jp-NotebookPanel:not(.lm-mod-hidden)")
     prompts = panel.locator(".jp-CodeCell .jp-InputArea-prompt")
-    deadline = time.monotonic() + RUN_TIMEOUT_S
+    deadline, idle_since, blocked = time.monotonic() + RUN_TIMEOUT_S, None, ""
     while time.monotonic() < deadline:
         texts = prompts.all_text_contents()
         if texts and all(re.fullmatch(r"\[\d+\]:", t) for t in texts):
             break
+        if page.locator(".jp-Dialog").count():
+            blocked = page.locator(".jp-Dialog").first.text_content()
+            break
+        stalled = "[*]:" not in texts and _kernel_state(lab, lesson) == "idle"
+        idle_since = (idle_since or time.monotonic()) if stalled else None
+        if idle_since and time.monotonic() - idle_since > 10:
+            break
         time.sleep(0.5)
     _shoot(page, lab.folder, f"{lesson}-after-run-all", shots)
     errors = [t for t in panel.locator(".jp-OutputArea-output").all_text_contents() if "Traceback" in t]
-    assert texts and all(re.fullmatch(r"\[\d+\]:", t) for t in texts), f"not every cell ran: {texts}"
     assert not errors, f"{lesson} printed an error:\n{errors[0][-3000:]}"
-    return page, panel
+    assert not blocked, f"a dialog blocked {lesson}: {blocked}"
+    assert texts and all(re.fullmatch(r"\[\d+\]:", t) for t in texts), f"not every cell ran: {texts}"
+    return panel
+
+
+@pytest.fixture
+def page(chromium):
+    """A new browser page, closed after the test so that one lesson's page does not act on the next."""
+    opened = chromium.new_page(viewport=VIEWPORT)
+    yield opened
+    opened.close()
 
 
 @pytest.fixture
@@ -151,8 +183,8 @@ def shots(request):
         print("screenshots:", *map(str, taken), sep="\n  ")
 
 
-def test_lesson_01_runs_and_its_live_view_draws_through_the_jupyter_url(lab, chromium, shots):
-    page, panel = _run_all(lab, chromium, LESSONS[0], shots)
+def test_lesson_01_runs_and_its_live_view_draws_through_the_jupyter_url(lab, chromium, page, shots):
+    panel = _run_all(lab, page, LESSONS[0], shots)
     sources = [f.get_attribute("src") for f in panel.locator("iframe[src]").all()]
     live = [s for s in sources if s.startswith("/proxy/")]
     assert live, f"the live view is not loaded through the Jupyter server's proxy: iframe sources {sources}"
@@ -169,6 +201,7 @@ def test_lesson_01_runs_and_its_live_view_draws_through_the_jupyter_url(lab, chr
     empty_page.wait_for_selector("canvas")
     time.sleep(2)
     empty = _shoot(empty_page, lab.folder, "empty-scene", shots)
+    empty_page.close()
     changed = 0.0
     for attempt in range(30):  # the scene arrives over the websocket, through the proxy
         drawn = _shoot(frame, lab.folder, f"live-view-{attempt}", shots)
@@ -181,8 +214,8 @@ def test_lesson_01_runs_and_its_live_view_draws_through_the_jupyter_url(lab, chr
     assert changed > 0.2, f"the live view looks like an empty meshcat scene ({changed:.1%} of its pixels differ)"
 
 
-def test_lesson_02_runs_and_its_sliders_move_the_plot(lab, chromium, shots):
-    page, panel = _run_all(lab, chromium, LESSONS[1], shots)
+def test_lesson_02_runs_and_its_sliders_move_the_plot(lab, page, shots):
+    panel = _run_all(lab, page, LESSONS[1], shots)
     widget = panel.locator(".widget-interact").first
     try:
         widget.wait_for(timeout=30_000)
