@@ -44,5 +44,5 @@ bench: $(STAMP) ## print the speed figures (name: value unit)
 reproduce: $(STAMP) ## the paper's Table I headless: collect, train nine methods, evaluate (results/, under 60 min)
 	MPLBACKEND=Agg $(PY) -m tsnvae_lite reproduce --out results
 
-study: $(STAMP) ## beyond the paper, after reproduce: error against training episodes, and over 3 seeds (results/study/)
+study: $(STAMP) ## beyond the paper, after reproduce: error against training episodes, over 3 seeds and 3 data seeds (results/study/)
 	MPLBACKEND=Agg $(PY) -m tsnvae_lite study --out results

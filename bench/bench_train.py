@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 from tsnvae_lite import models
+from tsnvae_lite.experiments.reproduce import ReproduceConfig
 from tsnvae_lite.models.networks import ConvDecoder, ConvEncoder, KeypointEncoder
 
 
@@ -25,8 +26,11 @@ def per_call_ms(fn, repeats: int = 5) -> float:
     return (time.perf_counter() - start) / repeats * 1e3
 
 
-def optimiser_step(variant: str):
-    """One optimiser step of ``variant`` on a fixed random mini-batch (8 sequences of 21 frames, raw gel depth)."""
+def optimiser_step(variant: str, encode_twice: bool = False):
+    """One optimiser step of ``variant`` on a fixed random mini-batch (8 sequences of 21 frames, raw gel depth).
+
+    ``encode_twice``: the reference step, which also encodes frames 1..H a second time for the transition
+    KL (forward and backward), as the kit's loss once did; the bench prints the kit's step beside it."""
     rng = np.random.default_rng(0)
     camera = rng.integers(0, 256, size=(8, 21, 64, 64, 3), dtype=np.uint8)
     action = rng.uniform(-0.01, 0.01, size=(8, 20, 2))
@@ -39,6 +43,8 @@ def optimiser_step(variant: str):
 
     def step() -> None:
         loss, _ = model.loss(batch, torch.Generator().manual_seed(0))
+        if encode_twice:
+            loss = loss + 0.0 * sum(part.sum() for part in model.camera_posterior_of(batch.camera[:, 1:]))
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
@@ -64,6 +70,11 @@ def main() -> None:
         ms = per_call_ms(optimiser_step(name))
         print(f"train_step_{name.replace('-', '_')}: {ms:.0f} ms")
         print(f"train_steps_in_10_min_{name.replace('-', '_')}: {600e3 / ms:.0f} steps")
+    kit, twice = (per_call_ms(optimiser_step("ts-nvae", encode_twice)) for encode_twice in (False, True))
+    steps = ReproduceConfig().world_model_steps
+    print(f"train_step_ts_nvae_encoding_twice: {twice:.0f} ms (the reference: frames 1..H encoded again)")
+    print(f"train_step_ts_nvae_over_reference: {kit / twice:.2f} ratio")
+    print(f"train_time_table_one_budget_ts_nvae: {steps * kit / 60e3:.1f} min ({steps} steps; reference {steps * twice / 60e3:.1f} min)")
 
 
 if __name__ == "__main__":

@@ -21,9 +21,10 @@ def planted(model, batch, generator=None):
     from tsnvae_lite.models.distributions import rsample
     from tsnvae_lite.models.transition import transition_mean
 
-    x = rsample(*model.camera_posterior_of(batch.camera), generator)
+    posterior = model.camera_posterior_of(batch.camera)
+    x = rsample(*posterior, generator)
     prior_mean = transition_mean(x[:, :-1], batch.action, model.config.dt)
-    return model.transition_terms(batch.camera[:, 1:], prior_mean, 0.1 / model.unit, generator)
+    return model.transition_terms(batch.camera, posterior, prior_mean, 0.1 / model.unit, generator)
 
 
 def main() -> None:

@@ -137,6 +137,30 @@ def test_the_latent_origin_moves_the_latent_and_nothing_else():
     assert float(after["add_kl"]) != pytest.approx(float(before["add_kl"]), rel=1e-3)
 
 
+@pytest.mark.parametrize("name", ["ts-nvae", "nvae"])
+def test_the_transition_kl_is_of_the_next_frames_and_each_frame_is_encoded_once(name):
+    """KL(q(x_{t+1}|I_{t+1}) ‖ prior) takes frames 1..H of the posterior the loss already has: the same value
+    as encoding those frames on their own, and the encoder sees the batch's B x (H+1) images once."""
+    dataset = synthetic_dataset(episodes=2, steps=4)
+    torch.manual_seed(0)
+    model = models.build(name)
+    model.fit_normaliser(dataset.tactile)
+    batch = model.batch(dataset.camera, dataset.action, dataset.tactile)
+    seen = []
+    hook = model.camera_encoder.register_forward_hook(lambda module, inputs, output: seen.append(len(inputs[0])))
+    with torch.no_grad():
+        posterior = model.camera_posterior_of(batch.camera)
+        prior_mean = transition_mean(posterior[0][:, :-1], batch.action, model.config.dt)
+        terms = model.transition_terms(batch.camera, posterior, prior_mean, 0.5, torch.Generator().manual_seed(0))
+        mean_next, std_next = model.camera_posterior_of(batch.camera[:, 1:])
+        seen.clear()
+        model.loss(batch, torch.Generator().manual_seed(0))
+    hook.remove()
+    expected = gaussian_kl(mean_next, std_next, prior_mean, torch.full_like(prior_mean, 0.5)).sum((1, 2)).mean()
+    torch.testing.assert_close(terms["kl"], expected)
+    assert seen == [batch.camera.shape[0] * batch.camera.shape[1]], seen
+
+
 def _fixed_loss(model, batch) -> float:
     with torch.no_grad():
         return float(model.loss(batch, torch.Generator().manual_seed(123))[0])

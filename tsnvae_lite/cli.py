@@ -438,9 +438,10 @@ def parser() -> argparse.ArgumentParser:
                       "trials and writes OUT/table1.md, OUT/table1.json and the figures.",
                       "folder for the data, runs, trials, table and figures",
                       "a short run of the whole pipeline (minutes), for CI"),
-        "study": ("beyond the paper: error against training episodes, over seeds, and against the grasp",
-                  "On a finished `reproduce` folder: trains ts-nvae on 5, 10 and 20 episodes and the 40-trial methods "
-                  "with seeds 1 and 2, runs their trials and writes OUT/study/study.md and its JSON and figure.",
+        "study": ("beyond the paper: error against training episodes, over seeds and data seeds, and against the grasp",
+                  "On a finished `reproduce` folder: trains ts-nvae on 5, 10 and 20 episodes, the 40-trial methods "
+                  "with seeds 1 and 2, and ts-nvae on the new episodes of data seeds 1 and 2, runs their trials and "
+                  "writes OUT/study/study.md and its JSON and figure.",
                   "the reproduce folder (its data and Table I runs are reused)",
                   "tiny sizes, for CI, on a `reproduce --fast` folder"),
     }

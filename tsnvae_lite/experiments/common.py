@@ -1,7 +1,9 @@
-"""What `reproduce` and `study` share: printing progress, training a method, and cached insertion trials."""
+"""What `reproduce` and `study` share: printing progress, training a method, cached insertion trials, and the
+time a resumed pipeline took."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from tsnvae_lite import files, methods
@@ -57,3 +59,13 @@ def cached_trials(method: str, run: Path, path: Path, trials: int, seed: int, go
     report["method"] = method
     insertion_trials.write(report, path)
     return report
+
+
+def total_time(record: Path, config: dict, this_run: float) -> tuple[int, float]:
+    """(runs, seconds) of a pipeline whose last run took ``this_run`` s: summed over the runs that ``record``
+    (its JSON of an earlier run) lists for the same ``config``, since a resumed pipeline's time is all of them."""
+    if record.is_file():
+        before = files.read_json(record, "delete it; the run's stages are kept beside it")
+        if before.get("config") == json.loads(json.dumps(config)):
+            return before.get("runs", 1) + 1, before["seconds"] + this_run
+    return 1, this_run

@@ -16,7 +16,6 @@ command's output (``python -m tsnvae_lite reference results`` copies it there).
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -24,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from tsnvae_lite import files, methods, settings
-from tsnvae_lite.experiments.common import cached_trials, say, train_method
+from tsnvae_lite.experiments.common import cached_trials, say, total_time, train_method
 from tsnvae_lite.methods import MAIN_METHODS, NAMES, WORLD_MODELS
 
 
@@ -68,22 +67,21 @@ def saved_config(out: Path) -> ReproduceConfig:
                               f"{path}: config")
 
 
-def datasets(out: Path, config: ReproduceConfig, progress: bool):
-    """OUT/data/train.npz and val.npz, collected unless a file of the same protocol is there."""
+def datasets(folder: Path, train_episodes: int, val_episodes: int, seed: int, progress: bool):
+    """FOLDER/train.npz (seed ``seed``) and val.npz (seed + 1), collected unless a file of the same protocol is there."""
     from tsnvae_lite import data
     from tsnvae_lite.sim import CellConfig
 
     loaded = []
-    for name, episodes, seed in (("train", config.train_episodes, config.seed),
-                                 ("val", config.val_episodes, config.seed + 1)):
-        path = out / "data" / f"{name}.npz"
-        cell_config = CellConfig(episodes=episodes, seed=seed)
+    for name, episodes, data_seed in (("train", train_episodes, seed), ("val", val_episodes, seed + 1)):
+        path = folder / f"{name}.npz"
+        cell_config = CellConfig(episodes=episodes, seed=data_seed)
         existing = data.load(path) if path.exists() else None
         if existing is not None and data.same_protocol(existing, cell_config):
             say(f"[data] {path}: already collected", progress)
             loaded.append(existing)
             continue
-        say(f"[data] collecting {episodes} episodes (seed {seed}) into {path}", progress)
+        say(f"[data] collecting {episodes} episodes (seed {data_seed}) into {path}", progress)
         dataset = data.collect(cell_config, progress=progress)
         data.save(dataset, path)
         loaded.append(dataset)
@@ -190,18 +188,14 @@ def run(out: Path, config: ReproduceConfig = ReproduceConfig(), threads: int = 0
 
     started = time.perf_counter()
     out = Path(out)
-    train_data, val_data = datasets(out, config, progress)
+    train_data, val_data = datasets(out / "data", config.train_episodes, config.val_episodes, config.seed, progress)
     training = train_all(out, config, train_data, val_data, threads, progress)
     cell = Cell()
     reports = {method: trials_of(method, out, config, cell, progress) for method in NAMES}
     sweep = alpha_sweep(out, config, cell, progress)
     figures(out, reports, val_data, sweep)
     this_run = time.perf_counter() - started
-    runs, seconds = 1, this_run
-    if (out / "reproduce.json").is_file():  # a resumed pipeline: its time is the sum of its runs
-        before = files.read_json(out / "reproduce.json", "delete it; the run's stages are kept beside it")
-        if before.get("config") == json.loads(json.dumps(asdict(config))):
-            runs, seconds = before.get("runs", 1) + 1, before["seconds"] + this_run
+    runs, seconds = total_time(out / "reproduce.json", asdict(config), this_run)
     summaries = {method: reports[method]["summary"] for method in NAMES}
     files.write_json(out / "table1.json", summaries)
     table = table_markdown(summaries, seconds, runs)

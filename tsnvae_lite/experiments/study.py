@@ -1,28 +1,30 @@
-"""`python -m tsnvae_lite study`: three questions beyond the paper, asked of a `reproduce` folder.
+"""`python -m tsnvae_lite study`: four questions beyond the paper, asked of a `reproduce` folder.
 
 - **Sample efficiency.** How does ts-nvae's insertion error grow as the training data shrinks from
   the paper's 30 episodes to 20, 10 and 5 (the first N episodes of the same file)?
 - **Seeds.** How much do the 40-trial rows (ts-nvae and the three CFILs) move over training seeds 0, 1, 2?
+- **Data seeds.** Does ts-nvae's row hold on new data? Data seed k: training and validation episodes of
+  seeds s + 2k and s + 2k + 1, trials of seed s + k (s: Table I's seed; k = 0 is Table I's data).
 - **Error sources.** How much of each 40-trial row's error follows the grasp offset, per axis
   (:func:`tsnvae_lite.insertion_trials.error_against_grasp` on Table I's trials)?
 
-Everything lands in OUT/study/ (runs/, trials/, sample_efficiency.json and .png, seeds.json,
-error_sources.json, study.md) and a second run resumes. Seed 0 on all episodes *is* Table I's run and
-is reused; every other world model trains exactly the steps Table I's ts-nvae took, so a busy machine
-cannot change a result, and every model faces Table I's grasps and starts.
-"""
+Everything lands in OUT/study/ (its data, runs, trials, JSON, figure, study.md) and a second run resumes.
+Seed 0 on all episodes *is* Table I's run and is reused; every other world model trains exactly the steps
+Table I's ts-nvae took, so a busy machine cannot change a result."""
 
 from __future__ import annotations
 
+import datetime
 import json
-from dataclasses import dataclass
+import time
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from tsnvae_lite import files, insertion_trials
-from tsnvae_lite.experiments.common import cached_trials, say, train_method
-from tsnvae_lite.experiments.reproduce import ReproduceConfig, saved_config
+from tsnvae_lite.experiments.common import cached_trials, say, total_time, train_method
+from tsnvae_lite.experiments.reproduce import ReproduceConfig, datasets as collected, machine, saved_config
 from tsnvae_lite.methods import CFIL_METHODS, MAIN_METHODS
 
 
@@ -32,6 +34,7 @@ class StudyConfig:
 
     episode_counts: tuple[int, ...] = (5, 10, 20, 30)  # N, training episodes (paper: 30)
     seeds: tuple[int, ...] = (0, 1, 2)  # training seeds of the 40-trial rows
+    data_seeds: tuple[int, ...] = (0, 1, 2)  # k: ts-nvae on new episodes and trials (0: Table I's data)
     trials: int = 40  # insertion trials a model (paper: 40 for its main rows)
 
     def __post_init__(self) -> None:
@@ -39,11 +42,13 @@ class StudyConfig:
             raise ValueError(f"episode_counts={self.episode_counts!r}: give one or more counts of at least 1.")
         if not self.seeds or self.trials < 1:
             raise ValueError(f"seeds={self.seeds!r}, trials={self.trials!r}: give one or more seeds and trials >= 1.")
+        if not self.data_seeds or min(self.data_seeds) < 0:
+            raise ValueError(f"data_seeds={self.data_seeds!r}: give one or more data seeds of at least 0.")
 
     @classmethod
     def fast(cls) -> "StudyConfig":
         """For CI, on a `reproduce --fast` folder (4 training episodes): every stage, tiny sizes."""
-        return cls(episode_counts=(2, 4), seeds=(0, 1), trials=2)
+        return cls(episode_counts=(2, 4), seeds=(0, 1), data_seeds=(0, 1), trials=2)
 
 
 def table_steps(out: Path) -> int:
@@ -55,19 +60,26 @@ def table_steps(out: Path) -> int:
     return int(files.read_json(path, f"run `python -m tsnvae_lite reproduce --out {out}` again")["steps"])
 
 
-def run_folder(out: Path, method: str, episodes: int, seed: int, config: ReproduceConfig) -> Path:
-    """Table I's own run for its settings (all episodes, its seed), else the study's folder."""
+def run_folder(out: Path, method: str, episodes: int, seed: int, config: ReproduceConfig, data_seed: int = 0) -> Path:
+    """Table I's own run for its settings (all episodes, its seed, its data), else the study's folder."""
+    if data_seed:
+        return out / "study" / "runs" / f"{method}-data-seed-{data_seed}"
     if episodes == config.train_episodes and seed == config.seed:
         return out / "runs" / method
     tag = f"seed-{seed}" if episodes == config.train_episodes else f"episodes-{episodes}-seed-{seed}"
     return out / "study" / "runs" / f"{method}-{tag}"
 
 
+def data_folder(out: Path, data_seed: int) -> Path:
+    """Where data seed k's training and validation files are: Table I's for k = 0."""
+    return out / "data" if data_seed == 0 else out / "study" / "data" / f"data-seed-{data_seed}"
+
+
 def measure(out: Path, method: str, episodes: int, seed: int, steps: int, datasets, config: ReproduceConfig,
-            study: StudyConfig, cell, threads: int, progress: bool) -> dict:
-    """One (method, N, seed) cell of the study: its training metrics and its trials' summary."""
+            study: StudyConfig, cell, threads: int, progress: bool, data_seed: int = 0) -> dict:
+    """One (method, N, seed, data seed) cell of the study: its training metrics and its trials' summary."""
     train_data, val_data = datasets
-    folder = run_folder(out, method, episodes, seed, config)
+    folder = run_folder(out, method, episodes, seed, config, data_seed)
     if folder == out / "runs" / method:  # Table I's run, trained by reproduce
         metrics = files.read_json(folder / "metrics.json", f"run `python -m tsnvae_lite reproduce --out {out}` again")
     else:
@@ -84,12 +96,28 @@ def measure(out: Path, method: str, episodes: int, seed: int, steps: int, datase
         trials_path = out / "trials" / f"{method}.json"  # Table I's own trials: the same model, grasps and starts
     else:
         trials_path = out / "study" / "trials" / f"{folder.name}.json"
-    report = cached_trials(method, folder, trials_path, study.trials, config.seed, out / "data" / "train.npz", cell,
-                           progress)
+    report = cached_trials(method, folder, trials_path, study.trials, config.seed + data_seed,
+                           data_folder(out, data_seed) / "train.npz", cell, progress)
     keep = ("steps", "r", "slope", "xg_error_mm", "goal_reading_rmse_mm", "xg_vs_reading_rmse_mm", "coarse_rmse_mm",
             "goal_rmse_mm")
-    return {"method": method, "episodes": episodes, "seed": seed, "run": str(folder),
+    return {"method": method, "episodes": episodes, "seed": seed, "data_seed": data_seed, "run": str(folder),
             **{k: metrics[k] for k in keep if k in metrics}, **report["summary"]}
+
+
+def over_data_seeds(out: Path, steps: int, config: ReproduceConfig, study: StudyConfig, cell, threads: int,
+                    progress: bool) -> dict:
+    """ts-nvae on each data seed (new episodes, new trials; Table I's training seed): each row, and the
+    mean and std over the data seeds of r, slope and x_g per axis and of the trials' figures."""
+    rows = []
+    for k in study.data_seeds:
+        data = collected(data_folder(out, k), config.train_episodes, config.val_episodes, config.seed + 2 * k, progress)
+        rows.append(measure(out, "ts-nvae", config.train_episodes, config.seed, steps, data, config, study, cell,
+                            threads, progress, data_seed=k))
+    spread = {}
+    for name in ("r", "slope", "xg_error_mm", "successes", "error_mm_mean"):
+        values = np.array([row[name] for row in rows], float)
+        spread[name] = {"mean": values.mean(0).tolist(), "std": values.std(0).tolist()}
+    return {"data_seeds": list(study.data_seeds), "trials": study.trials, "spread": spread, "runs": rows}
 
 
 def over_seeds(rows: list[dict]) -> dict:
@@ -108,8 +136,8 @@ def markdown_section(title: str, note: str, columns: list[str], rows: list[list[
     return lines + ["| " + " | ".join(row) + " |" for row in rows] + [""]
 
 
-def tables(efficiency: list[dict], seeds: dict[str, dict], sources: dict[str, dict]) -> str:
-    """study.md: the sample-efficiency table, the seeds table and where the errors come from."""
+def tables(efficiency: list[dict], seeds: dict[str, dict], data_seeds: dict, sources: dict[str, dict]) -> str:
+    """study.md's tables: sample efficiency, the training seeds, the data seeds and where the errors come from."""
     pair = lambda values: " / ".join(f"{v:.2f}" for v in values)
     spread = lambda mean, std, digits=2: f"{mean:.{digits}f} ± {std:.{digits}f}"
     lines = markdown_section(
@@ -128,6 +156,20 @@ def tables(efficiency: list[dict], seeds: dict[str, dict], sources: dict[str, di
         [[f"`{method}`", ", ".join(map(str, s["seeds"])), ", ".join(f"{r['successes']}/{r['trials']}" for r in s["runs"]),
           spread(s["successes_mean"], s["successes_std"], 1), ", ".join(f"{r['error_mm_mean']:.2f}" for r in s["runs"]),
           spread(s["error_mm_mean"], s["error_mm_std"])] for method, s in seeds.items()])
+    spread_of = data_seeds["spread"]
+    overall = lambda name, digits: spread(spread_of[name]["mean"], spread_of[name]["std"], digits)
+    per_axis = lambda name, digits: " / ".join(f"{m:.{digits}f} ± {d:.{digits}f}" for m, d in
+                                               zip(spread_of[name]["mean"], spread_of[name]["std"]))
+    lines += markdown_section(
+        "ts-nvae over data seeds (new training and validation episodes, new trials)",
+        "Data seed k: training episodes seed s + 2k, validation s + 2k + 1, trials s + k (s: Table I's seed; k = 0 is "
+        "Table I's data); Table I's training seed and steps. The last row: mean ± std over the data seeds.",
+        ["data seed", "r (X / Y)", "slope (X / Y)", "x_g error [mm]", "inserted", "error [mm]"],
+        [[str(row["data_seed"]), " / ".join(f"{v:.4f}" for v in row["r"]), " / ".join(f"{v:.3f}" for v in row["slope"]),
+          f"{row['xg_error_mm']:.3f}", f"{row['successes']}/{row['trials']}",
+          spread(row["error_mm_mean"], row["error_mm_std"])] for row in data_seeds["runs"]]
+        + [["all", per_axis("r", 4), per_axis("slope", 3), overall("xg_error_mm", 3), overall("successes", 1),
+            overall("error_mm_mean", 2)]])
     lines += markdown_section(
         "Where the errors come from: error = a·(grasp X) + b·(grasp Y) + c (seed 0's trials, mm/mm)",
         "On an axis's own grasp term (a for X, b for Y), 0 is a fully compensated grasp and 1 a grasp the method "
@@ -167,6 +209,7 @@ def run(out: Path, config: StudyConfig = StudyConfig(), threads: int = 0, progre
     from tsnvae_lite import data
     from tsnvae_lite.sim import Cell
 
+    started = time.perf_counter()
     out = Path(out)
     table = saved_config(out)  # how Table I's runs were made
     steps = table_steps(out)
@@ -179,6 +222,7 @@ def run(out: Path, config: StudyConfig = StudyConfig(), threads: int = 0, progre
     efficiency = [measure(out, "ts-nvae", n, table.seed, steps, **shared) for n in sorted(config.episode_counts)]
     seeds = {method: over_seeds([measure(out, method, table.train_episodes, seed, steps, **shared)
                                  for seed in config.seeds]) for method in MAIN_METHODS}
+    by_data_seed = over_data_seeds(out, steps, table, config, shared["cell"], threads, progress)
     sources = {}
     if table.trials_main >= 4:  # the fit needs 4 trials
         sources = {method: insertion_trials.error_against_grasp(json.loads((out / "trials" / f"{method}.json").read_text())["trials"])
@@ -186,8 +230,17 @@ def run(out: Path, config: StudyConfig = StudyConfig(), threads: int = 0, progre
     folder = out / "study"
     files.write_json(folder / "sample_efficiency.json", efficiency)
     files.write_json(folder / "seeds.json", seeds)
+    files.write_json(folder / "data_seeds.json", by_data_seed)
     files.write_json(folder / "error_sources.json", sources)
     efficiency_figure(efficiency, folder / "sample_efficiency.png")
-    text = tables(efficiency, seeds, sources)
+    runs, seconds = total_time(folder / "study.json", asdict(config), time.perf_counter() - started)
+    files.write_json(folder / "study.json", {"config": asdict(config), "seconds": round(seconds, 1), "runs": runs,
+                                             "threads": threads})
+    resumed = f" over {runs} runs" if runs > 1 else ""
+    text = (f"# The study, beyond the paper\n\nMade by `python -m tsnvae_lite study --out {out.name}"
+            f"{f' --threads {threads}' if threads else ''}` on the finished `{out.name}/` folder of Table I, on "
+            f"{machine()}, {datetime.date.today().isoformat()}, in {seconds / 60:.1f} min{resumed}. Every new world "
+            f"model trains the {steps} steps that Table I's ts-nvae took, with the same tactile phase.\n\n"
+            + tables(efficiency, seeds, by_data_seed, sources))
     files.write_text(folder / "study.md", text)
     return text

@@ -137,16 +137,19 @@ class WorldModel(nn.Module):
         nll = -gaussian_log_likelihood(images, mean, self.config.sigma_image)
         return nll.reshape(*lead, -1).sum(-1)
 
-    def transition_terms(self, images_next: torch.Tensor, prior_mean: torch.Tensor, prior_std: float,
+    def transition_terms(self, images: torch.Tensor, posterior: tuple[torch.Tensor, torch.Tensor],
+                         prior_mean: torch.Tensor, prior_std: float,
                          generator: torch.Generator | None) -> dict[str, torch.Tensor]:
         """The two terms of eq:nvae_elbo / eq:Lx for every transition, given the prior's mean (B, H, D).
 
-        The reconstruction decodes a draw from the *transition prior*, not from the posterior:
+        ``images`` (B, H+1, 3, S, S) and ``posterior``, q(x_t|I_t) of every frame, as the loss computed it
+        (encoding frames 1..H a second time would double the step's cost). The reconstruction decodes a
+        draw from the *transition prior*, not from the posterior:
         E_{p(x_{t+1}|x_t, u_t)}[−log p(I_{t+1}|x_{t+1})]; the KL is KL(q(x_{t+1}|I_{t+1}) ‖ p(x_{t+1}|x_t, u_t)).
         Both are summed over time and averaged over the sequences of the batch.
         """
         std = torch.full_like(prior_mean, prior_std)
-        mean_next, std_next = self.camera_posterior_of(images_next)
+        images_next, mean_next, std_next = images[:, 1:], posterior[0][:, 1:], posterior[1][:, 1:]
         x_prior = rsample(prior_mean, std, generator)
         batch, steps = prior_mean.shape[:2]
         k = self.config.decoded_frames

@@ -69,7 +69,7 @@ class NewtonianVAE(WorldModel):
         a, b, c = self.matrices(x_t, v_t, u)
         prior_mean, _ = newtonian_transition_mean(x_t, v_t, u, dt, a, b, c)  # eq:nvae_trans, eq:nvae_vt
         sigma = self.config.sigma_x / self.unit
-        terms = self.transition_terms(batch.camera[:, 1:], prior_mean, sigma, generator)  # eq:nvae_elbo
+        terms = self.transition_terms(batch.camera, posterior, prior_mean, sigma, generator)  # eq:nvae_elbo
         if self.config.standard_normal_kl:
             terms["n01_kl"] = standard_normal_kl(posterior, 1.0 / self.unit)  # KL(q(x|I) ‖ N(0, 1)), 1 m
         terms.update(self.tactile_terms(batch, posterior, generator))  # nvae-tactile: eq:Lz

@@ -48,4 +48,4 @@ def lx(model: WorldModel, batch: Batch, generator: torch.Generator | None = None
     posterior = model.camera_posterior_of(batch.camera) if posterior is None else posterior
     x = rsample(*posterior, generator)  # E_{q(x_t|I_t)}
     prior_mean = transition_mean(x[:, :-1], batch.action, model.config.dt)  # eq:transition_prior
-    return model.transition_terms(batch.camera[:, 1:], prior_mean, model.config.sigma_x / model.unit, generator)
+    return model.transition_terms(batch.camera, posterior, prior_mean, model.config.sigma_x / model.unit, generator)

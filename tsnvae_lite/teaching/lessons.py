@@ -184,7 +184,7 @@ def measure_key(progress: bool = True) -> dict:
 
 def table_one(out: Path, run: bool = False) -> tuple[str, Path] | None:
     """Lesson 06's Table I: (markdown, error figure) of the finished ``reproduce`` in ``out``, or, with
-    ``run``, of one run now (about 45 minutes on a 2-core CPU; seconds in test mode, in a temporary folder).
+    ``run``, of one run now (about 30 minutes on a 2-core CPU; seconds in test mode, in a temporary folder).
     None, with what to do printed, when there is none and ``run`` is off."""
     import tempfile
 
@@ -197,7 +197,7 @@ def table_one(out: Path, run: bool = False) -> tuple[str, Path] | None:
         return reproduce.run(out), out / "errors.png"
     if (out / "reproduce.json").is_file() and (out / "table1.md").is_file():
         return (out / "table1.md").read_text(), out / "errors.png"
-    print(f"No finished reproduce run in {out}. In a terminal, run `make reproduce` (about 45 minutes on a 2-core "
+    print(f"No finished reproduce run in {out}. In a terminal, run `make reproduce` (about 30 minutes on a 2-core "
           f"CPU; it resumes if stopped), then run this cell again, or set RUN_REPRODUCE = True to run it here. "
           f"The kit's reference table, measured the same way, is docs/results/table1.md.")
     return None

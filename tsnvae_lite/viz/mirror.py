@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tsnvae_lite.gl import mujoco
-from tsnvae_lite.viz import window as _window  # silences pyzmq's warning before meshcat loads
+from tsnvae_lite.viz import window as _window  # noqa: F401  silences pyzmq's warning before meshcat loads
 
 import meshcat  # noqa: E402  (after the filter above)
 import meshcat.animation  # noqa: E402
