@@ -143,8 +143,8 @@ class WorldModel(nn.Module):
         """The two terms of eq:nvae_elbo / eq:Lx for every transition, given the prior's mean (B, H, D).
 
         ``images`` (B, H+1, 3, S, S) and ``posterior``, q(x_t|I_t) of every frame, as the loss computed it
-        (encoding frames 1..H a second time would double the step's cost). The reconstruction decodes a
-        draw from the *transition prior*, not from the posterior:
+        (encoding frames 1..H again would nearly double the step: docs/experiments.md#encoding-once).
+        The reconstruction decodes a draw from the *transition prior*, not from the posterior:
         E_{p(x_{t+1}|x_t, u_t)}[−log p(I_{t+1}|x_{t+1})]; the KL is KL(q(x_{t+1}|I_{t+1}) ‖ p(x_{t+1}|x_t, u_t)).
         Both are summed over time and averaged over the sequences of the batch.
         """
