@@ -175,22 +175,34 @@ def _insertion_curve(args: argparse.Namespace) -> int:
 
     try:
         offsets = [float(v) for v in args.offsets.split(",") if v.strip()]
+        yaws = [float(v) for v in args.yaw_offsets.split(",") if v.strip()]
     except ValueError:
-        print(f"error: --offsets {args.offsets!r} must be comma-separated millimetres, e.g. 0,0.5,1,2", file=sys.stderr)
+        print(f"error: --offsets {args.offsets!r} and --yaw-offsets {args.yaw_offsets!r} must be comma-separated "
+              f"numbers (mm, deg), e.g. 0,0.5,1,2", file=sys.stderr)
         return 2
     if not offsets:
         raise ValueError(f"--offsets {args.offsets!r}: give at least one offset, in mm")
     if args.json:
         _check_outputs([(args.json, "json"), (str(Path(args.json).with_suffix(".png")), "png")])
-    rows = insertion.success_curve(offsets, args.trials, seed=args.seed)
-    for row in rows:
-        print(f"offset {row['offset_mm']:5.2f} mm: success {row['success_rate']:6.1%} of {row['trials']}")
+    if yaws:
+        rows = insertion.yaw_curve(yaws, offsets, args.trials, seed=args.seed)
+        for row in rows:
+            print(f"offset {row['offset_mm']:5.2f} mm, yaw {row['yaw_deg']:5.2f} deg: "
+                  f"success {row['success_rate']:6.1%} of {row['trials']}")
+        for offset in offsets:
+            caught = insertion.yaw_catch_deg(rows, offset)
+            print(f"catch range at {offset:g} mm: " + ("no yaw given inserted every time" if caught is None
+                                                       else f"every trial inserted up to {caught:g} deg"))
+    else:
+        rows = insertion.success_curve(offsets, args.trials, seed=args.seed)
+        for row in rows:
+            print(f"offset {row['offset_mm']:5.2f} mm: success {row['success_rate']:6.1%} of {row['trials']}")
     if args.json:
         from tsnvae_lite import files
 
         out = files.write_json(args.json, rows)
         png = out.with_suffix(".png")
-        insertion.plot_curve(rows, png)
+        (insertion.plot_yaw_curve if yaws else insertion.plot_curve)(rows, png)
         print(f"wrote {out} and {png}")
     return 0
 
@@ -381,12 +393,15 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--episode", type=number(int, 0, 100_000), default=0, help="which episode of --data to replay (from 0)")
     p.set_defaults(run=_view)
 
-    p = commands.add_parser("insertion-curve", help="success rate of the physical insertion against positioning error",
+    p = commands.add_parser("insertion-curve", help="success rate of the physical insertion against positioning (and yaw) error",
                             description="For each offset, insert --trials times with the plug's axis that far from "
-                                        "the socket's axis in a random direction; contact physics decides success.")
+                                        "the socket's axis in a random direction (with --yaw-offsets, also turned "
+                                        "that far about its axis, either way); contact physics decides success.")
     p.add_argument("--offsets", default="0,0.25,0.5,0.75,1,1.25,1.5,2,3", help="comma-separated offsets, mm")
-    p.add_argument("--trials", type=number(int, 1, 10_000), default=20, help="insertions per offset")
-    p.add_argument("--seed", type=limits.seed(), default=0, help="seeds the directions")
+    p.add_argument("--yaw-offsets", default="", help="comma-separated yaw errors, deg (e.g. 0,2,4,6,8,10,12): the plug "
+                   "also turned about its axis, each yaw at each offset; empty: the paper's 2-D insertion")
+    p.add_argument("--trials", type=number(int, 1, 10_000), default=20, help="insertions per offset (and yaw)")
+    p.add_argument("--seed", type=limits.seed(), default=0, help="seeds the directions (and the yaws' signs)")
     p.add_argument("--json", default="", help="write the rows here as JSON, and the plot beside it (.png)")
     p.set_defaults(run=_insertion_curve)
 

@@ -18,8 +18,8 @@ from tsnvae_lite.sim.arm import WorkspaceError, dh_forward
 from tsnvae_lite.sim.camera import indentation
 from tsnvae_lite.sim.cell import Cell
 from tsnvae_lite.sim.config import CellConfig
-from tsnvae_lite.sim.insertion import InsertionConfig, InsertionResult, InsertionSim, success_curve
+from tsnvae_lite.sim.insertion import InsertionConfig, InsertionResult, InsertionSim, success_curve, yaw_curve
 from tsnvae_lite.sim.scene import GraspPose
 
 __all__ = ["Cell", "CellConfig", "GraspPose", "InsertionConfig", "InsertionResult", "InsertionSim",
-           "WorkspaceError", "dh_forward", "indentation", "success_curve"]
+           "WorkspaceError", "dh_forward", "indentation", "success_curve", "yaw_curve"]
