@@ -12,7 +12,7 @@ from tests.conftest import QUICK, synthetic_dataset
 from tsnvae_lite import models, train
 from tsnvae_lite.models import DataShapeError
 from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
-from tsnvae_lite.models.networks import GaussianHead, KeypointEncoder
+from tsnvae_lite.models.networks import ConvEncoder, GaussianHead, KeypointEncoder
 from tsnvae_lite.models.transition import (acceleration_from_velocity, finite_velocity, newtonian_transition_mean,
                                            transition_mean)
 from tsnvae_lite.models.tactile import additional_kl
@@ -109,6 +109,8 @@ def test_variants_are_the_papers_table():
         models.variant("ts-vae")
     with pytest.raises(ValueError, match="keypoint_dilations=\\(0, 2\\)"):
         models.variant("ts-nvae", keypoint_dilations=(0, 2))
+    with pytest.raises(ValueError, match="camera_encoder='resnet'"):
+        models.variant("ts-nvae", camera_encoder="resnet")
 
 
 def test_units_convert_exactly_at_the_boundary():
@@ -190,6 +192,16 @@ def test_each_variant_trains_and_its_loss_falls(name, tmp_path):
     trained = train.load_model(tmp_path, device="cpu")
     final = _fixed_loss(trained, trained.batch(dataset.camera, dataset.action, dataset.tactile)) - floor
     assert 0 < final < 0.7 * initial, (initial, final)
+
+
+@pytest.mark.parametrize("encoder, family", [("keypoints", KeypointEncoder), ("conv", ConvEncoder)])
+def test_each_camera_encoder_trains_and_reloads_as_itself(encoder, family, tmp_path):
+    dataset = synthetic_dataset(episodes=2, steps=4)
+    config = models.variant("ts-nvae", camera_encoder=encoder)
+    train.train(config, train.TrainConfig(steps=2, **QUICK), dataset, tmp_path, progress=False)
+    model = train.load_model(tmp_path, device="cpu")
+    assert type(model.camera_encoder) is family and model.config.camera_encoder == encoder
+    assert model.camera_posterior_of(model.camera_tensor(dataset.camera[0]))[0].shape == (5, 2)
 
 
 def test_the_tactile_encoder_takes_depth_or_rgb(tmp_path):

@@ -13,7 +13,7 @@ from torch import nn
 
 from tsnvae_lite.models.config import ModelConfig
 from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
-from tsnvae_lite.models.networks import ConvDecoder, GaussianHead, KeypointEncoder, in_chunks
+from tsnvae_lite.models.networks import ConvDecoder, ConvEncoder, GaussianHead, KeypointEncoder, in_chunks
 from tsnvae_lite.models.tactile import TactileBranch
 
 
@@ -46,7 +46,10 @@ class WorldModel(nn.Module):
         super().__init__()
         self.config = config
         d = config.latent_dim
-        self.camera_encoder = KeypointEncoder(3, config.camera_size, dilations=config.keypoint_dilations)
+        if config.camera_encoder == "conv":
+            self.camera_encoder = ConvEncoder(3, config.camera_size)
+        else:
+            self.camera_encoder = KeypointEncoder(3, config.camera_size, dilations=config.keypoint_dilations)
         # A posterior std of about σ_x at the start keeps the first transition KLs near their optimum's scale.
         self.camera_posterior = GaussianHead(self.camera_encoder.features, d, config.hidden,
                                              init_std=min(1.0, config.sigma_x / config.internal_unit),

@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass, replace
 from tsnvae_lite import methods, settings
 
 TRANSITIONS = ("velocity", "newtonian")
+CAMERA_ENCODERS = ("keypoints", "conv")
 
 
 @dataclass(frozen=True)
@@ -31,7 +32,8 @@ class ModelConfig:
     standard_normal_kl: bool = False  # NVAE's extra KL(q(x|I) ‖ N(0, 1)), σ = 1 m, on every frame
     z_dim: int = 8  # kit: dimensions of the tactile latent z (the paper does not say)
     hidden: int = 16  # units in each of the 2 hidden LeakyReLU layers of every MLP (paper)
-    keypoint_dilations: tuple[int, ...] = (1, 2, 4)  # kit: the camera encoder's 3x3 convolutions (networks.KeypointEncoder)
+    camera_encoder: str = "keypoints"  # kit: "keypoints" (networks.KeypointEncoder) or "conv" (networks.ConvEncoder)
+    keypoint_dilations: tuple[int, ...] = (1, 2, 4)  # kit: the keypoint encoder's 3x3 convolutions
     linear_skip: bool = True  # kit: every Gaussian head's mean adds a linear map of its input (networks.GaussianHead)
     sigma_image: float = 1.0  # kit: σ_I of the Gaussian p(I|x) over pixel values in [0, 1] (docs/experiments.md#sigma-image)
     sigma_tactile: float = 1.0  # kit: σ of the Gaussian p(I_z|z) over normalised tactile values
@@ -46,6 +48,8 @@ class ModelConfig:
     def __post_init__(self) -> None:
         if self.transition not in TRANSITIONS:
             raise ValueError(f"transition={self.transition!r}: use one of {TRANSITIONS}.")
+        if self.camera_encoder not in CAMERA_ENCODERS:
+            raise ValueError(f"camera_encoder={self.camera_encoder!r}: use one of {CAMERA_ENCODERS}.")
         for name in ("dt", "sigma_x", "sigma_g", "sigma_image", "sigma_tactile", "tactile_depth_window"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: it must be positive.")
