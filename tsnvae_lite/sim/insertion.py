@@ -274,35 +274,32 @@ def yaw_catch_deg(rows: list[dict], offset_mm: float = 0.0) -> float | None:
 
 def plot_yaw_curve(rows: list[dict], path=None, ax=None):
     """Success rate against yaw error, one line per positioning error; save to ``path`` if given."""
-    import matplotlib
-
-    if ax is None and path is not None:
-        matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    own = ax is None
-    if own:
-        _, ax = plt.subplots(figsize=(5, 3.2))
+    ax, own = _success_axes(ax, path)
     for offset in sorted({r["offset_mm"] for r in rows}):
         line = [r for r in rows if r["offset_mm"] == offset]
         ax.plot([r["yaw_deg"] for r in line], [100 * r["success_rate"] for r in line], "o-", label=f"{offset:g} mm")
     ax.axvline(math.degrees(InsertionConfig().yaw_catch_range), color="grey", ls="--", lw=1,
                label="corners meet the chamfer's edge")
     ax.set_xlabel("yaw error [deg]")
-    ax.set_ylabel("insertion success [%]")
-    ax.set_ylim(-5, 105)
     ax.legend(loc="best", fontsize="small", title="positioning error")
     ax.set_title(f"Insertion in yaw by contact physics ({rows[0]['trials']} trials a point)" if rows else "Insertion")
-    if path is not None:
-        ax.figure.tight_layout()
-        files.savefig(ax.figure, path, dpi=120)
-        if own:
-            plt.close(ax.figure)
-    return ax
+    return _save(ax, path, own)
 
 
 def plot_curve(rows: list[dict], path=None, ax=None):
     """Draw success rate against offset; save to ``path`` if given. Returns the axes."""
+    ax, own = _success_axes(ax, path)
+    offsets = [r["offset_mm"] for r in rows]
+    ax.plot(offsets, [100 * r["success_rate"] for r in rows], "o-")
+    ax.axvline(1.0, color="grey", ls="--", lw=1, label="~1 mm (the paper's finding)")
+    ax.set_xlabel("positioning error [mm]")
+    ax.legend(loc="upper right")
+    ax.set_title(f"Insertion by contact physics ({rows[0]['trials']} trials a point)" if rows else "Insertion")
+    return _save(ax, path, own)
+
+
+def _success_axes(ax, path):
+    """The axes to draw a success rate on (new ones if ``ax`` is None), and whether they are this call's own."""
     import matplotlib
 
     if ax is None and path is not None:
@@ -312,15 +309,15 @@ def plot_curve(rows: list[dict], path=None, ax=None):
     own = ax is None
     if own:
         _, ax = plt.subplots(figsize=(5, 3.2))
-    offsets = [r["offset_mm"] for r in rows]
-    ax.plot(offsets, [100 * r["success_rate"] for r in rows], "o-")
-    ax.axvline(1.0, color="grey", ls="--", lw=1, label="~1 mm (the paper's finding)")
-    ax.set_xlabel("positioning error [mm]")
     ax.set_ylabel("insertion success [%]")
     ax.set_ylim(-5, 105)
-    ax.legend(loc="upper right")
-    ax.set_title(f"Insertion by contact physics ({rows[0]['trials']} trials a point)" if rows else "Insertion")
+    return ax, own
+
+
+def _save(ax, path, own: bool):
     if path is not None:
+        import matplotlib.pyplot as plt
+
         ax.figure.tight_layout()
         files.savefig(ax.figure, path, dpi=120)
         if own:
