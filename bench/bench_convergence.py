@@ -29,8 +29,7 @@ def meets_goals(metrics: dict) -> bool:
 
 def converge(seed: int, out: Path, steps: int, every: int, threads: int, learning_rate: float) -> None:
     train_data, val_data = datasets(out / f"data-seed-{seed}", 30, 70, 2 * seed, progress=False)
-    lr = "" if learning_rate == train.TrainConfig.learning_rate else f"-lr-{learning_rate:g}"
-    run = out / f"ts-nvae-data-seed-{seed}-steps-{steps}{lr}"
+    run = out / f"ts-nvae-data-seed-{seed}-steps-{steps}-lr-{learning_rate:g}"
     config = train.TrainConfig(steps=steps, threads=threads, tactile_phase_steps=0, learning_rate=learning_rate)
     rows = []
     while not rows or rows[-1]["step"] < steps:

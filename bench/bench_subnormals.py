@@ -27,7 +27,7 @@ def step_ms(run: Path, dataset: data.Dataset, steps: int = 12) -> float:
     state = train.read_checkpoint(run / train.CHECKPOINT)
     model = train.load_model(run, device="cpu").train()
     model.load_state_dict(state["model"])  # the last step's weights, the ones training steps on
-    optimizer = torch.optim.Adam(model.parameters(), lr=3e-4)
+    optimizer = torch.optim.Adam(model.parameters(), lr=train.TrainConfig.learning_rate)
     optimizer.load_state_dict(state["optimizer"])
     camera = torch.as_tensor(dataset.camera)
     times = []

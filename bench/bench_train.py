@@ -13,9 +13,12 @@ import time
 import numpy as np
 import torch
 
-from tsnvae_lite import models
+from tsnvae_lite import models, train
 from tsnvae_lite.experiments.reproduce import ReproduceConfig
 from tsnvae_lite.models.networks import ConvDecoder, ConvEncoder, KeypointEncoder
+
+
+REFERENCE_STEPS = 2437  # the budget the kit trained at Adam's 3e-4, before docs/experiments.md#learning-rate
 
 
 def per_call_ms(fn, repeats: int = 5) -> float:
@@ -38,7 +41,7 @@ def optimiser_step(variant: str, encode_twice: bool = False):
     torch.manual_seed(0)
     model = models.build(variant)
     model.fit_normaliser(tactile)
-    optimizer = torch.optim.Adam(model.parameters(), lr=3e-4)
+    optimizer = torch.optim.Adam(model.parameters(), lr=train.TrainConfig.learning_rate)
     batch = model.batch(camera, action, tactile)
 
     def step() -> None:
@@ -74,7 +77,8 @@ def main() -> None:
     steps = ReproduceConfig().world_model_steps
     print(f"train_step_ts_nvae_encoding_twice: {twice:.0f} ms (the reference: frames 1..H encoded again)")
     print(f"train_step_ts_nvae_over_reference: {kit / twice:.2f} ratio")
-    print(f"train_time_table_one_budget_ts_nvae: {steps * kit / 60e3:.1f} min ({steps} steps; reference {steps * twice / 60e3:.1f} min)")
+    print(f"train_time_table_one_budget_ts_nvae: {steps * kit / 60e3:.1f} min ({steps} steps; reference "
+          f"{REFERENCE_STEPS * twice / 60e3:.1f} min, {REFERENCE_STEPS} steps encoding twice)")
 
 
 if __name__ == "__main__":

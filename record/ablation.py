@@ -22,9 +22,10 @@ from dataclasses import replace
 from pathlib import Path
 
 from tsnvae_lite import data, insertion_trials, methods, models, paths, train
+from tsnvae_lite.experiments.reproduce import ReproduceConfig
 from tsnvae_lite.sim import Cell, CellConfig
 
-DEFAULT_BUDGET = (30, 2437, train.TrainConfig.tactile_phase_steps)  # Table I's: training episodes, steps, phase steps
+DEFAULT_BUDGET = (30, ReproduceConfig.world_model_steps, train.TrainConfig.tactile_phase_steps)  # Table I's: episodes, steps, phase steps
 CONFIGS = {"model": "the world model (ModelConfig)", "train": "training (TrainConfig)",
            "cell": "the data protocol (CellConfig)"}
 

@@ -49,3 +49,16 @@ def test_table_one_never_starts_the_long_pipeline_unasked(monkeypatch, tmp_path,
 def test_lesson_04_sweeps_sigma_x_from_newtonian_vae_to_the_paper():
     sweep = [settings["sigma_x"] for _, _, settings in lessons.WORLD_MODELS["04_sigma_x_failure"]]
     assert sweep == list(lessons.SIGMA_SWEEP) and max(sweep) == 1.0 and min(sweep) == models.variant("ts-nvae").sigma_x
+
+
+def test_a_lesson_run_folder_changes_with_the_training_settings(monkeypatch):
+    from dataclasses import replace
+
+    from tests.conftest import synthetic_dataset
+
+    data, config, budget = synthetic_dataset(), models.variant("ts-nvae"), lessons.TEST_BUDGET
+    kit = lessons.run_folder(config, data, budget)
+    assert lessons.run_folder(config, data, budget) == kit  # the same settings, the same run
+    original = lessons.train_config
+    monkeypatch.setattr(lessons, "train_config", lambda b, s=0: replace(original(b, s), learning_rate=3e-4))
+    assert lessons.run_folder(config, data, budget) != kit  # another optimiser never serves the kit's run

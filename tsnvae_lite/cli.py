@@ -406,7 +406,7 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_insertion_curve)
 
     p = commands.add_parser("train", help="train a world model (one of the paper's six) or a CFIL baseline, and measure it",
-                            description="Adam at 3e-4 on mini-batches of full sequences, seeded; an atomic checkpoint "
+                            description="Adam on mini-batches of full sequences, seeded; an atomic checkpoint "
                                         "every 200 steps in --out, and running the same command again resumes from it. "
                                         "With --val, ends by writing OUT/metrics.json (r, slope, xg_error_mm, ...). "
                                         "The CFIL baselines (cfil, cfil-template, cfil-tactilecnn) train their CNNs for a "

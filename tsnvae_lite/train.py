@@ -1,4 +1,4 @@
-"""Training a world model (the paper's "Training"): Adam at 3e-4 on mini-batches of 8 full sequences, seeded.
+"""Training a world model (the paper's "Training"): Adam on mini-batches of 8 full sequences, seeded.
 
 :func:`train` is the loop. Every random draw of step k (which sequences, and every
 reparameterisation noise) comes from generators seeded with (seed, k) alone, so a run resumed from
@@ -42,7 +42,7 @@ class TrainConfig:
     """How to train; the defaults are the paper's ("Training") where it says."""
 
     batch_size: int = 8  # sequences a mini-batch (paper: eight full sequences)
-    learning_rate: float = 3e-4  # Adam's step size (paper)
+    learning_rate: float = 1e-3  # kit: Adam's step size (paper: 3e-4 over 200 k steps; docs/experiments.md#learning-rate)
     steps: int = 200_000  # optimiser steps in all (paper: 200 k, about 50 k epochs); the time budget may stop it first
     time_budget_s: float = 0.0  # s of the joint steps' wall time, summed over resumed runs; 0 = no limit
     tactile_phase_steps: int = 3500  # kit: steps of the closing phase that trains the tactile branch on the frozen camera; 0 = none

@@ -33,9 +33,9 @@ class ReproduceConfig:
 
     train_episodes: int = 30  # N (paper)
     val_episodes: int = 70  # held-out episodes for the latent metrics (paper)
-    world_model_steps: int = 2437  # kit: optimiser steps of each world model, the same for all six (paper: 200 000);
+    world_model_steps: int = 1000  # kit: optimiser steps of each world model, the same for all six (paper: 200 000);
     #                                steps, not minutes, so the table does not hang on the machine's speed
-    #                                (docs/experiments.md#step-budget)
+    #                                (docs/experiments.md#step-budget, #learning-rate)
     tactile_phase_steps: int = 3500  # kit: the closing tactile phase of the four world models with a tactile branch
     #                                  (train.tactile_phase)
     world_model_minutes: float = 9.0  # kit: a cap on each, so the pipeline stays within 60 minutes on a 2-core CPU

@@ -184,7 +184,7 @@ def measure_key(progress: bool = True) -> dict:
 
 def table_one(out: Path, run: bool = False) -> tuple[str, Path] | None:
     """Lesson 06's Table I: (markdown, error figure) of the finished ``reproduce`` in ``out``, or, with
-    ``run``, of one run now (about 30 minutes on a 2-core CPU; seconds in test mode, in a temporary folder).
+    ``run``, of one run now (about 20 minutes on a 2-core CPU; seconds in test mode, in a temporary folder).
     None, with what to do printed, when there is none and ``run`` is off."""
     import tempfile
 
@@ -197,7 +197,7 @@ def table_one(out: Path, run: bool = False) -> tuple[str, Path] | None:
         return reproduce.run(out), out / "errors.png"
     if (out / "reproduce.json").is_file() and (out / "table1.md").is_file():
         return (out / "table1.md").read_text(), out / "errors.png"
-    print(f"No finished reproduce run in {out}. In a terminal, run `make reproduce` (about 30 minutes on a 2-core "
+    print(f"No finished reproduce run in {out}. In a terminal, run `make reproduce` (about 20 minutes on a 2-core "
           f"CPU; it resumes if stopped), then run this cell again, or set RUN_REPRODUCE = True to run it here. "
           f"The kit's reference table, measured the same way, is docs/results/table1.md.")
     return None
@@ -220,16 +220,25 @@ def prepare(progress: bool = True) -> list[str]:
 def run_folder(config, train_data, budget: Budget, seed: int = 0) -> Path:
     """Where a lesson's run of ``config`` lives in runs/lessons/.
 
-    Its name holds a digest of everything the run depends on: the settings, the checkpoint format and
-    the training data's content (so a changed simulator or model never serves an old run).
+    Its name holds a digest of everything the run depends on: the model's and the training's settings,
+    the checkpoint format and the training data's content (so a changed simulator, model or
+    optimiser never serves an old run).
     """
     from tsnvae_lite import train
 
-    digest = hashlib.sha1(json.dumps([config.to_dict(), asdict(budget), seed, threads(), train.FORMAT_VERSION],
+    digest = hashlib.sha1(json.dumps([config.to_dict(), asdict(train_config(budget, seed)), train.FORMAT_VERSION],
                                      sort_keys=True).encode())
     for array in (train_data.camera, train_data.tactile, train_data.action):
         digest.update(np.ascontiguousarray(array).data)
     return paths.LESSON_RUNS / f"{config.variant}-sigma_x{config.sigma_x:g}-{digest.hexdigest()[:8]}"
+
+
+def train_config(budget: Budget, seed: int = 0):
+    """The training settings of a lesson's run: the kit's, on the lesson's budget and thread count."""
+    from tsnvae_lite import train
+
+    return train.TrainConfig(steps=budget.steps, tactile_phase_steps=budget.tactile_phase_steps, seed=seed,
+                             threads=threads())
 
 
 def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True):
@@ -242,10 +251,9 @@ def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True):
 
     train_data, val_data = datasets
     out = run_folder(config, train_data, budget, seed)
-    train_config = train.TrainConfig(steps=budget.steps, tactile_phase_steps=budget.tactile_phase_steps, seed=seed,
-                                     threads=threads())
+    settings = train_config(budget, seed)
     if not (out / train.METRICS).is_file():
         warn_if_cores_busy()
-    result = train.train(config, train_config, train_data, out, val_data, progress=progress)
+    result = train.train(config, settings, train_data, out, val_data, progress=progress)
     model = train.load_model(out)
     return model, latent_metrics.evaluate(model, val_data), result
