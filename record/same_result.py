@@ -4,7 +4,7 @@ wall times left out, so two checkouts (before and after a change) can be compare
 ``python record/same_result.py OUT`` runs `reproduce --fast`, `study --fast`, and a `collect` / `train` /
 `evaluate` chain (ts-nvae, nvae-tactile, cfil-tactilecnn) into OUT, one thread, then prints one
 ``digest FILE: SHA256`` line a JSON file; ``--digest-only OUT`` prints the digests of a finished OUT.
-Run it from each checkout (or with PYTHONPATH set to it) and diff the two outputs. About 5 minutes.
+Run it from each checkout (or with PYTHONPATH set to it), into a new OUT each, and diff the two outputs. About 5 minutes.
 """
 
 from __future__ import annotations
@@ -29,12 +29,14 @@ def stripped(value):
 
 
 def run(out: Path) -> None:
+    if out.exists() and any(out.iterdir()):  # every stage must run afresh, and kits before `collect --force` too
+        raise SystemExit(f"{out} is not empty: give a new folder, or --digest-only {out} for its digests.")
     kit = [sys.executable, "-m", "tsnvae_lite"]
     d, r = out / "d", out / "r"
     steps = [["reproduce", "--fast", "--out", str(out / "fast"), "--threads", "1", "--quiet"],
              ["study", "--fast", "--out", str(out / "fast"), "--threads", "1", "--quiet"],
-             ["collect", "--episodes", "6", "--seed", "3", "--out", str(d / "train.npz"), "--force", "--quiet"],
-             ["collect", "--episodes", "4", "--seed", "4", "--out", str(d / "val.npz"), "--force", "--quiet"]]
+             ["collect", "--episodes", "6", "--seed", "3", "--out", str(d / "train.npz"), "--quiet"],
+             ["collect", "--episodes", "4", "--seed", "4", "--out", str(d / "val.npz"), "--quiet"]]
     for variant, more in (("ts-nvae", ["--steps", "60", "--tactile-phase-steps", "40"]),
                           ("nvae-tactile", ["--steps", "40", "--tactile-phase-steps", "30"]), ("cfil-tactilecnn", [])):
         steps.append(["train", "--variant", variant, "--data", str(d / "train.npz"), "--val", str(d / "val.npz"),

@@ -114,6 +114,18 @@ def test_every_link_to_the_record_names_an_entry_of_it():
     assert links and not {link for link in links if link[1] not in anchors}
 
 
+def test_every_record_entry_names_a_kept_command_for_its_figures():
+    entries = re.split(r"^## ", RECORD.read_text(), flags=re.M)[1:]
+    assert len(entries) >= 15
+    for entry in entries:
+        name, commands = entry.split("\n", 1)[0], re.findall(r"`python ([^`]+)`", entry.split("**Command.**")[-1])
+        assert "**Claim.**" in entry and "**Status.**" in entry and commands, name
+        for command in commands:  # a kept script or the kit's own command, nothing that was thrown away
+            script = command.split()[0]
+            assert script in ("-m", "-c") or (paths.ROOT / script).exists(), (name, command)
+        assert not re.search(r"one-off|not kept|by hand|not rerun", entry, re.I), name
+
+
 def test_the_library_quotes_no_measurement_without_linking_the_record():
     # a figure compared with another ("0.39 against 0.58 mm", "fell from", "39 of 40") belongs in the record
     suspicious = re.compile(r"\d(\.\d+)? (mm|ms)\b.*\b(against|instead of|fell|rose)\b|\bagainst \d+(\.\d+)? (mm|ms)\b"
