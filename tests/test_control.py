@@ -57,3 +57,20 @@ def test_step_limit_stops_a_controller_that_cannot_converge():
 def test_bad_settings_name_the_field():
     with pytest.raises(ValueError, match="alpha=-1"):
         ControlConfig(alpha=-1)
+
+
+def test_in_full_pose_the_yaw_error_is_wrapped_and_the_yaw_rate_clipped():
+    from tsnvae_lite.control import pose_error, wrapped
+
+    assert wrapped(np.radians(190)) == pytest.approx(np.radians(-170))
+    np.testing.assert_allclose(pose_error([0.0, 0.0, np.radians(170)], [0.001, 0.0, np.radians(-170)]),
+                               [-0.001, 0.0, np.radians(-20)])
+    plant, goal = PointMass([0.01, -0.005, np.radians(12)]), np.array([0.0, 0.002, np.radians(-8)])
+    trajectory = run(plant, AxisAlignedLatent3(), goal)
+    assert trajectory.converged and abs(plant.x[2] - goal[2]) < ControlConfig().yaw_tolerance
+    assert np.linalg.norm(plant.x[:2] - goal[:2]) < ControlConfig().tolerance
+    assert max(abs(u[2]) for u in trajectory.commands) == pytest.approx(ControlConfig().max_yaw_rate)
+
+
+class AxisAlignedLatent3(AxisAlignedLatent):
+    shift = np.array([0.004, -0.007, 0.1])

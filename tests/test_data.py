@@ -88,6 +88,57 @@ def test_a_file_is_reused_only_for_its_own_protocol_and_scene(small, saved, monk
     assert not data.same_protocol(loaded, SMALL)
 
 
+def test_a_file_older_than_a_setting_counts_as_made_with_its_default(saved):
+    meta = data.load(saved).meta
+    older = {k: v for k, v in meta["config"].items() if not k.startswith(("grasp_yaw", "yaw_", "max_yaw"))}
+    path = _rewrite(saved, meta=np.array(json.dumps({**meta, "config": older})))
+    assert data.same_protocol(data.load(path), SMALL)
+    assert not data.same_protocol(data.load(path), CellConfig.full_pose(episodes=2, steps=3, seed=7))
+
+
+POSE = CellConfig.full_pose(episodes=2, steps=3, seed=7)
+
+
+@pytest.fixture(scope="module")
+def pose_data():
+    return data.collect(POSE, progress=False)
+
+
+def test_the_full_pose_protocol_records_the_yaw_with_its_units(pose_data, tmp_path):
+    assert pose_data.dimensions == 3 and pose_data.action.shape == (2, 3, 3)
+    assert pose_data.eval_position.shape == (2, 4, 3) and pose_data.eval_grasp.shape == (2, 4)
+    assert np.all(np.abs(pose_data.action[..., 2]) <= POSE.yaw_action_range)
+    assert np.all(np.abs(pose_data.eval_grasp[:, 3]) <= POSE.grasp_yaw) and np.any(pose_data.eval_grasp[:, 3] != 0)
+    np.testing.assert_allclose(pose_data.eval_insertion_position[:, 2], -pose_data.eval_grasp[:, 3])
+    np.testing.assert_allclose(pose_data.eval_position[:, 0], pose_data.eval_insertion_position, atol=2e-6)
+    moved = np.diff(pose_data.eval_position, axis=1)
+    np.testing.assert_allclose(moved, pose_data.action * POSE.collect_period, atol=3e-5)
+    assert pose_data.meta["units"]["action"] == "m/s, m/s, rad/s"
+    assert pose_data.meta["units"]["eval_grasp"] == "m, m, rad, rad"
+    loaded = data.load(data.save(pose_data, tmp_path / "pose.npz"))
+    for key, value in pose_data.arrays().items():
+        np.testing.assert_array_equal(value, getattr(loaded, key), err_msg=key)
+    assert data.same_protocol(loaded, POSE) and not data.same_protocol(loaded, SMALL)
+
+
+def test_a_2d_model_refuses_full_pose_data_naming_itself(pose_data):
+    from tsnvae_lite import latent_metrics, models
+
+    model = models.build(models.variant("ts-nvae"))
+    with pytest.raises(ValueError, match="variant ts-nvae has a 2-D latent.*full-pose protocol"):
+        model.batch(pose_data.camera, pose_data.action, pose_data.tactile)
+    with pytest.raises(ValueError, match="variant ts-nvae has a 2-D latent"):
+        latent_metrics.evaluate(model, pose_data)
+
+
+def test_a_full_pose_file_with_a_yaw_beyond_its_range_is_refused(pose_data, tmp_path):
+    path = data.save(pose_data, tmp_path / "pose.npz")
+    grasp = pose_data.eval_grasp.copy()
+    grasp[0, 3] = 1.0
+    with pytest.raises(data.DatasetError, match="'grasp_yaw' reaches 1 rad"):
+        data.load(_rewrite(path, eval_grasp=grasp))
+
+
 def test_missing_file(tmp_path):
     with pytest.raises(data.DatasetError, match="no such file"):
         data.load(tmp_path / "absent.npz")
@@ -170,3 +221,6 @@ def test_collect_command(tmp_path, capsys):
     with pytest.raises(SystemExit) as refused:
         main(["collect", "--episodes", "0", "--out", str(out)])
     assert refused.value.code == 2 and "--episodes" in capsys.readouterr().err
+    pose = tmp_path / "d" / "pose.npz"
+    assert main(["collect", "--full-pose", "--episodes", "1", "--steps", "2", "--out", str(pose), "--quiet"]) == 0
+    assert data.load(pose).action.shape == (1, 2, 3)

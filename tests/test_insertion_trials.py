@@ -77,6 +77,28 @@ def test_a_blind_estimator_fails_by_the_grasp_offset(cell):
     assert record["error_mm"] == pytest.approx(np.hypot(2.5, 2.5), abs=0.15)
 
 
+class PoseOracle(Oracle):
+    def position(self, camera_image):
+        return self.cell.tcp_pose()
+
+    def goal(self, tactile_image):
+        return self.cell.insertion_position()
+
+
+def test_in_the_full_pose_cell_a_perfect_estimator_squares_every_yawed_grasp():
+    from tsnvae_lite.sim import Cell, CellConfig
+
+    with Cell(CellConfig.full_pose()) as cell:
+        oracle = PoseOracle(cell)
+        oracle.dimensions = 3
+        report = insertion_trials.run_trials(oracle, insertion_trials.TrialConfig(trials=3, seed=1), cell, progress=False)
+        yaws = [t["grasp_yaw_deg"] for t in report["trials"]]
+        assert report["summary"]["successes"] == 3 and max(abs(y) for y in yaws) > 2  # the grasps were turned
+        assert report["summary"]["yaw_error_deg_mean"] < 0.1
+        with pytest.raises(ValueError, match="oracle estimates 2-D poses, and the trials run in the full-pose cell"):
+            insertion_trials.run_trials(Oracle(cell), insertion_trials.TrialConfig(trials=1), cell, progress=False)
+
+
 def test_summary_keys():
     summary = insertion_trials.summarise([{"success": True, "error_mm": 0.2, "seconds": 1.0},
                                     {"success": False, "error_mm": 1.4, "seconds": None}])

@@ -281,3 +281,36 @@ def test_a_keypoint_map_sees_its_receptive_field_and_no_further(dilations, field
     encoder.net(image)[0, :, 16, 16].sum().backward()  # map pixel (16, 16) sits over image pixels 32..33
     rows = image.grad.abs().sum((0, 1, 3)).nonzero().flatten()
     assert rows.max() - rows.min() + 1 == field
+
+
+def test_the_full_pose_latent_has_the_yaw_in_its_own_unit_and_one_transition_std():
+    config = models.variant("ts-nvae-pose")
+    assert config.latent_dim == 3 and config.axis_units[:2] == (0.01, 0.01)
+    assert config.axis_units[2] == pytest.approx(0.32)  # 100 σ_θ: σ_θ is 0.01 internal units, as σ_x is
+    assert config.sigma_theta / config.axis_units[2] == pytest.approx(config.sigma_x / config.axis_units[0])
+    assert config.internal_sigma_g == pytest.approx((0.15, 0.15, math.radians(10) / 0.32))
+    model = models.build(config)
+    pose = np.array([0.012, -0.02, math.radians(30)])
+    np.testing.assert_allclose(model.to_internal(pose), [1.2, -2.0, math.radians(30) / 0.32])
+    np.testing.assert_allclose(model.to_metres(model.to_internal(torch.tensor(pose))).numpy(), pose, rtol=1e-15)
+    start = model.tactile_branch.insertion.mlp.net[-1].bias[3:].exp()  # p(x_g|z)'s std starts at the prior's
+    np.testing.assert_allclose(start.detach().numpy(), config.internal_sigma_g, rtol=1e-6)
+    zero, spread = torch.zeros(1, 3), torch.tensor([config.internal_sigma_g])
+    assert float(additional_kl(zero, spread, zero, spread, config.internal_sigma_g)) == pytest.approx(0.0, abs=1e-6)
+    with pytest.raises(ValueError, match="latent_dim=4"):
+        models.variant("ts-nvae", latent_dim=4)
+
+
+def test_ts_nvae_pose_trains_on_full_pose_data_and_reports_each_axis(tmp_path):
+    from tsnvae_lite import data
+    from tsnvae_lite.sim import CellConfig
+
+    dataset = data.collect(CellConfig.full_pose(episodes=2, steps=3, seed=5), progress=False)
+    result = train.train(models.variant("ts-nvae-pose"), train.TrainConfig(steps=6, seed=0, **QUICK), dataset, tmp_path,
+                         validation=dataset, progress=False)
+    assert len(result["r"]) == len(result["slope"]) == 3 and len(result["xg_error_axes"]) == 3
+    assert len(result["goal_reading_rmse_mm"]) == 3 and result["xg_error_mm"] > 0
+    model = train.load_model(tmp_path, device="cpu")
+    assert model.encode(dataset.camera[:1, :2]).shape == (1, 2, 3)
+    with pytest.raises(ValueError, match="variant ts-nvae-pose has a 3-D latent.*the paper's protocol"):
+        model.batch(*(synthetic_dataset(episodes=1, steps=2).camera, np.zeros((1, 2, 2))))

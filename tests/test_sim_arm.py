@@ -98,3 +98,79 @@ def test_config_rejects_bad_values():
         CellConfig(camera_resolution=100)
     with pytest.raises(ValueError, match="collect_period"):
         CellConfig(collect_period=0)
+
+
+@pytest.fixture(scope="module")
+def pose_cell():
+    return Cell(CellConfig.full_pose())
+
+
+def test_a_yaw_rate_turns_the_tool_about_the_vertical_through_the_tcp(pose_cell):
+    pose_cell.reset(GraspPose(0.001, 0.002, np.radians(5)))
+    before = pose_cell.tcp_pose()
+    after = pose_cell.step([0.004, -0.002, 0.1], 0.5)
+    np.testing.assert_allclose(after - before, [0.002, -0.001, 0.05], atol=2e-5)
+    np.testing.assert_allclose(pose_cell.tcp_rotation()[:, 2], [0, 0, 1], atol=1e-6)  # still pointing down
+    assert pose_cell.tcp_position()[2] == pytest.approx(pose_cell.socket_position[2] + pose_cell.config.hover_height, abs=1e-6)
+
+
+def test_the_full_pose_insertion_position_squares_a_yawed_plug_over_the_socket(pose_cell):
+    grasp = GraspPose(0.0025, -0.0015, np.radians(12))
+    pose_cell.reset(grasp)
+    np.testing.assert_allclose(pose_cell.tcp_pose(), pose_cell.insertion_position(), atol=1e-6)
+    assert pose_cell.insertion_position()[2] == pytest.approx(-grasp.yaw)
+    np.testing.assert_allclose(pose_cell.positioning_error(), 0.0, atol=5e-6)
+    assert pose_cell.plug_yaw_error() == pytest.approx(0.0, abs=1e-6)
+    assert pose_cell.insert().success
+    # Put at the right X and Y for the turned tool but left square, the plug meets the socket 12 deg off.
+    pose_cell.reset(grasp, np.append(pose_cell.socket_position[:2] - [grasp.offset_x, grasp.offset_y], 0.0))
+    assert pose_cell.plug_yaw_error() == pytest.approx(grasp.yaw, abs=1e-6)
+    result = pose_cell.insert()
+    assert not result.success and result.yaw_error_deg == pytest.approx(12, abs=1e-3)
+
+
+def test_the_gel_sees_a_yawed_plug_pressed_deeper_at_one_side(pose_cell):
+    def indentation_by_side(yaw_deg):
+        pose_cell.reset(GraspPose(0.0, 0.0, np.radians(yaw_deg)))
+        pressed = np.clip(pose_cell.gel_surface_distance - pose_cell.gel_depth(), 0, None)
+        half = pressed.shape[1] // 2
+        return pressed[:, :half].max(), pressed[:, half:].max()
+    square, left_turn, right_turn = indentation_by_side(0), indentation_by_side(10), indentation_by_side(-10)
+    assert abs(square[0] - square[1]) < 0.1 * max(square)
+    for sides in (left_turn, right_turn):
+        assert max(sides) > 1.5 * min(sides)
+    assert (left_turn[0] > left_turn[1]) != (right_turn[0] > right_turn[1])  # the deeper side follows the turn
+
+
+def test_the_yaw_is_refused_outside_its_limits_and_the_arm_does_not_move(pose_cell, cell):
+    pose_cell.reset(GraspPose())
+    start = pose_cell.tcp_pose()
+    with pytest.raises(WorkspaceError, match="yaw range ±45 deg"):
+        pose_cell.step([0.0, 0.0, 0.5], 2.0)
+    np.testing.assert_allclose(pose_cell.tcp_pose(), start, atol=1e-12)
+    with pytest.raises(WorkspaceError, match="yaw rate 0.9000 rad/s exceeds"):
+        pose_cell.step([0.0, 0.0, 0.9], 0.1)
+    assert not pose_cell.would_stay_inside([0.0, 0.0, 0.5], 2.0) and pose_cell.would_stay_inside([0.0, 0.0, 0.2], 0.5)
+    with pytest.raises(ValueError, match=r"give \(m/s, m/s, rad/s\)"):
+        pose_cell.step([0.001, 0.0], 0.5)
+    with pytest.raises(ValueError, match=r"give \(m/s, m/s\) for this cell"):
+        cell.step([0.001, 0.0, 0.1], 0.5)
+    with pytest.raises(ValueError, match="holds the plug square"):
+        cell.reset(GraspPose(0.0, 0.0, 0.1))
+    with pytest.raises(ValueError, match="within ±20 deg"):
+        GraspPose(0.0, 0.0, np.radians(21))
+    with pytest.raises(ValueError, match="give both"):
+        CellConfig(grasp_yaw=0.1)
+    with pytest.raises(ValueError, match="grasp_yaw=0.5 rad: at most"):
+        CellConfig(grasp_yaw=0.5, yaw_action_range=0.1)
+
+
+def test_stratified_grasps_draw_the_same_without_yaw_and_stratify_the_yaw_with_it():
+    kit = GraspPose.stratified(np.random.default_rng(3), 0.003, 30)
+    rng = np.random.default_rng(3)  # the 2-D draw as it always was: two permutations, then the points
+    strata = np.stack([rng.permutation(30), rng.permutation(30)], axis=1)
+    expected = 0.003 * (2.0 * ((strata + rng.uniform(size=(30, 2))) / 30) - 1.0)
+    assert [(g.offset_x, g.offset_y, g.yaw) for g in kit] == [(float(x), float(y), 0.0) for x, y in expected]
+    yawed = GraspPose.stratified(np.random.default_rng(3), 0.003, 30, yaw=0.2)
+    cells = np.floor((np.array([g.yaw for g in yawed]) / 0.2 + 1) / 2 * 30)
+    assert sorted(cells) == list(range(30))

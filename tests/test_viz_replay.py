@@ -48,6 +48,17 @@ def test_replay_without_a_model_hides_the_ghost(dataset):
     assert "/meshcat/cell/ghost/plug_shell" not in _tracks(view)
 
 
+def test_a_full_pose_episode_replays_its_yaw_and_its_grasp():
+    ds = data.collect(CellConfig.full_pose(episodes=1, steps=3, seed=5), progress=False)
+    cell = Cell(CellConfig(**ds.meta["config"]))
+    view = replay.episode(ds, 0, cell=cell)  # the last frame is left in the cell
+    np.testing.assert_allclose(cell.tcp_pose(), ds.eval_position[0, -1], atol=1e-6)
+    assert cell.grasp.yaw == ds.eval_grasp[0, 3] != 0
+    assert len(_tracks(view)["/meshcat/cell/plug_shell"][".quaternion"]) == ds.steps + 1
+    with pytest.raises(ValueError, match=r"expected \(frames, 3\) TCP poses"):
+        replay.trajectory(cell, cell.grasp, ds.eval_position[0, :, :2], 0.5)
+
+
 def test_bad_requests_say_what_exists(dataset):
     ds, _ = dataset
     with pytest.raises(IndexError, match="episodes 0 to 1"):

@@ -159,8 +159,9 @@ def _collect(args: argparse.Namespace) -> int:
     from tsnvae_lite import data
     from tsnvae_lite.sim import CellConfig
 
-    config = CellConfig(episodes=args.episodes, steps=args.steps, seed=args.seed,
-                        camera_resolution=args.resolution, collect_period=args.period)
+    config = (CellConfig.full_pose if args.full_pose else CellConfig)(
+        episodes=args.episodes, steps=args.steps, seed=args.seed, camera_resolution=args.resolution,
+        collect_period=args.period)
     data.check_fits_memory(config)
     _check_outputs([(args.out, "npz")], force=args.force)
     dataset = data.collect(config, progress=not args.quiet)
@@ -288,8 +289,9 @@ def _evaluate(args: argparse.Namespace) -> int:
     report = insertion_trials.run_trials(estimator, config, progress=not args.quiet)
     report["method"], report["checkpoint"] = args.method, str(args.checkpoint)
     s = report["summary"]
+    yaw = f", yaw error {s['yaw_error_deg_mean']:.3f} ± {s['yaw_error_deg_std']:.3f} deg" if "yaw_error_deg_mean" in s else ""
     print(f"{args.method}: {s['successes']}/{s['trials']} inserted, positioning error "
-          f"{s['error_mm_mean']:.3f} ± {s['error_mm_std']:.3f} mm")
+          f"{s['error_mm_mean']:.3f} ± {s['error_mm_std']:.3f} mm{yaw}")
     if args.json:
         print(f"wrote {insertion_trials.write(report, args.json)}")
     return 0
@@ -380,6 +382,8 @@ def parser() -> argparse.ArgumentParser:
     _declared(p, *cell, "camera_resolution", "--resolution", choices=(64, 128, 224))
     longest = declared["workspace_half_width"].default / declared["action_range"].default  # walks that stay inside
     _declared(p, *cell, "collect_period", "--period", type=number(float, 0, longest, "s", above_low=True))
+    p.add_argument("--full-pose", action="store_true", help="beyond the paper: the grasp turned in ±θ_g about the "
+                   "plug's axis and yaw-rate actions beside X and Y (CellConfig.full_pose)")
     p.add_argument("--out", default="data/train.npz", help="the .npz file to write")
     p.add_argument("--force", action="store_true", help="replace --out if a data file is there")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -411,7 +415,8 @@ def parser() -> argparse.ArgumentParser:
                                         "With --val, ends by writing OUT/metrics.json (r, slope, xg_error_mm, ...). "
                                         "The CFIL baselines (cfil, cfil-template, cfil-tactilecnn) train their CNNs for a "
                                         "fixed number of steps, --minutes only caps them.")
-    p.add_argument("--variant", default="ts-nvae", choices=methods.NAMES, help="Table I row")
+    p.add_argument("--variant", default="ts-nvae", choices=methods.TRAINABLE,
+                   help="Table I row, or ts-nvae-pose (beyond the paper: data of `collect --full-pose`)")
     p.add_argument("--data", default="data/train.npz", help="training episodes (python -m tsnvae_lite collect)")
     p.add_argument("--val", default="", help="validation episodes for metrics.json (paper: 70, another seed)")
     p.add_argument("--out", default="", help="run folder for checkpoint.pt and metrics.json (default runs/VARIANT)")
@@ -431,7 +436,8 @@ def parser() -> argparse.ArgumentParser:
                             description="Each trial: a fresh random grasp (±3 mm) and start, P-control u = α(x_g - x_t) "
                                         "at 20 Hz from images only, then a straight descent; contact physics decides. "
                                         "Writes every trial and a summary (trials, successes, error_mm_mean, error_mm_std).")
-    p.add_argument("--method", required=True, choices=methods.NAMES, help="Table I row")
+    p.add_argument("--method", required=True, choices=methods.TRAINABLE,
+                   help="Table I row, or ts-nvae-pose (trials in the full-pose cell)")
     p.add_argument("--checkpoint", required=True, help="the run folder (or checkpoint file) of that method")
     trials = "tsnvae_lite.insertion_trials", "TrialConfig"
     _declared(p, *trials, "trials", "--trials", type=number(int, 1, 10_000))

@@ -4,6 +4,8 @@ x_t is inferred from the current camera image and x_g from the tactile image; u_
 Cartesian reference velocity the arm follows for one control period. Because TS-NVAE's latent has
 the robot's axes and metres, this is the whole controller. It sees only images: the estimator
 maps images to latent positions, and :func:`run` never reads the simulator's state to decide.
+In full pose (x, y, yaw) the same law turns the tool too: the yaw rate is α times the wrapped
+yaw error, and the controller stops once both the position and the yaw are within tolerance.
 """
 
 from __future__ import annotations
@@ -24,9 +26,11 @@ class ControlConfig:
     tolerance: float = 5e-5  # m: stop once the latent error |x_g − x_t| is below this (kit; docs/experiments.md#tolerance)
     max_steps: int = 200  # step limit: 10 s at 20 Hz
     max_speed: float = 0.05  # m/s: commands are scaled down to this speed
+    yaw_tolerance: float = 1e-3  # rad (0.06 deg), full pose: and stop once the latent yaw error is below this (kit)
+    max_yaw_rate: float = 0.2  # rad/s, full pose: yaw-rate commands are clipped to this (kit)
 
     def __post_init__(self) -> None:
-        for name in ("alpha", "period", "tolerance", "max_speed"):
+        for name in ("alpha", "period", "tolerance", "max_speed", "yaw_tolerance", "max_yaw_rate"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: it must be positive.")
         if self.max_steps < 1:
@@ -36,6 +40,19 @@ class ControlConfig:
 def p_control(x_goal: np.ndarray, x_now: np.ndarray, alpha: float) -> np.ndarray:
     """The reference velocity u_t = α (x_g − x_t) (m/s, for positions in m and α in 1/s)."""
     return alpha * (np.asarray(x_goal, float) - np.asarray(x_now, float))
+
+
+def wrapped(angle):
+    """``angle`` (rad) as the smallest turn with the same effect, in [-π, π)."""
+    return (np.asarray(angle, float) + np.pi) % (2 * np.pi) - np.pi
+
+
+def pose_error(x_goal: np.ndarray, x_now: np.ndarray) -> np.ndarray:
+    """x_g − x_t, with the yaw's difference (full pose, the third value) wrapped."""
+    error = np.asarray(x_goal, float) - np.asarray(x_now, float)
+    if error.shape[-1] == 3:
+        error[..., 2] = wrapped(error[..., 2])
+    return error
 
 
 def limit_speed(u: np.ndarray, max_speed: float) -> np.ndarray:
@@ -48,10 +65,10 @@ class Estimator(Protocol):
     """What a controller needs from a learned model: images in, positions in metres out."""
 
     def position(self, camera_image: np.ndarray) -> np.ndarray:
-        """x_t, (2,) m, from one wrist-camera image."""
+        """x_t, (2,) m (full pose: (3,) m, m, rad), from one wrist-camera image."""
 
     def goal(self, tactile_image: np.ndarray) -> np.ndarray:
-        """x_g, (2,) m, the insertion position read from one tactile image."""
+        """x_g, (2,) m (full pose: (3,)), the insertion position read from one tactile image."""
 
 
 class Plant(Protocol):
@@ -82,10 +99,18 @@ def run(plant: Plant, estimator: Estimator, tactile_image: np.ndarray,
     for _ in range(config.max_steps):
         x_now = np.asarray(estimator.position(plant.camera_image()), float)
         trajectory.latent.append(x_now)
-        if np.linalg.norm(trajectory.goal - x_now) < config.tolerance:
-            trajectory.converged = True
-            break
-        u = limit_speed(p_control(trajectory.goal, x_now, config.alpha), config.max_speed)
+        if len(x_now) == 2:  # the paper's X and Y
+            if np.linalg.norm(trajectory.goal - x_now) < config.tolerance:
+                trajectory.converged = True
+                break
+            u = limit_speed(p_control(trajectory.goal, x_now, config.alpha), config.max_speed)
+        else:
+            error = pose_error(trajectory.goal, x_now)
+            if np.linalg.norm(error[:2]) < config.tolerance and abs(error[2]) < config.yaw_tolerance:
+                trajectory.converged = True
+                break
+            u = config.alpha * error
+            u = np.append(limit_speed(u[:2], config.max_speed), np.clip(u[2], -config.max_yaw_rate, config.max_yaw_rate))
         trajectory.commands.append(u)
         plant.step(u, config.period)
     trajectory.seconds = len(trajectory.commands) * config.period

@@ -6,7 +6,8 @@ and the tactile image I_z there, then random-walk above the hub with actions uni
 ±0.01 m/s in X and Y at 2 Hz for 20 steps. The paper collected 30 such episodes (600 transitions).
 TS-NVAE trains on the camera, tactile and action arrays only; the ``eval_`` arrays are the
 simulator's ground truth, for scoring a latent space or a controller afterwards (:class:`Dataset`
-lists the keys). Files load with ``np.load(allow_pickle=False)`` and are written atomically.
+lists the keys). Files load with ``np.load(allow_pickle=False)`` and are written atomically. The
+full-pose protocol (``CellConfig.full_pose()``) adds a yaw to the grasp, the actions and the positions.
 """
 
 from __future__ import annotations
@@ -39,9 +40,11 @@ class DatasetError(ValueError):
     """A data file that cannot be used; the message names the file, the problem and the fix."""
 
 
-def random_action(rng: np.random.Generator, action_range: float) -> np.ndarray:
-    """One random-walk action, uniform in ±``action_range`` m/s in X and Y (float64, (2,))."""
-    return rng.uniform(-action_range, action_range, size=2)
+def random_action(rng: np.random.Generator, action_range: float, yaw_range: float = 0.0) -> np.ndarray:
+    """One random-walk action, uniform in ±``action_range`` m/s in X and Y (float64, (2,)), and with a
+    ``yaw_range`` uniform in ±that rad/s about the vertical ((3,))."""
+    xy = rng.uniform(-action_range, action_range, size=2)
+    return np.append(xy, rng.uniform(-yaw_range, yaw_range)) if yaw_range else xy
 
 
 @dataclass
@@ -50,11 +53,13 @@ class Dataset:
 
     camera                   (N, H+1, R, R, 3) uint8   I_0 ... I_H, the wrist camera
     tactile                  (N, T, T, 3) uint8         I_z, one per episode: the GelSight finger's image
-    action                   (N, H, 2) float32          u_t, m/s in X and Y
-    eval_position            (N, H+1, 2) float64        true TCP XY, m
-    eval_insertion_position  (N, 2) float64             x_g, the TCP XY that puts the plug over the socket, m
-    eval_grasp               (N, 3) float64             (offset_x m, offset_y m, tilt rad)
+    action                   (N, H, D) float32          u_t, m/s in X and Y (and rad/s in yaw)
+    eval_position            (N, H+1, D) float64        true TCP XY, m (and yaw, rad)
+    eval_insertion_position  (N, D) float64             x_g, the TCP XY that puts the plug over the socket, m (and yaw, rad)
+    eval_grasp               (N, 3) float64             (offset_x m, offset_y m, tilt rad) (and yaw rad: (N, 4))
     meta                     0-d str                    JSON: format, config, seed, scene (scene.fingerprint), versions
+
+    D is 2 in the paper's protocol and 3 in the full-pose one (:attr:`dimensions`).
     """
 
     camera: np.ndarray
@@ -72,6 +77,11 @@ class Dataset:
     @property
     def steps(self) -> int:
         return int(self.action.shape[1])
+
+    @property
+    def dimensions(self) -> int:
+        """D: 2 for (x, y), 3 for the full pose (x, y, yaw)."""
+        return int(self.action.shape[2])
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: getattr(self, k) for k in TRAINING_KEYS + EVAL_KEYS}
@@ -113,23 +123,24 @@ def collect(config: CellConfig = CellConfig(), progress: bool = True, cell=None)
         raise ValueError("the cell passed to collect() was built with another config; pass a matching one or none.")
     rng = np.random.default_rng(config.seed)
     n, h, r = config.episodes, config.steps, config.camera_resolution
+    pose = config.is_full_pose
+    d = 3 if pose else 2
     camera = np.zeros((n, h + 1, r, r, 3), np.uint8)
-    action = np.zeros((n, h, 2), np.float32)
-    position = np.zeros((n, h + 1, 2))
-    insertion = np.zeros((n, 2))
-    grasp = np.zeros((n, 3))
+    action = np.zeros((n, h, d), np.float32)
+    position = np.zeros((n, h + 1, d))
+    insertion = np.zeros((n, d))
+    grasp = np.zeros((n, d + 1))
     tactile = []
     redraws = 0
     bar = tqdm(total=n * h, desc="collect", unit="step", disable=not progress)
-    poses = GraspPose.stratified(rng, config.grasp_offset, n)
-    for e, pose in enumerate(poses):
-        cell.reset(pose)  # at the insertion position: the plug just pulled out of the socket
-        grasp[e], insertion[e] = pose.as_array(), cell.insertion_position()
+    for e, held in enumerate(GraspPose.stratified(rng, config.grasp_offset, n, config.grasp_yaw)):
+        cell.reset(held)  # at the insertion position: the plug just pulled out of the socket
+        grasp[e], insertion[e] = held.as_array(with_yaw=pose), cell.insertion_position()
         tactile.append(cell.tactile_image())
-        camera[e, 0], position[e, 0] = cell.camera_image(), cell.tcp_position()[:2]
+        camera[e, 0], position[e, 0] = cell.camera_image(), cell.tcp_pose()
         for t in range(h):
             for _ in range(MAX_REDRAWS):
-                u = random_action(rng, config.action_range).astype(np.float32)
+                u = random_action(rng, config.action_range, config.yaw_action_range).astype(np.float32)
                 if cell.would_stay_inside(u, config.collect_period):
                     break
                 redraws += 1
@@ -138,10 +149,13 @@ def collect(config: CellConfig = CellConfig(), progress: bool = True, cell=None)
             camera[e, t + 1] = cell.camera_image()
             bar.update(1)
     bar.close()
+    units = ({"action": "m/s, m/s, rad/s", "eval_position": "m, m, rad", "eval_insertion_position": "m, m, rad",
+              "eval_grasp": "m, m, rad, rad"} if pose else
+             {"action": "m/s", "eval_position": "m", "eval_insertion_position": "m", "eval_grasp": "m, m, rad"})
     meta = {"format": FORMAT, "format_version": FORMAT_VERSION, "config": config.to_dict(), "seed": config.seed,
             "scene": scene.fingerprint(),
-            "versions": _versions(), "redrawn_actions": redraws, "units": {"action": "m/s", "eval_position": "m",
-            "eval_insertion_position": "m", "eval_grasp": "m, m, rad", "tactile": "uint8 RGB (GelSight model)"},
+            "versions": _versions(), "redrawn_actions": redraws,
+            "units": {**units, "tactile": "uint8 RGB (GelSight model)"},
             "sensor": asdict(cell.sensor.config), "collect_seconds": round(time.perf_counter() - started, 3)}
     return Dataset(camera, np.stack(tactile), action, position, insertion, grasp, meta)
 
@@ -213,7 +227,12 @@ def same_protocol(dataset: Dataset, config: CellConfig) -> bool:
     if not, collect it again rather than reuse it."""
     from tsnvae_lite.sim import scene
 
-    return dataset.meta.get("config") == config.to_dict() and dataset.meta.get("scene") == scene.fingerprint()
+    recorded = dataset.meta.get("config")
+    if not isinstance(recorded, dict):
+        return False
+    kit = config.to_dict()  # a setting the file predates had its default then
+    return {**CellConfig().to_dict(), **recorded} == kit and set(recorded) <= set(kit) \
+        and dataset.meta.get("scene") == scene.fingerprint()
 
 
 def _check_values(path: Path, a: dict[str, np.ndarray], meta: dict) -> None:
@@ -231,12 +250,19 @@ def _check_values(path: Path, a: dict[str, np.ndarray], meta: dict) -> None:
             raise _fail(path, f"its recorded {name} is {value!r}, not a length or speed")
         return float(value)
 
+    turned = 1.0 if a["action"].shape[2] == 2 else np.sqrt(2.0)  # a yawed tool turns the grasp's offsets
     limits = {"action": (setting("action_range"), "m/s", "the protocol's action range"),
-              "eval_position": (setting("workspace_half_width") + setting("grasp_offset"), "m",
+              "eval_position": (setting("workspace_half_width") + turned * setting("grasp_offset"), "m",
                                 "the workspace, from the insertion position"),
               "eval_grasp": (setting("grasp_offset"), "m", "the grasp offsets")}
-    relative = {"action": a["action"], "eval_position": a["eval_position"] - a["eval_insertion_position"][:, None],
+    relative = {"action": a["action"][..., :2],
+                "eval_position": (a["eval_position"] - a["eval_insertion_position"][:, None])[..., :2],
                 "eval_grasp": a["eval_grasp"][:, :2]}
+    if a["action"].shape[2] == 3:
+        limits |= {"yaw_rate": (setting("yaw_action_range"), "rad/s", "the protocol's yaw-rate range"),
+                   "yaw": (setting("yaw_limit"), "rad", "the wrist's yaw range"),
+                   "grasp_yaw": (setting("grasp_yaw"), "rad", "the grasp's yaw range")}
+        relative |= {"yaw_rate": a["action"][..., 2], "yaw": a["eval_position"][..., 2], "grasp_yaw": a["eval_grasp"][:, 3]}
     for key, (limit, unit, what) in limits.items():
         largest = float(np.abs(relative[key]).max(initial=0.0))
         if largest > limit * (1 + 1e-6) + 1e-9:
@@ -247,9 +273,9 @@ def _check_arrays(path: Path, a: dict[str, np.ndarray]) -> None:
     for key, dtype in DTYPES.items():
         if a[key].dtype != dtype:
             raise _fail(path, f"'{key}' has dtype {a[key].dtype}, expected {np.dtype(dtype)}")
-    if a["action"].ndim != 3 or a["action"].shape[2] != 2:
-        raise _fail(path, f"'action' has shape {a['action'].shape}, expected (episodes, steps, 2)")
-    n, h = a["action"].shape[:2]
+    if a["action"].ndim != 3 or a["action"].shape[2] not in (2, 3):
+        raise _fail(path, f"'action' has shape {a['action'].shape}, expected (episodes, steps, 2), or 3 in full pose")
+    n, h, d = a["action"].shape
     cam = a["camera"]
     if cam.ndim != 5 or cam.shape[:2] != (n, h + 1) or cam.shape[4] != 3 or cam.shape[2] != cam.shape[3]:
         raise _fail(path, f"'camera' has shape {cam.shape}, expected ({n}, {h + 1}, R, R, 3)")
@@ -259,7 +285,7 @@ def _check_arrays(path: Path, a: dict[str, np.ndarray]) -> None:
     if tac.shape[:1] != (n,) or not (raw_depth or rgb):
         raise _fail(path, f"'tactile' has shape {tac.shape} and dtype {tac.dtype}, expected ({n}, T, T) float32 "
                           f"depth or ({n}, T, T, 3) uint8 images")
-    expected = {"eval_position": (n, h + 1, 2), "eval_insertion_position": (n, 2), "eval_grasp": (n, 3)}
+    expected = {"eval_position": (n, h + 1, d), "eval_insertion_position": (n, d), "eval_grasp": (n, d + 1)}
     for key, shape in expected.items():
         if a[key].shape != shape:
             raise _fail(path, f"'{key}' has shape {a[key].shape}, expected {shape}")

@@ -5,7 +5,8 @@ near the hub, read the tactile image once, drive the arm with the P-controller o
 :mod:`tsnvae_lite.control` until it stops, then descend (:meth:`Cell.insert`): contact physics says
 whether the plug went in. Every method, world model or CFIL baseline, is an
 :class:`~tsnvae_lite.control.Estimator` (images in, positions in metres out) driven by the same
-loop, so the table compares what the methods *see*, nothing else.
+loop, so the table compares what the methods *see*, nothing else. In the full-pose cell the grasp
+also turns (±θ_g) and the start's yaw varies, and each trial records the plug's yaw error.
 
     estimator = methods.load("ts-nvae", "runs/ts-nvae")
     report = insertion_trials.run_trials(estimator, TrialConfig(trials=40, seed=0))
@@ -33,6 +34,8 @@ class TrialConfig:
     grasp_offset: float = 0.003  # m: in-hand offset, uniform in ±3 mm along X and Y (paper)
     start_range: float = 0.01  # m: start uniform in ±10 mm of the insertion position in X and Y (kit: inside
     #                            the ±15 mm the random walks of the training data cover)
+    start_yaw_range: float = 0.17  # rad, full pose: start yaw uniform in ±10 deg of the insertion yaw (kit: inside
+    #                                the walks' ±22 deg)
     control: ControlConfig = field(default_factory=ControlConfig)
 
     def __post_init__(self) -> None:
@@ -55,6 +58,7 @@ class WorldModelEstimator:
     def __init__(self, model, goal_image: np.ndarray | None = None):
         self.model = model
         self.variant = model.config.variant
+        self.dimensions = model.config.latent_dim  # 2: x, y; 3: x, y, yaw
         if model.tactile_branch is None and goal_image is None:
             raise ValueError(f"variant {self.variant!r} has no tactile branch; give a goal image "
                              f"(the first camera frame of a demonstration episode).")
@@ -97,7 +101,7 @@ class _Logged:
 
     def __init__(self, cell):
         self.cell = cell
-        self.path = [cell.tcp_position()[:2]]
+        self.path = [cell.tcp_pose()]
 
     def camera_image(self) -> np.ndarray:
         return self.cell.camera_image()
@@ -109,7 +113,7 @@ class _Logged:
 
 def trial(cell, estimator: Estimator, grasp, start_xy: np.ndarray, config: ControlConfig = ControlConfig(),
           noise_seed: int | tuple[int, ...] = 0) -> dict:
-    """One trial from ``start_xy`` (TCP, m) with ``grasp``; the record holds the paths for plots.
+    """One trial from ``start_xy`` (TCP, m; full pose: and yaw, rad) with ``grasp``; the record holds the paths for plots.
 
     The cell's reset reseeds the tactile sensor's noise with ``noise_seed``: otherwise its draws
     would depend on every image the cell took before, and the same trial run after other trials
@@ -127,7 +131,8 @@ def trial(cell, estimator: Estimator, grasp, start_xy: np.ndarray, config: Contr
     except WorkspaceError:  # the controller asked for a move out of the safety box: the arm refused it
         path, stopped = None, "left the workspace"
     result = cell.insert()
-    return {"success": result.success, "error_mm": result.error_mm, "error_xy_mm": list(result.error_xy_mm),
+    yaw = {"yaw_error_deg": result.yaw_error_deg} if cell.config.is_full_pose else {}
+    return {"success": result.success, "error_mm": result.error_mm, "error_xy_mm": list(result.error_xy_mm), **yaw,
             "depth_mm": result.depth_mm, "stopped": stopped,
             "seconds": path.seconds if path is not None and path.converged else None,
             "steps": len(plant.path) - 1,
@@ -141,9 +146,11 @@ def summarise(trials: list[dict]) -> dict:
     """The table's figures: successes, and the positioning error's mean and std (mm)."""
     errors = np.array([t["error_mm"] for t in trials])
     converged = [t["seconds"] for t in trials if t["seconds"] is not None]
+    yaw = np.abs([t["yaw_error_deg"] for t in trials if "yaw_error_deg" in t])
     return {"trials": len(trials), "successes": int(sum(t["success"] for t in trials)),
             "error_mm_mean": float(errors.mean()), "error_mm_std": float(errors.std()),
-            "converged": len(converged), "seconds_mean": float(np.mean(converged)) if converged else None}
+            "converged": len(converged), "seconds_mean": float(np.mean(converged)) if converged else None,
+            **({"yaw_error_deg_mean": float(yaw.mean()), "yaw_error_deg_std": float(yaw.std())} if len(yaw) else {})}
 
 
 def error_against_grasp(trials: list[dict]) -> dict:
@@ -172,21 +179,34 @@ def run_trials(estimator: Estimator, config: TrialConfig = TrialConfig(), cell=N
     """``config.trials`` seeded trials; returns {"config", "summary", "trials"} (paths only if ``keep_paths``)."""
     from tqdm.auto import tqdm
 
-    from tsnvae_lite.sim import Cell, GraspPose
+    from tsnvae_lite.sim import Cell, CellConfig, GraspPose
 
-    cell = cell or Cell()
+    dimensions = getattr(estimator, "dimensions", 2)  # the CFIL baselines estimate X and Y
+    cell = cell or Cell(CellConfig.full_pose() if dimensions == 3 else CellConfig())
+    if dimensions != (3 if cell.config.is_full_pose else 2):
+        kind = "the full-pose cell (x, y, yaw)" if cell.config.is_full_pose else "the paper's cell (x, y)"
+        raise ValueError(f"{getattr(estimator, 'variant', 'this estimator')} estimates {dimensions}-D poses, and the "
+                         f"trials run in {kind}; give a method of that cell (ts-nvae-pose for the full pose).")
     rng = np.random.default_rng(config.seed)
     records = []
     bar = tqdm(range(config.trials), desc=f"trials {getattr(estimator, 'variant', '')}".strip(), unit="trial",
                disable=not progress)
+    pose = cell.config.is_full_pose
     for k in bar:
         grasp = GraspPose.sample(rng, config.grasp_offset)
-        start = cell.insertion_position(grasp) + rng.uniform(-config.start_range, config.start_range, size=2)
+        if pose:  # the grasp's yaw, and the start's, drawn after what the paper's trials draw
+            grasp = GraspPose(grasp.offset_x, grasp.offset_y, float(rng.uniform(-1, 1) * cell.config.grasp_yaw))
+            goal = cell.insertion_position(grasp)
+            start = np.append(goal[:2] + rng.uniform(-config.start_range, config.start_range, size=2),
+                              goal[2] + rng.uniform(-config.start_yaw_range, config.start_yaw_range))
+        else:
+            start = cell.insertion_position(grasp) + rng.uniform(-config.start_range, config.start_range, size=2)
         record = trial(cell, estimator, grasp, start, config.control, noise_seed=(config.seed, k))
         if not keep_paths:
             for key in ("latent_m", "tcp_m"):
                 record.pop(key)
         records.append({"trial": k, "grasp_mm": [grasp.offset_x * 1e3, grasp.offset_y * 1e3],
+                        **({"grasp_yaw_deg": float(np.degrees(grasp.yaw))} if pose else {}),
                         "start_m": start.tolist(), **record})
         wins = sum(r["success"] for r in records)
         bar.set_postfix_str(f"{wins}/{len(records)} inserted")

@@ -1,8 +1,6 @@
 """How good is a learned latent space? Measured on held-out episodes against the simulator's truth.
 
-The true positions (the data file's ``eval_`` keys) are used here and only here; training never
-sees them.
-
+The true positions (the data file's ``eval_`` keys) are used here and only here; training never sees them.
 - ``r``, ``slope``: per latent axis, the Pearson correlation and the least-squares slope of the
   latent (posterior mean, m) against the true TCP position along the same axis (m/m). TS-NVAE's
   latent should be the Cartesian space itself: r = 1 and slope = 1 on both axes. A sign flip
@@ -12,7 +10,8 @@ sees them.
   proportional control u = α(x_g − x_t) stops where the *encoder* reads E[p(x_g|z)]; so the
   prediction is taken back to the robot's frame through the inverse of the fitted line
   latent = slope · true + intercept, and compared with the true insertion position there. That is
-  the positioning error a perfect controller in this latent space would make.
+  the positioning error a perfect controller in this latent space would make. In full pose (x, y,
+  yaw) millimetre figures are of X and Y; ``xg_error_axes`` gives each axis (mm, mm, deg).
 """
 
 from __future__ import annotations
@@ -42,9 +41,15 @@ class Evaluation:
         return (self.insertion_latent - np.asarray(self.intercept)) / np.asarray(self.slope)
 
     @property
+    def scale(self) -> np.ndarray:
+        """Per axis, metres to millimetres (X, Y) and radians to degrees (yaw)."""
+        return np.array([1e3, 1e3, 180 / np.pi][: self.position.shape[-1]])
+
+    @property
     def xg_errors_mm(self) -> np.ndarray | None:
+        """|E[p(x_g|z)] − x_g| in the plane (X and Y), mm, an episode."""
         estimate = self.insertion_estimate
-        return None if estimate is None else np.linalg.norm(estimate - self.insertion_true, axis=-1) * 1e3
+        return None if estimate is None else np.linalg.norm((estimate - self.insertion_true)[:, :2], axis=-1) * 1e3
 
     @property
     def reading(self) -> np.ndarray:
@@ -53,8 +58,8 @@ class Evaluation:
 
     @property
     def position_rmse_mm(self) -> float:
-        """RMS distance of the encoder's reading, through the fitted lines, from the true positions (mm)."""
-        return float(np.sqrt(np.mean(np.sum((self.reading - self.position) ** 2, axis=-1))) * 1e3)
+        """RMS distance of the encoder's reading, through the fitted lines, from the true positions (mm, X and Y)."""
+        return float(np.sqrt(np.mean(np.sum(((self.reading - self.position)[..., :2]) ** 2, axis=-1))) * 1e3)
 
     def goal_split_mm(self) -> dict[str, list[float]] | None:
         """The insertion-position error split in two, RMS per axis (mm), or None without a tactile branch.
@@ -68,7 +73,7 @@ class Evaluation:
         estimate = self.insertion_estimate
         if estimate is None:
             return None
-        rms = lambda error: (np.sqrt(np.mean(error ** 2, axis=0)) * 1e3).tolist()
+        rms = lambda error: (np.sqrt(np.mean(error ** 2, axis=0)) * self.scale).tolist()
         at_goal = self.reading[:, 0]
         return {"goal_reading": rms(at_goal - self.position[:, 0]), "xg_vs_reading": rms(estimate - at_goal)}
 
@@ -79,7 +84,9 @@ class Evaluation:
                 "xg_error_mm": None if errors is None else float(errors.mean()),
                 "xg_error_mm_max": None if errors is None else float(errors.max()),
                 "goal_reading_rmse_mm": split.get("goal_reading"), "xg_vs_reading_rmse_mm": split.get("xg_vs_reading"),
-                "position_rmse_mm": self.position_rmse_mm, "episodes": int(self.position.shape[0])}
+                "position_rmse_mm": self.position_rmse_mm, "episodes": int(self.position.shape[0]),
+                **({} if self.position.shape[-1] == 2 or errors is None else {"xg_error_axes": (
+                    np.abs(self.insertion_estimate - self.insertion_true).mean(0) * self.scale).tolist()})}
 
 
 def fit_axes(latent: np.ndarray, position: np.ndarray) -> tuple[list[float], list[float], list[float]]:
@@ -98,6 +105,7 @@ def fit_axes(latent: np.ndarray, position: np.ndarray) -> tuple[list[float], lis
 
 def evaluate(model, dataset) -> Evaluation:
     """Encode every validation frame and tactile image with ``model`` and measure it against the truth."""
+    model.check_dimensions(np.shape(dataset.eval_position)[-1])
     was_training = model.training
     model.eval()
     try:

@@ -1,4 +1,5 @@
-"""The nine methods of the paper's Table I, listed once: what each is, its trials and its row in the paper.
+"""The nine methods of the paper's Table I, listed once: what each is, its trials and its row in the paper;
+and the kit's one method beyond it, TS-NVAE in full pose (the paper's "Future Work").
 
 Every other place that names the methods (the command line, the trials, `reproduce`, `study`, the
 models' settings, the CFIL baselines) reads them from here. This module imports nothing else of
@@ -47,7 +48,13 @@ METHODS: tuple[Method, ...] = (
     Method("cfil-template", "CFIL+Template", CFIL, 40, 11, "1.8 ± 1.2"),
     Method("cfil-tactilecnn", "CFIL+TactileCNN", CFIL, 40, 26, "0.9 ± 0.5"),
 )
+# Beyond the paper: TS-NVAE with a 3-D latent (x, y, yaw) on the full-pose protocol (CellConfig.full_pose).
+# No row of Table I, so no paper figures.
+BEYOND_PAPER: tuple[Method, ...] = (
+    Method("ts-nvae-pose", "TS-NVAE (x, y, yaw)", WORLD_MODEL, 0, 0, "", {"latent_dim": 3}),
+)
 NAMES = tuple(m.name for m in METHODS)
+TRAINABLE = NAMES + tuple(m.name for m in BEYOND_PAPER)  # what `train --variant` takes
 WORLD_MODELS = tuple(m.name for m in METHODS if m.kind == WORLD_MODEL)
 CFIL_METHODS = tuple(m.name for m in METHODS if m.kind == CFIL)
 MAIN_METHODS = tuple(m.name for m in METHODS if m.main)
@@ -58,7 +65,7 @@ LOADERS = {WORLD_MODEL: "tsnvae_lite.insertion_trials:world_model_estimator",
 
 def get(name: str, kind: str | None = None) -> Method:
     """The method called ``name`` (of ``kind``, if given), or a ValueError that lists the choices."""
-    choices = [m for m in METHODS if kind is None or m.kind == kind]
+    choices = [m for m in METHODS + BEYOND_PAPER if kind is None or m.kind == kind]
     for method in choices:
         if method.name == name:
             return method

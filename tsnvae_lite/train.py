@@ -89,6 +89,9 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
     """
     from tqdm.auto import tqdm
 
+    for arrays in (dataset, validation):  # before anything is written
+        if arrays is not None:
+            model_config.check_dimensions(np.shape(arrays.action)[-1])
     if validation is not None:
         check_validation_arrays(dataset.camera, validation.camera)
     run = _Run.start(model_config, train_config, dataset, Path(out))

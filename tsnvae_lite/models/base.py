@@ -71,13 +71,20 @@ class WorldModel(nn.Module):
     def unit(self) -> float:
         return self.config.internal_unit
 
+    def _units_like(self, values):
+        """The unit (2-D), or one unit an axis (``ModelConfig.axis_units``) as ``values``' kind of array."""
+        if self.config.latent_dim == 2:
+            return self.unit
+        units = np.asarray(self.config.axis_units)
+        return torch.as_tensor(units, dtype=values.dtype, device=values.device) if torch.is_tensor(values) else units
+
     def to_internal(self, metres: torch.Tensor | np.ndarray | float):
-        """Lengths (m) or velocities (m/s) into internal units: divide by the unit, exactly."""
-        return metres / self.unit
+        """Lengths (m) or velocities (m/s), and yaws (rad) or yaw rates, into internal units: divide, exactly."""
+        return metres / self._units_like(metres)
 
     def to_metres(self, internal):
-        """Internal latents back to metres: multiply by the unit."""
-        return internal * self.unit
+        """Internal latents back to metres (and radians): multiply by the unit."""
+        return internal * self._units_like(internal)
 
     @property
     def device(self) -> torch.device:
@@ -120,8 +127,13 @@ class WorldModel(nn.Module):
                                  f"for RGB tactile images (N, S, S, 3) uint8; build it with tactile_channels=1 for depth.")
         return _image_channels_first(t.float() / 255.0)
 
+    def check_dimensions(self, dimensions: int) -> None:
+        """ValueError unless data of ``dimensions`` D fit this model's latent (``ModelConfig.check_dimensions``)."""
+        self.config.check_dimensions(dimensions)
+
     def batch(self, camera: np.ndarray, action: np.ndarray, tactile: np.ndarray | None = None) -> Batch:
         """Arrays as the data files hold them (uint8 images, actions in m/s) -> a :class:`Batch`."""
+        self.check_dimensions(np.shape(action)[-1])
         u = torch.as_tensor(np.asarray(action, dtype=np.float64), device=self.device)
         return Batch(camera=self.camera_tensor(camera), action=self.to_internal(u).float(),
                      tactile=None if tactile is None or self.tactile_branch is None else self.tactile_tensor(tactile))

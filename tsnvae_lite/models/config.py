@@ -8,6 +8,7 @@ Lengths are in metres and times in seconds at this boundary; the arithmetic runs
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, replace
 
 from tsnvae_lite import methods, settings
@@ -21,7 +22,7 @@ class ModelConfig:
     """One world model. ``variant`` is a label; the other fields say what it is."""
 
     variant: str = "ts-nvae"
-    latent_dim: int = 2  # D: latent position and action dimensions, X and Y (the paper's x_t, u_t in R^D)
+    latent_dim: int = 2  # D: latent position and action dimensions, X and Y (the paper's x_t, u_t in R^D); 3 adds the yaw
     dt: float = 0.5  # Δt, s: the control period of the data (20 steps in 10 s)
     transition: str = "velocity"  # "velocity": u is a velocity, eq:transition_prior; "newtonian": u an acceleration, eq:nvae_trans/eq:nvae_vt
     trainable_abc: bool = False  # NVAE/trainABC: A, B, C from networks f_A, f_B, f_C; else A = 0, B = 0, C = 1
@@ -29,6 +30,8 @@ class ModelConfig:
     tactile: bool = True  # the tactile branch q(z|I_z), p(I_z|z), p(x_g|z) and the loss L_z (eq:Lz)
     additional_kl: bool = True  # eq:additional_kl: KL of q(x_g|I_g) and p(x_g|z) to N(0, σ_g²)
     sigma_g: float = 1.5e-3  # σ_g, m: insertion-position (grasp pose) variation, ±3 mm = ±2 σ_g
+    sigma_theta: float = 3.2e-3  # σ_θ, rad (D = 3): transition yaw uncertainty, σ_x over the UR5e's 31.5 mm flange radius
+    sigma_theta_g: float = math.radians(10)  # σ_θg, rad (D = 3): grasp yaw variation, θ_g = ±20 deg = ±2 σ_θg
     standard_normal_kl: bool = False  # NVAE's extra KL(q(x|I) ‖ N(0, 1)), σ = 1 m, on every frame
     z_dim: int = 8  # kit: dimensions of the tactile latent z (the paper does not say)
     hidden: int = 16  # units in each of the 2 hidden LeakyReLU layers of every MLP (paper)
@@ -50,7 +53,10 @@ class ModelConfig:
             raise ValueError(f"transition={self.transition!r}: use one of {TRANSITIONS}.")
         if self.camera_encoder not in CAMERA_ENCODERS:
             raise ValueError(f"camera_encoder={self.camera_encoder!r}: use one of {CAMERA_ENCODERS}.")
-        for name in ("dt", "sigma_x", "sigma_g", "sigma_image", "sigma_tactile", "tactile_depth_window"):
+        if self.latent_dim not in (2, 3):
+            raise ValueError(f"latent_dim={self.latent_dim!r}: 2 (x, y: the paper's) or 3 (x, y, yaw: the full pose).")
+        for name in ("dt", "sigma_x", "sigma_g", "sigma_theta", "sigma_theta_g", "sigma_image", "sigma_tactile",
+                     "tactile_depth_window"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: it must be positive.")
         if self.decoded_frames < 0:
@@ -79,6 +85,33 @@ class ModelConfig:
         Measured in docs/experiments.md#internal-unit.
         """
         return self.unit or min(1.0, 100.0 * self.sigma_x)
+
+    @property
+    def axis_units(self) -> tuple[float, ...]:
+        """What one internal unit stands for on each latent axis: metres for X and Y, radians for the yaw.
+
+        The yaw's unit is the length unit times σ_θ / σ_x, so σ_θ is as many internal units as σ_x (0.01):
+        the transition prior diag(σ_x², σ_x², σ_θ²) has one internal std on every axis, and the wrist's
+        ±45 deg span ±2.5 internal units, as the ±25 mm workspace does.
+        """
+        u = self.internal_unit
+        return (u,) * 2 if self.latent_dim == 2 else (u, u, u * self.sigma_theta / self.sigma_x)
+
+    @property
+    def internal_sigma_g(self) -> float | tuple[float, ...]:
+        """eq:additional_kl's std in internal units: σ_g on X and Y (and σ_θg on the yaw)."""
+        if self.latent_dim == 2:
+            return self.sigma_g / self.internal_unit
+        units = self.axis_units
+        return (self.sigma_g / units[0], self.sigma_g / units[1], self.sigma_theta_g / units[2])
+
+    def check_dimensions(self, dimensions: int) -> None:
+        """ValueError unless data of ``dimensions`` D (2: x, y; 3: x, y, yaw) fit this latent."""
+        if dimensions != self.latent_dim:
+            kinds = {2: "(x, y): the paper's protocol", 3: "(x, y, yaw): the full-pose protocol"}
+            raise ValueError(f"variant {self.variant} has a {self.latent_dim}-D latent, and these data are "
+                             f"{kinds.get(dimensions, f'{dimensions}-D')}; give it data of its own protocol "
+                             f"(`collect` for the paper's, `collect --full-pose` for ts-nvae-pose).")
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -127,13 +127,14 @@ class GaussianHead(nn.Module):
     bends between them (docs/experiments.md#linear-skip).
     """
 
-    def __init__(self, in_dim: int, dim: int, hidden: int = 16, layers: int = 2, init_std: float = 1.0,
-                 linear_skip: bool = False):
+    def __init__(self, in_dim: int, dim: int, hidden: int = 16, layers: int = 2,
+                 init_std: float | tuple[float, ...] = 1.0, linear_skip: bool = False):
         super().__init__()
         self.dim = dim
         self.mlp = MLP(in_dim, 2 * dim, hidden, layers)
-        with torch.no_grad():  # start every std near init_std (internal units), not near exp(0) = 1
-            self.mlp.net[-1].bias[dim:] = math.log(init_std)
+        with torch.no_grad():  # start every std near init_std (internal units, one or one a value), not near exp(0) = 1
+            self.mlp.net[-1].bias[dim:] = (math.log(init_std) if isinstance(init_std, (int, float))
+                                           else torch.log(torch.as_tensor(init_std)))
         self.skip = None
         if linear_skip:
             self.skip = nn.Linear(in_dim, dim, bias=False)

@@ -23,12 +23,15 @@ CameraNLL = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
 
 def additional_kl(mean_q: torch.Tensor, std_q: torch.Tensor, mean_p: torch.Tensor, std_p: torch.Tensor,
-                  sigma_g: float) -> torch.Tensor:
+                  sigma_g: float | tuple[float, ...]) -> torch.Tensor:
     """eq:additional_kl: KL(q(x_g|I_g) ‖ N(0, σ_g²)) + KL(p(x_g|z) ‖ N(0, σ_g²)), summed over the last axis.
 
-    ``mean_q, std_q`` are q(x_g|I_g), ``mean_p, std_p`` are p(x_g|z), all (..., D) in one unit with σ_g.
+    ``mean_q, std_q`` are q(x_g|I_g), ``mean_p, std_p`` are p(x_g|z), all (..., D) in one unit with σ_g;
+    ``sigma_g`` is one std, or one an axis (the full pose's diag(σ_g², σ_g², σ_θg²)).
     """
-    zero, sigma = torch.zeros_like(mean_q), torch.full_like(std_q, sigma_g)
+    zero = torch.zeros_like(mean_q)
+    sigma = (torch.full_like(std_q, sigma_g) if isinstance(sigma_g, (int, float))
+             else torch.as_tensor(sigma_g, dtype=std_q.dtype, device=std_q.device).expand_as(std_q))
     return (gaussian_kl(mean_q, std_q, zero, sigma) + gaussian_kl(mean_p, std_p, zero, sigma)).sum(-1)
 
 
@@ -43,8 +46,7 @@ class TactileBranch(nn.Module):
         self.posterior = GaussianHead(self.encoder.features, config.z_dim, config.hidden,
                                       linear_skip=config.linear_skip)  # q(z|I_z)
         self.decoder = ConvDecoder(config.z_dim, c, config.tactile_size)  # p(I_z|z)
-        sigma_g = config.sigma_g / config.internal_unit
-        self.insertion = GaussianHead(config.z_dim, config.latent_dim, config.hidden, init_std=sigma_g,
+        self.insertion = GaussianHead(config.z_dim, config.latent_dim, config.hidden, init_std=config.internal_sigma_g,
                                       linear_skip=config.linear_skip)  # p(x_g|z)
 
     def insertion_mean(self, tactile: torch.Tensor) -> torch.Tensor:
@@ -68,6 +70,5 @@ class TactileBranch(nn.Module):
                  "g_nll": camera_nll(image_goal, x_goal).mean(),  # −log p(I_g|x_g)
                  "g_kl": gaussian_kl(*q_goal, g_mean, g_std).sum(-1).mean()}  # KL(q(x_g|I_g) ‖ p(x_g|z))
         if self.config.additional_kl:
-            sigma_g = self.config.sigma_g / self.config.internal_unit
-            terms["add_kl"] = additional_kl(*q_goal, g_mean, g_std, sigma_g).mean()
+            terms["add_kl"] = additional_kl(*q_goal, g_mean, g_std, self.config.internal_sigma_g).mean()
         return terms

@@ -1,10 +1,10 @@
-"""The UR5e: its published kinematics, and Cartesian velocity control in X and Y.
+"""The UR5e: its published kinematics, and Cartesian velocity control in X and Y (and yaw).
 
 Control follows the UR5e's built-in Cartesian velocity mode, which the paper used: the caller
 gives a reference velocity (m/s) and the joints follow. Here the joints follow by differential
 inverse kinematics with mink: each internal period it solves a small QP for the joint velocity
-that moves the tool centre point along the commanded straight line while holding orientation and
-height, subject to the joint limits and the joints' 180 deg/s speed limit (mink's
+that moves the tool centre point along the commanded straight line while holding orientation (or
+turning it about the vertical at the commanded yaw rate) and height, subject to the joint limits and the joints' 180 deg/s speed limit (mink's
 ConfigurationLimit and VelocityLimit, solved by daqp). We chose mink over a hand-written damped
 pseudo-inverse because it enforces both limits as hard constraints, not by clipping afterwards,
 and it is a maintained library the students can read.
@@ -29,6 +29,12 @@ JOINT_LIMITS = np.array([[-2 * math.pi, 2 * math.pi]] * 2 + [[-math.pi, math.pi]
 JOINT_SPEED_LIMIT = math.pi  # rad/s, 180 deg/s for every UR5e joint
 # A tool-down, elbow-up seed near the hub (flange x_f = world Y, y_f = world X, z_f = -Z).
 HOME_Q = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0])
+
+
+def rotation_z(angle: float) -> np.ndarray:
+    """3x3 rotation by ``angle`` (rad) about the world's vertical."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 class WorkspaceError(ValueError):
@@ -76,10 +82,11 @@ class VelocityController:
         pose = self.configuration.get_transform_frame_to_world(self.site, "site")
         return pose.translation().copy(), pose.rotation().as_matrix().copy()
 
-    def _solve_towards(self, position: np.ndarray, dt: float) -> None:
+    def _solve_towards(self, position: np.ndarray, dt: float, yaw: float = 0.0) -> None:
         import mink
 
-        self.task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(self._rotation), position))
+        rotation = self._rotation if yaw == 0 else rotation_z(yaw) @ self._rotation
+        self.task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(rotation), position))
         velocity = mink.solve_ik(self.configuration, [self.task], dt, "daqp", limits=self.limits)
         self.configuration.integrate_inplace(velocity, dt)
 
@@ -101,12 +108,15 @@ class VelocityController:
                 break
         return error
 
-    def move(self, velocity_xy: np.ndarray, duration: float) -> None:
-        """Follow ``velocity_xy`` (m/s) for ``duration`` s along a straight line at the held height."""
+    def move(self, velocity_xy: np.ndarray, duration: float, yaw_rate: float = 0.0) -> None:
+        """Follow ``velocity_xy`` (m/s) for ``duration`` s along a straight line at the held height, turning
+        the held orientation about the vertical through the site at ``yaw_rate`` (rad/s)."""
         start, _ = self.site_pose()
         start[2] = self._height
         velocity = np.array([velocity_xy[0], velocity_xy[1], 0.0])
         n = max(1, math.ceil(duration / self.substep - 1e-9))
         dt = duration / n
         for i in range(1, n + 1):
-            self._solve_towards(start + velocity * dt * i, dt)
+            self._solve_towards(start + velocity * dt * i, dt, yaw_rate * dt * i)
+        if yaw_rate:
+            self._rotation = rotation_z(yaw_rate * duration) @ self._rotation

@@ -9,17 +9,19 @@
     result = cell.insert()                       # physics decides; result.error_mm
 
 ``cell.model`` and ``cell.data`` are the MuJoCo model and data, for viewers that mirror the geoms.
-Positions are world-frame metres; the controller only ever sees images.
+Positions are world-frame metres; the controller only ever sees images. In the full-pose cell
+(``CellConfig.full_pose()``) poses and actions carry a yaw too: (x m, y m, yaw rad), (m/s, m/s, rad/s).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from tsnvae_lite.control import wrapped
 from tsnvae_lite.sim import gelsight
 from tsnvae_lite.gl import mujoco
 from tsnvae_lite.sim import scene
-from tsnvae_lite.sim.arm import VelocityController, WorkspaceError
+from tsnvae_lite.sim.arm import VelocityController, WorkspaceError, rotation_z
 from tsnvae_lite.sim.camera import GelCamera, WristCamera, robot_mask, snapshot
 from tsnvae_lite.sim.config import CellConfig
 from tsnvae_lite.sim.insertion import InsertionConfig, InsertionResult, InsertionSim
@@ -62,7 +64,8 @@ class Cell:
                      for name in ("tcp", "plug_tip", "socket", "gel_centre")}
         mujoco.mj_forward(self.model, self.data)
         self.socket_position = self.data.site_xpos[self._ids["socket"]].copy()  # m, world: the target port's axis at its top
-        self._insertion = InsertionSim(insertion or InsertionConfig(start_height=config.hover_height))
+        self._insertion = InsertionSim(insertion or InsertionConfig(start_height=config.hover_height,
+                                                                     yaw=config.is_full_pose))
         self._wrist: WristCamera | None = None
         self._gel: GelCamera | None = None
         self.sensor = gelsight.TactileSensor(sensor_config(config))
@@ -82,21 +85,40 @@ class Cell:
         return self.data.site_xpos[self._ids["tcp"]].copy()
 
     def tcp_rotation(self) -> np.ndarray:
-        """(3, 3) orientation of the tool frame in the world; held constant by :meth:`step`."""
+        """(3, 3) orientation of the tool frame in the world; held constant by :meth:`step` but for its yaw."""
         return self.data.site_xmat[self._ids["tcp"]].reshape(3, 3).copy()
+
+    def tcp_yaw(self) -> float:
+        """rad: the tool's turn about the vertical from the socket's orientation (0 in the paper's cell)."""
+        turn = self.tcp_rotation() @ TOOL_ROTATION.T
+        return float(np.arctan2(turn[1, 0], turn[0, 0]))
+
+    def tcp_pose(self) -> np.ndarray:
+        """The TCP's (x m, y m) in the paper's cell, (x m, y m, yaw rad) in the full-pose one."""
+        xy = self.tcp_position()[:2]
+        return np.append(xy, self.tcp_yaw()) if self.config.is_full_pose else xy
+
+    def plug_yaw_error(self) -> float:
+        """rad: the plug's turn about its axis against the socket's, the tool's yaw plus the grasp's."""
+        return float(wrapped(self.tcp_yaw() + self.grasp.yaw))
 
     def plug_tip_position(self) -> np.ndarray:
         """(3,) m, the plug's tip on its axis."""
         return self.data.site_xpos[self._ids["plug_tip"]].copy()
 
     def insertion_position(self, grasp: GraspPose | None = None) -> np.ndarray:
-        """TCP XY (m) that puts the plug's axis on the socket's axis. For evaluation, not for control.
+        """TCP XY (m) that puts the plug's axis on the socket's axis (and, in the full-pose cell, the yaw
+        (rad) that squares the plug to it: (x, y, yaw)). For evaluation, not for control.
 
         For the current grasp it is computed from the simulator's state (the TCP and the plug's tip
         where they are now); for another ``grasp``, from its in-hand offsets. Orientation is held, so
         the tip's offset from the TCP is the same everywhere (see :func:`insertion_position`).
         """
         socket = self.socket_position[:2]
+        if self.config.is_full_pose:  # the tool turned by -yaw carries the tip's offset round with it
+            grasp = grasp or self.grasp
+            offset = rotation_z(-grasp.yaw)[:2, :2] @ np.array([grasp.offset_x, grasp.offset_y])
+            return np.append(socket - offset, -grasp.yaw)
         if grasp is None:
             return insertion_position(socket, self.tcp_position()[:2], self.plug_tip_position()[:2])
         return insertion_position(socket, np.zeros(2), np.array([grasp.offset_x, grasp.offset_y]))
@@ -117,15 +139,34 @@ class Cell:
         """
         if noise_seed is not None:
             self.sensor.rng = np.random.default_rng(noise_seed)
+        if grasp.yaw and not self.config.is_full_pose:
+            raise ValueError(f"grasp yaw {grasp.yaw!r} rad: this cell holds the plug square (the paper's X and Y); "
+                             f"build it with CellConfig.full_pose() for a yawed grasp.")
         self.grasp = grasp
         scene.apply_grasp(self.model, grasp)
-        start = self.insertion_position(grasp) if start_xy is None else np.asarray(start_xy, float).reshape(2)
-        self._check_inside(start, "the start position")
+        start = self.insertion_position(grasp) if start_xy is None else np.asarray(start_xy, float).reshape(-1)
+        if start.shape != (len(self.tcp_pose()),):
+            raise ValueError(f"start {start.tolist()}: give the TCP's {self._pose_names()}.")
+        self._check_inside(start[:2], "the start position")
+        rotation = TOOL_ROTATION
+        if self.config.is_full_pose:
+            self._check_yaw(float(start[2]), "the start yaw")
+            rotation = rotation_z(float(start[2])) @ TOOL_ROTATION
         target = np.array([start[0], start[1], self.socket_position[2] + self.config.hover_height])
-        error = self._controller.reach(target, TOOL_ROTATION)
+        error = self._controller.reach(target, rotation)
         if error > 1e-5:
             raise RuntimeError(f"the arm could not reach {target} m (residual {error:.2e}); keep the start inside the workspace.")
         mujoco.mj_forward(self.model, self.data)
+
+    def _pose_names(self) -> str:
+        return "(x m, y m, yaw rad)" if self.config.is_full_pose else "(x m, y m)"
+
+    def _check_yaw(self, yaw: float, what: str) -> None:
+        limit = self.config.yaw_limit
+        if not abs(yaw) <= limit + 1e-9:
+            raise WorkspaceError(f"{what} {np.degrees(yaw):+.2f} deg is outside the wrist's yaw range ±"
+                                 f"{np.degrees(limit):.0f} deg (CellConfig.yaw_limit); the command was refused and "
+                                 f"the arm did not move.")
 
     def _check_inside(self, xy: np.ndarray, what: str) -> None:
         low, high = self.workspace
@@ -137,33 +178,48 @@ class Cell:
                 f"the command was refused and the arm did not move. Command a velocity that stays inside.")
 
     def step(self, velocity_xy, period: float | None = None) -> np.ndarray:
-        """Follow the reference velocity ``velocity_xy`` (m/s, X and Y) for ``period`` s; returns the new TCP XY.
+        """Follow the reference velocity ``velocity_xy`` (m/s, X and Y; and rad/s, yaw, in the full-pose cell) for
+        ``period`` s; returns the new TCP pose (:meth:`tcp_pose`).
 
         ``period`` defaults to the collection period (0.5 s). A command that would leave the
-        workspace box or exceed ``max_speed`` raises :class:`WorkspaceError` before moving.
+        workspace box (or the yaw range) or exceed ``max_speed`` (or ``max_yaw_rate``) raises
+        :class:`WorkspaceError` before moving.
         """
         period = self.config.collect_period if period is None else float(period)
         if not period > 0:
             raise ValueError(f"period={period!r} s: it must be positive (0.5 s to collect, 0.05 s to control).")
-        velocity = np.asarray(velocity_xy, dtype=float).reshape(2)
-        if not np.all(np.isfinite(velocity)):
-            raise WorkspaceError(f"velocity {velocity} m/s is not finite; the command was refused.")
+        command = np.asarray(velocity_xy, dtype=float).reshape(-1)
+        if command.shape != (len(self.tcp_pose()),):
+            raise ValueError(f"velocity {command.tolist()}: give {'(m/s, m/s, rad/s)' if self.config.is_full_pose else '(m/s, m/s)'} "
+                             f"for this cell's {self._pose_names()}.")
+        if not np.all(np.isfinite(command)):
+            raise WorkspaceError(f"velocity {command} is not finite; the command was refused.")
+        velocity, yaw_rate = command[:2], float(command[2]) if self.config.is_full_pose else 0.0
         speed = float(np.hypot(*velocity))
         if speed > self.config.max_speed:
             raise WorkspaceError(f"speed {speed:.4f} m/s exceeds the limit {self.config.max_speed} m/s; "
                                  f"the command was refused. Scale the command down (e.g. clip it).")
+        if abs(yaw_rate) > self.config.max_yaw_rate:
+            raise WorkspaceError(f"yaw rate {yaw_rate:.4f} rad/s exceeds the limit {self.config.max_yaw_rate} rad/s; "
+                                 f"the command was refused. Scale the command down (e.g. clip it).")
         here = self.tcp_position()[:2]
         self._check_inside(here + velocity * period, f"the commanded end point (from {here.round(4)} m at {velocity} m/s for {period} s)")
-        self._controller.move(velocity, period)
+        if yaw_rate:
+            self._check_yaw(self.tcp_yaw() + yaw_rate * period, "the commanded end yaw")
+        self._controller.move(velocity, period, yaw_rate)
         mujoco.mj_forward(self.model, self.data)
-        return self.tcp_position()[:2]
+        return self.tcp_pose()
 
     def would_stay_inside(self, velocity_xy, period: float | None = None) -> bool:
-        """True when :meth:`step` would accept this command's end point."""
+        """True when :meth:`step` would accept this command's end point (and end yaw)."""
         period = self.config.collect_period if period is None else period
         low, high = self.workspace
-        end = self.tcp_position()[:2] + np.asarray(velocity_xy, float).reshape(2) * period
-        return bool(np.all(end >= low) and np.all(end <= high))
+        command = np.asarray(velocity_xy, float).reshape(-1)
+        end = self.tcp_position()[:2] + command[:2] * period
+        inside = bool(np.all(end >= low) and np.all(end <= high))
+        if self.config.is_full_pose:
+            inside = inside and abs(self.tcp_yaw() + float(command[2]) * period) <= self.config.yaw_limit
+        return inside
 
     # --- sensing ------------------------------------------------------------------------------
     def camera_image(self) -> np.ndarray:
@@ -183,7 +239,8 @@ class Cell:
         # A 5 x 5 grid over the grasp range: between the corners of a 3 x 3 one, a grasp could still
         # show a finger's edge 1 px outside it (with the 56 deg wrist camera).
         offsets = np.linspace(-self.config.grasp_offset, self.config.grasp_offset, 5)
-        grasps = [GraspPose(float(x), float(y)) for x in offsets for y in offsets]
+        yaws = np.linspace(-self.config.grasp_yaw, self.config.grasp_yaw, 5) if self.config.is_full_pose else [0.0]
+        grasps = [GraspPose(float(x), float(y), float(yaw)) for x in offsets for y in offsets for yaw in yaws]
         try:
             return robot_mask(self.model, self.data, grasps, self.config.camera_resolution)
         finally:  # put the plug and fingers back for the grasp in use
@@ -222,6 +279,8 @@ class Cell:
         The result carries success, the positioning error (plug axis to socket axis, mm) and the
         depth reached.
         """
+        if self.config.is_full_pose:
+            return self._insertion.trial(self.positioning_error(), self.plug_yaw_error())
         return self._insertion.trial(self.positioning_error())
 
     def close(self) -> None:

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+import math
+from dataclasses import asdict, dataclass, replace
 
 from tsnvae_lite.limits import check_seed
-from tsnvae_lite.sim.scene import MAX_OFFSET_Y
+from tsnvae_lite.sim.scene import MAX_OFFSET_Y, MAX_YAW
 
 CAMERA_RESOLUTIONS = (64, 128, 224)  # px: 64 is the kit's default, 224 the paper's ResNet input
 
@@ -33,6 +34,20 @@ class CellConfig:
     max_speed: float = 0.1  # m/s: commands faster than this are refused (a UR speed limit, set low)
     ik_substep: float = 0.05  # s: the velocity controller's internal period (the UR's is 2 ms; 50 ms tracks
     #                           the straight line to 1e-6 m, see tests/test_sim_arm.py)
+    grasp_yaw: float = 0.0  # θ_g, rad: in-hand yaw uniform in ±θ_g (0: the paper's cell, X and Y only)
+    yaw_action_range: float = 0.0  # ω_max, rad/s: random yaw-rate actions uniform in ±ω_max (0: X and Y only)
+    yaw_limit: float = math.radians(45)  # rad: the TCP's yaw from the socket's, ± this (the wrist's safety range)
+    max_yaw_rate: float = 0.5  # rad/s: yaw-rate commands faster than this are refused
+
+    @classmethod
+    def full_pose(cls, **settings) -> "CellConfig":
+        """The full-pose protocol in the plane: X, Y and yaw (docs/experiments.md#grasp-yaw)."""
+        return replace(cls(**settings), **{k: v for k, v in FULL_POSE.items() if k not in settings})
+
+    @property
+    def is_full_pose(self) -> bool:
+        """Whether the grasp, the actions and the positions have a yaw (the latent's D is 3, not 2)."""
+        return self.grasp_yaw > 0
 
     def __post_init__(self) -> None:
         check_seed(self.seed)
@@ -57,6 +72,28 @@ class CellConfig:
         if self.action_range > self.max_speed:
             raise ValueError(f"action_range={self.action_range} m/s exceeds max_speed={self.max_speed} m/s; "
                              f"raise max_speed or lower action_range.")
+        self._check_yaw()
+
+    def _check_yaw(self) -> None:
+        for name in ("grasp_yaw", "yaw_action_range", "yaw_limit", "max_yaw_rate"):
+            if not getattr(self, name) >= 0:  # also NaN
+                raise ValueError(f"{name}={getattr(self, name)!r}: it must be 0 or positive (radians, rad/s).")
+        if (self.grasp_yaw > 0) != (self.yaw_action_range > 0):
+            raise ValueError(f"grasp_yaw={self.grasp_yaw!r} rad, yaw_action_range={self.yaw_action_range!r} rad/s: give "
+                             f"both (the full-pose cell, CellConfig.full_pose()) or neither (the paper's cell).")
+        if not self.grasp_yaw <= min(MAX_YAW, self.yaw_limit):
+            raise ValueError(f"grasp_yaw={self.grasp_yaw!r} rad: at most {min(MAX_YAW, self.yaw_limit):.3f} rad "
+                             f"({math.degrees(min(MAX_YAW, self.yaw_limit)):.0f} deg), the gel's and the wrist's limit.")
+        if self.yaw_action_range > self.max_yaw_rate:
+            raise ValueError(f"yaw_action_range={self.yaw_action_range} rad/s exceeds max_yaw_rate={self.max_yaw_rate} "
+                             f"rad/s; raise max_yaw_rate or lower yaw_action_range.")
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+# Beyond the paper, the full-pose protocol's yaw (docs/experiments.md#grasp-yaw); the rest are the paper's.
+# θ_g = 20 deg: the receptacle's chamfer turns up to 9.5 deg of yaw in, so only near ±20 deg does an
+# uncompensated grasp mostly fail (20 deg is also the gel's limit, scene.MAX_YAW). ω_max = 0.3 rad/s:
+# up to 8.6 deg a 0.5 s step, so a 20-step walk spreads about ±22 deg (one std), the grasps' range.
+FULL_POSE = {"grasp_yaw": math.radians(20), "yaw_action_range": 0.3}

@@ -35,6 +35,7 @@ GEL_FIELD = 0.024  # m, the square field of view on the gel surface
 PLUG_QUAT = np.array([0.0, 1.0, 0.0, 0.0])  # plug frame in the flange frame: z_p up, the thin axis along world X
 
 MAX_OFFSET_X, MAX_OFFSET_Y = 0.01, 0.004  # m, the largest in-hand offsets the model represents
+MAX_YAW = math.radians(20)  # rad: the plug face's 8 mm half width then reaches 2.7 mm into the 3 mm gel
 
 TEXTURE_SEED = 20221023  # the scene's own seed: the same bench in every run
 
@@ -49,11 +50,14 @@ class GraspPose:
     ``tilt = -asin(offset_x / FINGER_LENGTH)``: the plug stands tilted out of the sensor plane,
     which the gel sees as an indentation that deepens from one edge to the other. ``offset_y``
     moves the contact across the gel image. Both are therefore visible to the tactile sensor,
-    which is what lets TS-NVAE read the insertion position from it.
+    which is what lets TS-NVAE read the insertion position from it. ``yaw`` (the full-pose cell)
+    turns the plug about its insertion axis, through its tip: the gel, which keeps the fingers'
+    plane, sees its face pressed deeper at one side than at the other.
     """
 
     offset_x: float = 0.0  # m, along the closing axis (world X)
     offset_y: float = 0.0  # m, across the finger (world Y)
+    yaw: float = 0.0  # rad, about the insertion axis (world +Z, counter-clockwise seen from above)
 
     def __post_init__(self) -> None:
         # Beyond these the fingers would have to turn more than ~18 deg, or the plug's 16 mm face
@@ -64,15 +68,18 @@ class GraspPose:
         if not abs(self.offset_y) <= MAX_OFFSET_Y:
             raise ValueError(f"offset_y={self.offset_y!r} m: keep the offset across the finger within ±{MAX_OFFSET_Y * 1000:.0f} mm "
                              f"so the plug stays on the gel (the paper's grasps vary by ±3 mm).")
+        if not abs(self.yaw) <= MAX_YAW:
+            raise ValueError(f"yaw={self.yaw!r} rad: keep the in-hand yaw within ±{math.degrees(MAX_YAW):.0f} deg "
+                             f"({MAX_YAW:.3f} rad), where the plug's 16 mm face still presses into the 3 mm gel.")
 
     @property
     def tilt(self) -> float:
         """rad: the fingers' (and the gel's) turn relative to the plug about the finger-width axis."""
         return -math.asin(self.offset_x / FINGER_LENGTH)
 
-    def as_array(self) -> np.ndarray:
-        """(offset_x m, offset_y m, tilt rad): the row stored in data files as ``eval_grasp``."""
-        return np.array([self.offset_x, self.offset_y, self.tilt])
+    def as_array(self, with_yaw: bool = False) -> np.ndarray:
+        """(offset_x m, offset_y m, tilt rad[, yaw rad]): the row stored in data files as ``eval_grasp``."""
+        return np.array([self.offset_x, self.offset_y, self.tilt] + ([self.yaw] if with_yaw else []))
 
     @classmethod
     def sample(cls, rng: np.random.Generator, offset: float) -> "GraspPose":
@@ -81,22 +88,31 @@ class GraspPose:
         return cls(float(dx), float(dy))
 
     @classmethod
-    def stratified(cls, rng: np.random.Generator, offset: float, count: int) -> list["GraspPose"]:
-        """``count`` grasps of a Latin hypercube over ±``offset`` m: each axis cut into ``count`` equal
-        strata, one grasp in each, at a uniform point inside it, the two axes' strata paired at random.
+    def stratified(cls, rng: np.random.Generator, offset: float, count: int, yaw: float = 0.0) -> list["GraspPose"]:
+        """``count`` grasps of a Latin hypercube over ±``offset`` m (and ±``yaw`` rad when it is not 0): each
+        axis cut into ``count`` equal strata, one grasp in each, at a uniform point inside it, the axes'
+        strata paired at random.
 
-        Each offset is still uniform in ±``offset``, but a data set of 30 covers the range, which 30
+        Each value is still uniform in its range, but a data set of 30 covers the range, which 30
         independent draws need not (docs/experiments.md#stratified-grasps).
         """
         if count < 1:
             raise ValueError(f"count={count!r}: ask for at least one grasp.")
-        strata = np.stack([rng.permutation(count), rng.permutation(count)], axis=1)
-        unit = (strata + rng.uniform(size=(count, 2))) / count  # in [0, 1), one point a stratum
-        return [cls(float(dx), float(dy)) for dx, dy in offset * (2.0 * unit - 1.0)]
+        axes = 3 if yaw else 2  # the 2-D cell draws exactly what it always drew
+        strata = np.stack([rng.permutation(count) for _ in range(axes)], axis=1)
+        unit = (strata + rng.uniform(size=(count, axes))) / count  # in [0, 1), one point a stratum
+        return [cls(float(offset * u[0]), float(offset * u[1]), float(yaw * u[2]) if yaw else 0.0) for u in 2.0 * unit - 1.0]
 
 
 def _quat_rx(angle: float) -> np.ndarray:
     return np.array([math.cos(angle / 2), math.sin(angle / 2), 0.0, 0.0])
+
+
+def _quat_times_rz(quat: np.ndarray, angle: float) -> np.ndarray:
+    """``quat`` followed by a turn of ``angle`` about its own z axis (Hamilton product, w first)."""
+    w, x, y, z = quat
+    c, s = math.cos(angle / 2), math.sin(angle / 2)
+    return np.array([w * c - z * s, x * c + y * s, y * c - x * s, z * c + w * s])
 
 
 def apply_grasp(model, grasp: GraspPose) -> None:
@@ -107,7 +123,7 @@ def apply_grasp(model, grasp: GraspPose) -> None:
     """
     plug = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "plug")
     model.body_pos[plug] = TCP_IN_FLANGE + np.array([grasp.offset_y, grasp.offset_x, 0.0])
-    model.body_quat[plug] = PLUG_QUAT
+    model.body_quat[plug] = PLUG_QUAT if grasp.yaw == 0 else _quat_times_rz(PLUG_QUAT, grasp.yaw)  # z_p: world up
     for name, knuckle in (("pad_finger", PAD_KNUCKLE), ("plain_finger", PLAIN_KNUCKLE)):
         body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
         model.body_pos[body] = knuckle

@@ -16,16 +16,19 @@ from tsnvae_lite.viz.cell_view import CellView
 
 def trajectory(cell: Cell, grasp: GraspPose, positions: np.ndarray, period: float,
                estimated: np.ndarray | None = None, live: bool = False) -> CellView:
-    """An animation of the arm through ``positions`` (T, 2) TCP XY in m, one frame every ``period`` s.
+    """An animation of the arm through ``positions`` (T, D) TCP poses (:meth:`Cell.tcp_pose`: XY in m, and
+    yaw in rad in the full-pose cell), one frame every ``period`` s.
 
-    ``estimated`` (T, 2) m, if given, is where a model places the TCP at each frame; the ghost
-    plug is drawn that far from the real one.
+    ``estimated`` (T, D), if given, is where a model places the TCP at each frame; the ghost
+    plug is drawn that far from the real one in X and Y.
     """
     positions = np.asarray(positions, float)
-    if positions.ndim != 2 or positions.shape[1] != 2 or len(positions) == 0:
-        raise ValueError(f"positions has shape {positions.shape}; expected (frames, 2) TCP XY in metres.")
+    d = len(cell.tcp_pose())
+    if positions.ndim != 2 or positions.shape[1] != d or len(positions) == 0:
+        raise ValueError(f"positions has shape {positions.shape}; expected (frames, {d}) TCP poses (XY in metres"
+                         f"{', yaw in radians' if d == 3 else ''}).")
     if estimated is not None and np.shape(estimated) != positions.shape:
-        raise ValueError(f"estimated has shape {np.shape(estimated)}; expected {positions.shape}, one XY a frame.")
+        raise ValueError(f"estimated has shape {np.shape(estimated)}; expected {positions.shape}, one pose a frame.")
 
     def state_at(i: int):
         cell.reset(grasp, positions[i])
@@ -35,7 +38,7 @@ def trajectory(cell: Cell, grasp: GraspPose, positions: np.ndarray, period: floa
     offsets = None
     if estimated is not None:
         offsets = np.zeros((len(positions), 3))
-        offsets[:, :2] = np.asarray(estimated, float) - positions
+        offsets[:, :2] = (np.asarray(estimated, float) - positions)[:, :2]
     view.animate(len(positions), state_at, fps=1 / period, ghost_offsets=offsets)
     return view
 
@@ -47,6 +50,7 @@ def episode(dataset: Dataset, index: int, estimated: np.ndarray | None = None,
         raise IndexError(f"episode {index} does not exist: the file has episodes 0 to {dataset.episodes - 1}.")
     config = CellConfig(**dataset.meta["config"]) if "config" in dataset.meta else CellConfig()
     cell = cell or Cell(config)
-    grasp = GraspPose(*dataset.eval_grasp[index, :2])
+    row = dataset.eval_grasp[index]
+    grasp = GraspPose(row[0], row[1], row[3] if len(row) == 4 else 0.0)  # (offset_x, offset_y, tilt[, yaw])
     return trajectory(cell, grasp, dataset.eval_position[index], config.collect_period, estimated, live)
 

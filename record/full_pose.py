@@ -1,0 +1,43 @@
+"""docs/experiments.md#full-pose: TS-NVAE with a 3-D latent (x, y, yaw), ``ts-nvae-pose``, on the full-pose
+protocol (``CellConfig.full_pose()``), judged on several data seeds.
+
+For each data seed k it collects full-pose training (30 episodes, seed 2k) and validation (70 episodes,
+seed 2k + 1) data, trains ts-nvae-pose with Table I's budget (``record/ablation.py``'s data and budget
+options), and prints r, slope and the insertion-position error of each axis (X and Y in mm, the yaw in
+deg). Runs are kept in ``--out`` and picked up when run again.
+
+    python record/full_pose.py --data-seeds 0 1 --threads 1
+
+Prints ``name: value unit`` lines.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import ablation  # record/ is the script's folder, first on the path
+from tsnvae_lite import models, train
+from tsnvae_lite.sim.config import FULL_POSE
+
+
+def main() -> None:
+    args = ablation.parser(__doc__.splitlines()[0]).parse_args()
+    for seed in args.data_seeds:
+        train_data, val_data = ablation.datasets(Path(args.out), seed, FULL_POSE, args.train_episodes)
+        budget = (args.train_episodes, args.steps, args.tactile_phase_steps)
+        run = Path(args.out) / "runs" / (f"ts-nvae-pose-data-{seed}" + ("" if budget == ablation.DEFAULT_BUDGET else
+                                                                        "-n{}-s{}-p{}".format(*budget)))
+        config = replace(train.TrainConfig(), steps=args.steps, threads=args.threads,
+                         tactile_phase_steps=args.tactile_phase_steps)
+        result = train.train(models.variant("ts-nvae-pose"), config, train_data, run, val_data, progress=False)
+        r, slope, axes = result["r"], result["slope"], result["xg_error_axes"]
+        print(f"pose data {seed} r: {r[0]:.4f} / {r[1]:.4f} / {r[2]:.4f} X / Y / yaw")
+        print(f"pose data {seed} slope: {slope[0]:.3f} / {slope[1]:.3f} / {slope[2]:.3f} X / Y / yaw")
+        print(f"pose data {seed} xg_error: {result['xg_error_mm']:.3f} mm XY, {axes[0]:.3f} / {axes[1]:.3f} mm X / Y, "
+              f"{axes[2]:.3f} deg yaw")
+        print(f"pose data {seed} train_seconds: {result['train_seconds']:.0f} s", flush=True)
+
+
+if __name__ == "__main__":
+    main()
