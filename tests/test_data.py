@@ -121,9 +121,14 @@ def test_the_full_pose_protocol_records_the_yaw_with_its_units(pose_data, tmp_pa
     assert data.same_protocol(loaded, POSE) and not data.same_protocol(loaded, SMALL)
 
 
-def test_a_2d_model_refuses_full_pose_data_naming_itself(pose_data):
-    from tsnvae_lite import latent_metrics, models
+def test_a_2d_model_refuses_full_pose_data_naming_itself(pose_data, small, tmp_path):
+    from tsnvae_lite import latent_metrics, models, train
 
+    quick = train.TrainConfig(steps=1, batch_size=2, threads=1, device="cpu", tactile_phase_steps=0)
+    with pytest.raises(ValueError, match="variant ts-nvae has a 2-D latent, and these data are \\(x, y, yaw\\)"):
+        train.train(models.variant("ts-nvae"), quick, pose_data, tmp_path / "a", progress=False)
+    with pytest.raises(ValueError, match="variant ts-nvae-pose has a 3-D latent, and these data are \\(x, y\\)"):
+        train.train(models.variant("ts-nvae-pose"), quick, pose_data, tmp_path / "b", small, progress=False)
     model = models.build(models.variant("ts-nvae"))
     with pytest.raises(ValueError, match="variant ts-nvae has a 2-D latent.*full-pose protocol"):
         model.batch(pose_data.camera, pose_data.action, pose_data.tactile)

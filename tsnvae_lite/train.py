@@ -89,11 +89,9 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
     """
     from tqdm.auto import tqdm
 
-    for arrays in (dataset, validation):  # before anything is written
-        if arrays is not None:
-            model_config.check_dimensions(np.shape(arrays.action)[-1])
     if validation is not None:
         check_validation_arrays(dataset.camera, validation.camera)
+        model_config.check_dimensions(np.shape(validation.eval_position)[-1])  # the same protocol as the model's
     run = _Run.start(model_config, train_config, dataset, Path(out))
     model, optimizer, average = run.model, run.optimizer, run.average
     camera = torch.as_tensor(dataset.camera).to(run.device)
@@ -427,6 +425,8 @@ def check_training_arrays(config: ModelConfig, camera: np.ndarray, action: np.nd
                           tactile: np.ndarray | None) -> None:
     """Raise :class:`DataShapeError` naming the array and the fix when the data does not fit ``config``."""
     s, d = config.camera_size, config.latent_dim
+    if action.ndim == 3 and action.shape[2] in (2, 3):
+        config.check_dimensions(action.shape[2])  # data of the other protocol: say which
     if action.ndim != 3 or action.shape[2] != d:
         raise DataShapeError(f"'action' has shape {action.shape}; expected (episodes, steps, {d}) in m/s.")
     n, h = action.shape[:2]
