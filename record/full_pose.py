@@ -4,9 +4,11 @@ protocol (``CellConfig.full_pose()``), judged on several data seeds.
 For each data seed k it collects full-pose training (30 episodes, seed 2k) and validation (70 episodes,
 seed 2k + 1) data, trains ts-nvae-pose with Table I's budget (``record/ablation.py``'s data and budget
 options), and prints r, slope and the insertion-position error of each axis (X and Y in mm, the yaw in
-deg). Runs are kept in ``--out`` and picked up when run again.
+deg). ``--set`` changes ``ModelConfig`` or ``TrainConfig`` fields as in ``record/ablation.py``. Runs are kept
+in ``--out`` and picked up when run again.
 
     python record/full_pose.py --data-seeds 0 1 --threads 1
+    python record/full_pose.py --set model.hidden=64 --data-seeds 0 1 --threads 1
 
 Prints ``name: value unit`` lines.
 """
@@ -22,21 +24,29 @@ from tsnvae_lite.sim.config import FULL_POSE
 
 
 def main() -> None:
-    args = ablation.parser(__doc__.splitlines()[0]).parse_args()
+    p = ablation.parser(__doc__.splitlines()[0])
+    p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE", help="a change (repeatable)")
+    args = p.parse_args()
+    changes = ablation.parse_changes(args.set)
+    if changes["cell"]:
+        raise SystemExit("--set cell.*: the full-pose protocol is CellConfig.full_pose(); change the model or training.")
+    name = "pose" if not args.set else f"pose {ablation.tag(changes)}"
     for seed in args.data_seeds:
         train_data, val_data = ablation.datasets(Path(args.out), seed, FULL_POSE, args.train_episodes)
         budget = (args.train_episodes, args.steps, args.tactile_phase_steps)
-        run = Path(args.out) / "runs" / (f"ts-nvae-pose-data-{seed}" + ("" if budget == ablation.DEFAULT_BUDGET else
-                                                                        "-n{}-s{}-p{}".format(*budget)))
-        config = replace(train.TrainConfig(), steps=args.steps, threads=args.threads,
-                         tactile_phase_steps=args.tactile_phase_steps)
-        result = train.train(models.variant("ts-nvae-pose"), config, train_data, run, val_data, progress=False)
+        label = "ts-nvae-pose" + ("" if not args.set else f"-{ablation.tag(changes)}")
+        run = Path(args.out) / "runs" / (f"{label}-data-{seed}" + ("" if budget == ablation.DEFAULT_BUDGET else
+                                                                  "-n{}-s{}-p{}".format(*budget)))
+        config = replace(train.TrainConfig(steps=args.steps, threads=args.threads,
+                                           tactile_phase_steps=args.tactile_phase_steps), **changes["train"])
+        result = train.train(models.variant("ts-nvae-pose", **changes["model"]), config, train_data, run, val_data,
+                             progress=False)
         r, slope, axes = result["r"], result["slope"], result["xg_error_axes"]
-        print(f"pose data {seed} r: {r[0]:.4f} / {r[1]:.4f} / {r[2]:.4f} X / Y / yaw")
-        print(f"pose data {seed} slope: {slope[0]:.3f} / {slope[1]:.3f} / {slope[2]:.3f} X / Y / yaw")
-        print(f"pose data {seed} xg_error: {result['xg_error_mm']:.3f} mm XY, {axes[0]:.3f} / {axes[1]:.3f} mm X / Y, "
+        print(f"{name} data {seed} r: {r[0]:.4f} / {r[1]:.4f} / {r[2]:.4f} X / Y / yaw")
+        print(f"{name} data {seed} slope: {slope[0]:.3f} / {slope[1]:.3f} / {slope[2]:.3f} X / Y / yaw")
+        print(f"{name} data {seed} xg_error: {result['xg_error_mm']:.3f} mm XY, {axes[0]:.3f} / {axes[1]:.3f} mm X / Y, "
               f"{axes[2]:.3f} deg yaw")
-        print(f"pose data {seed} train_seconds: {result['train_seconds']:.0f} s", flush=True)
+        print(f"{name} data {seed} train_seconds: {result['train_seconds']:.0f} s", flush=True)
 
 
 if __name__ == "__main__":
