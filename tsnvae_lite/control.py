@@ -99,18 +99,13 @@ def run(plant: Plant, estimator: Estimator, tactile_image: np.ndarray,
     for _ in range(config.max_steps):
         x_now = np.asarray(estimator.position(plant.camera_image()), float)
         trajectory.latent.append(x_now)
-        if len(x_now) == 2:  # the paper's X and Y
-            if np.linalg.norm(trajectory.goal - x_now) < config.tolerance:
-                trajectory.converged = True
-                break
-            u = limit_speed(p_control(trajectory.goal, x_now, config.alpha), config.max_speed)
-        else:
-            error = pose_error(trajectory.goal, x_now)
-            if np.linalg.norm(error[:2]) < config.tolerance and abs(error[2]) < config.yaw_tolerance:
-                trajectory.converged = True
-                break
-            u = config.alpha * error
-            u = np.append(limit_speed(u[:2], config.max_speed), np.clip(u[2], -config.max_yaw_rate, config.max_yaw_rate))
+        error = pose_error(trajectory.goal, x_now)
+        if np.linalg.norm(error[:2]) < config.tolerance and (len(error) == 2 or abs(error[2]) < config.yaw_tolerance):
+            trajectory.converged = True
+            break
+        u = limit_speed(p_control(trajectory.goal[:2], x_now[:2], config.alpha), config.max_speed)
+        if len(error) == 3:  # full pose: the wrapped yaw error turns the tool, its rate clipped
+            u = np.append(u, np.clip(config.alpha * error[2], -config.max_yaw_rate, config.max_yaw_rate))
         trajectory.commands.append(u)
         plant.step(u, config.period)
     trajectory.seconds = len(trajectory.commands) * config.period

@@ -34,8 +34,8 @@ class TrialConfig:
     grasp_offset: float = 0.003  # m: in-hand offset, uniform in ±3 mm along X and Y (paper)
     start_range: float = 0.01  # m: start uniform in ±10 mm of the insertion position in X and Y (kit: inside
     #                            the ±15 mm the random walks of the training data cover)
-    start_yaw_range: float = 0.17  # rad, full pose: start yaw uniform in ±10 deg of the insertion yaw (kit: inside
-    #                                the walks' ±22 deg)
+    start_yaw_range: float = 0.17  # rad, full pose: start yaw uniform in ± this (9.7 deg) of the insertion yaw (kit:
+    #                                inside the walks' ±22 deg)
     control: ControlConfig = field(default_factory=ControlConfig)
 
     def __post_init__(self) -> None:
