@@ -92,8 +92,7 @@ class CellConfig:
         return asdict(self)
 
 
-# Beyond the paper, the full-pose protocol's yaw (docs/experiments.md#grasp-yaw); the rest are the paper's.
-# θ_g = 20 deg: the receptacle's chamfer turns up to 9.5 deg of yaw in, so only near ±20 deg does an
-# uncompensated grasp mostly fail (20 deg is also the gel's limit, scene.MAX_YAW). ω_max = 0.3 rad/s:
-# up to 8.6 deg a 0.5 s step, so a 20-step walk spreads about ±22 deg (one std), the grasps' range.
+# Beyond the paper, the full-pose protocol's yaw; the rest are the paper's (docs/experiments.md#grasp-yaw).
+# θ_g = 20 deg: the receptacle's chamfer turns smaller yaws in, so only there does an uncompensated grasp
+# mostly fail (it is also the gel's limit, scene.MAX_YAW). ω_max: a walk's yaw spreads as far as the grasps'.
 FULL_POSE = {"grasp_yaw": math.radians(20), "yaw_action_range": 0.3}
