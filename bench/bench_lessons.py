@@ -48,13 +48,14 @@ def training_seconds(wanted: list[str]) -> dict[str, float]:
     running it from nothing adds. The lessons have just run, so their runs are there to read."""
     from tsnvae_lite.baselines import cfil
 
-    data = lessons.datasets()
-    seconds = {lesson: sum(m["train_seconds"] + m["tactile_phase_seconds"]
-                           for _, _, m in lessons.train_lesson(lesson, data, progress=False).values())
-               for lesson in lessons.WORLD_MODELS if lesson in wanted}
-    if "06_control_vs_cfil" in seconds:
-        seconds["06_control_vs_cfil"] += sum(json.loads((folder / cfil.METRICS).read_text())["train_seconds"]
-                                             for folder in lessons.train_cfil(data, progress=False).values())
+    seconds = {}
+    for lesson in (stem for stem in lessons.WORLD_MODELS if stem in wanted):
+        data = lessons.lesson_datasets(lesson)
+        seconds[lesson] = sum(m["train_seconds"] + m["tactile_phase_seconds"]
+                              for _, _, m in lessons.train_lesson(lesson, data, progress=False).values())
+        if lesson in lessons.TRIAL_LESSONS:
+            seconds[lesson] += sum(json.loads((folder / cfil.METRICS).read_text())["train_seconds"]
+                                   for folder in lessons.train_cfil(data, progress=False).values())
     return seconds
 
 

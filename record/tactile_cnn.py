@@ -61,7 +61,7 @@ def main() -> None:
     for subtract in (False, True):
         matcher = tp.TemplateMatcher(demo.tactile, demo.background, tp.TemplateConfig(subtract_background=subtract))
         for name, d in (("train", train), ("val", val)):
-            shift = np.array([matcher.pose_mm(image) - matcher.expert_pose_mm() for image in d.tactile])
+            shift = np.array([matcher.pose(image) - matcher.expert_pose() for image in d.tactile])
             label = "minus background" if subtract else "raw"
             print(f"template {label} {name}: {rms(shift - (truth[name] - expert))}", flush=True)
 

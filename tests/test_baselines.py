@@ -201,3 +201,85 @@ def test_wrong_image_shape_names_the_shape_and_the_fix(trained):
         estimator.goal(np.zeros((4, 64, 64, 3), np.uint8))
     with pytest.raises(ValueError, match="uint8"):
         estimator.goal(np.zeros((64, 64, 3), np.float32))
+
+
+# ---------------------------------------------------------------- full pose (x, y, yaw)
+
+POSE_DATA = replace(CellConfig.full_pose(), episodes=3, steps=4, seed=6)
+
+
+@pytest.fixture(scope="module")
+def pose_cell():
+    with Cell(POSE_DATA) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def pose_runs(pose_cell, tmp_path_factory):
+    """Tiny full-pose data and a tiny run of each variant on it: (data, {variant: folder})."""
+    dataset = data.collect(POSE_DATA, progress=False, cell=pose_cell)
+    folders = {}
+    for variant in cfil.VARIANTS:
+        folders[variant] = tmp_path_factory.mktemp(f"pose-{variant}")
+        cfil.train(variant, dataset, folders[variant], seconds=60, progress=False, config=TINY, cell=pose_cell)
+    return dataset, folders
+
+
+@pytest.mark.parametrize("variant", cfil.VARIANTS)
+def test_full_pose_checkpoint_estimates_the_yaw_too(variant, pose_runs):
+    dataset, folders = pose_runs
+    estimator = cfil.load(folders[variant])
+    assert estimator.dimensions == 3
+    assert estimator.position(dataset.camera[0, 0]).shape == (3,) and estimator.goal(dataset.tactile[0]).shape == (3,)
+    if variant != "cfil":
+        assert estimator.sensor_pose(dataset.tactile[0]).shape == (3,)
+    metrics = cfil.evaluate(estimator, dataset)
+    assert "coarse_yaw_rmse_deg" in metrics and "goal_yaw_rmse_deg" in metrics
+
+
+def test_compensation_with_the_true_yaw_puts_the_tcp_where_the_simulator_does(pose_runs, pose_cell):
+    """With offset_x = 0 nothing is left uncompensated: the true (x_m, y_m, yaw) gives the insertion pose."""
+    _, folders = pose_runs
+    estimator = cfil.load(folders["cfil-template"])
+    expert = np.append(tp.plug_in_sensor([[0.0, 0.0]])[0], 0.0)
+    estimator.expert_pose = expert
+    for grasp in (GraspPose(0.0, 0.002, 0.3), GraspPose(0.0, -0.0025, -0.2)):
+        seen = np.append(tp.plug_in_sensor([[grasp.offset_x, grasp.offset_y]])[0], grasp.yaw)
+        goal = estimator.goal_from_sensor_pose(seen, estimator.gTm_true)
+        assert np.allclose(goal, pose_cell.insertion_position(grasp), atol=1e-9)
+
+
+def test_template_bank_reads_the_sign_and_size_of_the_yaw(pose_runs, pose_cell):
+    _, folders = pose_runs
+    estimator = cfil.load(folders["cfil-template"])
+    yaws = []
+    for yaw in (-0.2, 0.0, 0.2):
+        grasp = GraspPose(0.0, 0.0, yaw)
+        pose_cell.reset(grasp, pose_cell.insertion_position(grasp), noise_seed=7)
+        yaws.append(estimator.sensor_pose(pose_cell.tactile_image())[2])
+    assert yaws[0] < -0.1 and abs(yaws[1]) < 0.05 and yaws[2] > 0.1
+
+
+def test_yaw_labels_are_seeded_and_drawn_apart_from_the_positions():
+    true = np.zeros(500)
+    labels = tp.annotate_yaw(true, 2.0, seed=3)
+    assert np.array_equal(labels, tp.annotate_yaw(true, 2.0, seed=3))
+    assert abs(np.degrees(labels.std()) - 2.0) < 0.2
+    assert not np.allclose(labels, np.radians(2.0) / tp.ANNOTATION_SIGMA_MM * tp.annotate(true, tp.ANNOTATION_SIGMA_MM, seed=3))
+    with pytest.raises(ValueError, match="sigma_deg"):
+        tp.annotate_yaw(true, -1.0)
+
+
+def test_a_full_pose_cfil_is_refused_by_the_paper_cell(pose_runs, cell):
+    from tsnvae_lite import insertion_trials
+
+    _, folders = pose_runs
+    with pytest.raises(ValueError, match="3-D poses"):
+        insertion_trials.run_trials(cfil.load(folders["cfil"]), insertion_trials.TrialConfig(trials=1), cell,
+                                    progress=False)
+
+
+def test_full_pose_cfil_is_refused_on_paper_data(pose_runs, tiny):
+    _, folders = pose_runs
+    with pytest.raises(ValueError, match="3-D poses"):
+        cfil.evaluate(cfil.load(folders["cfil"]), tiny)

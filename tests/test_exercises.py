@@ -44,7 +44,7 @@ def test_reference_solutions_pass_their_checks(exercise):
 def test_every_lesson_has_two_checked_exercises_and_the_catalogue_sixteen():
     per_lesson = {lesson: sum(e.lesson == lesson for e in exercises.EXERCISES)
                   for lesson in ("01_the_cell", "02_gelsight_sensor_model", "03_newtonian_vae", "04_sigma_x_failure",
-                                 "05_ts_nvae", "06_control_vs_cfil")}
+                                 "05_ts_nvae", "06_control_vs_cfil", "07_beyond_full_pose")}
     assert min(per_lesson.values()) >= 2 and len(exercises.EXERCISES) >= 16, per_lesson
 
 

@@ -10,15 +10,17 @@ from tsnvae_lite.teaching import lessons
 
 def test_prepare_trains_every_lesson_run_and_the_cfil_baselines_on_the_lesson_budgets(monkeypatch):
     trained, cfil = [], []
-    monkeypatch.setattr(lessons, "datasets", lambda: ("train", "val"))
+    data_of = lambda lesson: ("pose train", "pose val") if lesson in lessons.FULL_POSE_LESSONS else ("train", "val")
+    monkeypatch.setattr(lessons, "lesson_datasets", data_of)
     monkeypatch.setattr(lessons, "run", lambda config, data, budget, progress: trained.append((config, budget, data)))
     monkeypatch.setattr(lessons, "train_cfil", lambda data, progress: cfil.append(data) or {"cfil": None})
     prepared = lessons.prepare(progress=False)
-    expected = [(models.variant(v, **settings), lessons.budget(lesson)) for lesson, runs in lessons.WORLD_MODELS.items()
-                for _, v, settings in runs]
-    assert [(config, budget) for config, budget, _ in trained] == expected
-    assert {data for *_, data in trained} == {("train", "val")} and cfil == [("train", "val")]
-    assert len(prepared) == len(expected) + 1
+    expected = [(models.variant(v, **settings), lessons.budget(lesson), data_of(lesson))
+                for lesson, runs in lessons.WORLD_MODELS.items() for _, v, settings in runs]
+    assert trained == expected
+    assert ("pose train", "pose val") in {data for *_, data in trained}  # lesson 07 trains on the full pose
+    assert cfil == [data_of(lesson) for lesson in lessons.TRIAL_LESSONS] == [("train", "val"), ("pose train", "pose val")]
+    assert len(prepared) == len(expected) + len(lessons.TRIAL_LESSONS)
 
 
 def test_every_lesson_trains_a_fixed_number_of_steps_in_either_mode(monkeypatch):
@@ -27,7 +29,7 @@ def test_every_lesson_trains_a_fixed_number_of_steps_in_either_mode(monkeypatch)
         monkeypatch.setenv(runmode.ENV_VAR, mode)
         for lesson in lessons.WORLD_MODELS:
             budget = lessons.budget(lesson)
-            assert budget.steps > 0 and budget.tactile_phase_steps <= budget.steps * 2
+            assert budget.steps > 0 and budget.tactile_phase_steps <= budget.steps * 3.5  # at most Table I's share
     # lesson 06 reuses lesson 05's ts-nvae: the same variant on the same budget
     assert lessons.BUDGETS["06_control_vs_cfil"] == lessons.BUDGETS["05_ts_nvae"]
     with pytest.raises(KeyError, match="trains no world model"):

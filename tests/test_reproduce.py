@@ -43,3 +43,22 @@ def test_only_a_full_size_table_becomes_the_reference_and_the_readme_copy_is_spl
     assert readme.read_text() == f"intro\n{reproduce.BEGIN_TABLE}\n| Method | new |\n{reproduce.END_TABLE}\nrest\n"
     done = run_kit("reference", str(tmp_path / "nothing"))
     assert done.returncode == 2 and "reproduce.json" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_reproduce_pose_fast_writes_the_full_pose_table_and_resumes(tmp_path):
+    from tsnvae_lite.experiments import pose
+
+    first = run_kit("reproduce", "--pose", "--fast", "--out", str(tmp_path), "--threads", "1", "--quiet")
+    assert first.returncode == 0, first.stderr
+    out = tmp_path / "pose"
+    table = json.loads((out / "pose_table.json").read_text())
+    assert list(table) == list(pose.POSE_METHODS)
+    for summary in table.values():  # every method ran in the full-pose cell: the yaw is measured
+        assert summary["trials"] == 2 and {"yaw_error_deg_mean", "yaw_error_deg_std"} <= set(summary)
+    assert all(f"| `{m}` |" in (out / "pose_table.md").read_text() for m in pose.POSE_METHODS)
+    assert not (tmp_path / "table1.md").exists()  # the full pose only: Table I is not run
+    again = run_kit("reproduce", "--pose", "--fast", "--out", str(tmp_path), "--threads", "1")
+    assert again.returncode == 0 and "already run" in again.stdout
+    assert json.loads((out / "pose.json").read_text())["runs"] == 2
+    with pytest.raises(ValueError, match="other sizes than the defaults"):
+        pose.publish(tmp_path, tmp_path / "pose_table.md")

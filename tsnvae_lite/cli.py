@@ -106,7 +106,7 @@ def _lessons(args: argparse.Namespace) -> int:
     if args.action == "key":
         from tsnvae_lite.teaching import answer_key, guide
 
-        key = lessons.measure_key(progress=not args.quiet)
+        key = lessons.measure_key(progress=not args.quiet, only=tuple(args.lesson))
         guide.write_section("answer-key", answer_key.table(key))
         print(f"wrote {answer_key.KEY} and LECTURERS.md's answer key after {time.perf_counter() - started:.0f} s "
               f"({runmode.describe()})")
@@ -299,9 +299,11 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 def _pipeline(args: argparse.Namespace) -> int:
     """`reproduce` and `study`: a pipeline into --out that resumes, with --fast for CI; prints its tables."""
-    from tsnvae_lite.experiments import reproduce, study
+    from tsnvae_lite.experiments import pose, reproduce, study
 
     module, config = {"reproduce": (reproduce, reproduce.ReproduceConfig), "study": (study, study.StudyConfig)}[args.command]
+    if getattr(args, "pose", False):
+        module = pose
     sizes = {"config": config.fast()} if args.fast else {}
     _check_outputs([(args.out, "run")])
     text = module.run(Path(args.out), threads=args.threads, progress=not args.quiet, **sizes)
@@ -314,6 +316,10 @@ def _reference(args: argparse.Namespace) -> int:
 
     path = reproduce.publish(Path(args.results), paths.REFERENCE_RESULTS / "table1.md", paths.ROOT / "README.md")
     print(f"wrote {path} and the README's copy of the table; commit both.")
+    if (Path(args.results) / "pose" / "pose.json").is_file():
+        from tsnvae_lite.experiments import pose
+
+        print(f"wrote {pose.publish(Path(args.results), paths.REFERENCE_RESULTS / 'pose_table.md')}; commit it too.")
     return 0
 
 
@@ -354,11 +360,13 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_grade)
 
     p = commands.add_parser("lessons", help="for lecturers: train, once, every run the lessons reuse (before a class)",
-                            description="Trains each lesson's world models and lesson 06's CFIL baselines into "
+                            description="Trains each lesson's world models and lessons 06's and 07's CFIL baselines into "
                                         "runs/lessons/, where the notebooks pick them up; run again, it resumes.")
     p.add_argument("action", choices=("prepare", "key"),
-                   help="prepare: train what is not there yet; key: that, then lesson 06's trials, and write the answer "
-                        "key of this mode (TSNVAE_LITE_TEST=1: test mode) into the library and LECTURERS.md")
+                   help="prepare: train what is not there yet; key: that, then lessons 06's and 07's trials, and write "
+                        "the answer key of this mode (TSNVAE_LITE_TEST=1: test mode) into the library and LECTURERS.md")
+    p.add_argument("--lesson", action="append", default=[], metavar="STEM",
+                   help="key: measure only this lesson (repeatable), keeping the key's other figures")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(run=_lessons)
 
@@ -471,6 +479,10 @@ def parser() -> argparse.ArgumentParser:
                                 description=description + " Every stage is kept in OUT; running it again resumes.")
         p.add_argument("--out", default="results", help=out_help)
         p.add_argument("--fast", action="store_true", help=fast_help)
+        if name == "reproduce":
+            p.add_argument("--pose", action="store_true",
+                           help="beyond the paper: the full-pose table instead (ts-nvae-pose and the CFILs in x, y and "
+                                "yaw), into OUT/pose")
         _declared(p, "tsnvae_lite.train", "TrainConfig", "threads", "--threads", type=number(int, 0, limits.cores()))
         p.add_argument("--quiet", action="store_true", help="no progress bars")
         p.set_defaults(run=_pipeline)

@@ -162,3 +162,34 @@ def latent_figure(evaluations: dict[str, Evaluation], title: str = ""):
         fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+def axes_figure(evaluation: Evaluation, name: str = ""):
+    """Latent against truth on each axis, for any latent size: X and Y in mm, the full pose's yaw in deg.
+
+    Grey dots are the validation frames' E[q(x|I)]; blue stars E[p(x_g|z)] against the true insertion
+    pose. Each panel's title has the axis's r and slope (latent units per true unit).
+    """
+    import matplotlib.pyplot as plt
+
+    e = evaluation
+    dims = e.latent.shape[-1]
+    units = [(1e3, "mm")] * 2 + [(180 / np.pi, "deg")] * (dims - 2)
+    fig, axes = plt.subplots(1, dims, figsize=(3.6 * dims, 3.4), squeeze=False)
+    for axis, ax in enumerate(axes[0]):
+        scale, unit = units[axis]
+        true = e.position[..., axis].reshape(-1)
+        centre = true.mean()
+        ax.scatter((true - centre) * scale, e.latent[..., axis].reshape(-1) * scale, s=3, c="0.3", label="E[q(x|I)]")
+        if e.insertion_latent is not None:
+            ax.scatter((e.insertion_true[:, axis] - centre) * scale, e.insertion_latent[:, axis] * scale, marker="*",
+                       c="blue", s=30, label="E[p(x_g|z)]")
+        label = ("X", "Y", "yaw")[axis]
+        ax.set_xlabel(f"true {label} - mean [{unit}]")
+        ax.set_ylabel(f"latent {axis + 1} [{unit}]")
+        ax.set_title(f"{label}: r = {e.r[axis]:.4f}, slope = {e.slope[axis]:.3f}", fontsize=9)
+    axes[0, 0].legend(fontsize=7)
+    if name:
+        fig.suptitle(name)
+    fig.tight_layout()
+    return fig

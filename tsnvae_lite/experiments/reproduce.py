@@ -67,15 +67,17 @@ def saved_config(out: Path) -> ReproduceConfig:
                               f"{path}: config")
 
 
-def datasets(folder: Path, train_episodes: int, val_episodes: int, seed: int, progress: bool):
-    """FOLDER/train.npz (seed ``seed``) and val.npz (seed + 1), collected unless a file of the same protocol is there."""
+def datasets(folder: Path, train_episodes: int, val_episodes: int, seed: int, progress: bool, cell_settings: dict | None = None):
+    """FOLDER/train.npz (seed ``seed``) and val.npz (seed + 1), collected unless a file of the same protocol is there.
+
+    ``cell_settings``: CellConfig fields that differ from the paper's (e.g. ``sim.config.FULL_POSE``)."""
     from tsnvae_lite import data
     from tsnvae_lite.sim import CellConfig
 
     loaded = []
     for name, episodes, data_seed in (("train", train_episodes, seed), ("val", val_episodes, seed + 1)):
         path = folder / f"{name}.npz"
-        cell_config = CellConfig(episodes=episodes, seed=data_seed)
+        cell_config = CellConfig(episodes=episodes, seed=data_seed, **(cell_settings or {}))
         existing = data.load(path) if path.exists() else None
         if existing is not None and data.same_protocol(existing, cell_config):
             say(f"[data] {path}: already collected", progress)

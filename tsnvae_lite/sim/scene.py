@@ -32,6 +32,7 @@ PLAIN_KNUCKLE = np.array([0.0, -0.0035, 0.112])
 GEL_SURFACE_DISTANCE = 0.020  # m, gel camera to the gel's free surface
 GEL_THICKNESS = 0.003  # m
 GEL_FIELD = 0.024  # m, the square field of view on the gel surface
+PLUG_FACE_WIDTH = 0.016  # m, the plug body's face that presses on the gel (plug_body, 2 x 8 mm)
 PLUG_QUAT = np.array([0.0, 1.0, 0.0, 0.0])  # plug frame in the flange frame: z_p up, the thin axis along world X
 
 MAX_OFFSET_X, MAX_OFFSET_Y = 0.01, 0.004  # m, the largest in-hand offsets the model represents

@@ -21,6 +21,8 @@ TOLERANCES = {
     "xg_error_mm": (0.1, 0.05),  # mean insertion-position error on the validation episodes, mm
     "successes": (2, 0.0),  # inserted trials
     "error_mm_mean": (0.15, 0.05),  # mean positioning error of the trials, mm
+    "yaw_error_deg_mean": (0.3, 0.05),  # mean yaw error of the full-pose trials, deg
+    "xg_yaw_error_deg": (0.3, 0.05),  # the insertion yaw's mean error on the validation episodes, deg (full pose)
     "success_rate": (0.1, 0.0),  # inserted share of the physics trials at one offset (lesson 01)
     "corner_darkening": (0.005, 0.0),  # the no-contact tactile image's corners against its centre (lesson 02)
 }
@@ -32,21 +34,23 @@ class AnswerKeyMismatch(AssertionError):
 
 def world_model_figures(runs: dict[str, tuple]) -> dict[str, float]:
     """The key's figures of trained world models, ``{label: (model, Evaluation, metrics)}``: r and slope per
-    axis, and the insertion-position error where the model has a tactile branch."""
+    axis (X, Y and, in full pose, yaw), and the insertion-position error where the model has a tactile branch."""
     figures = {}
     for label, (_, evaluation, metrics) in runs.items():
-        for axis, name in enumerate("XY"):
+        for axis, name in enumerate(("X", "Y", "yaw")[:len(evaluation.r)]):
             figures[f"{label}: r {name}"] = float(evaluation.r[axis])
             figures[f"{label}: slope {name}"] = float(evaluation.slope[axis])
         if metrics.get("xg_error_mm") is not None:
             figures[f"{label}: xg_error_mm"] = float(metrics["xg_error_mm"])
+        if len(metrics.get("xg_error_axes") or ()) == 3:
+            figures[f"{label}: xg_yaw_error_deg"] = float(metrics["xg_error_axes"][2])
     return figures
 
 
 def trial_figures(reports: dict[str, dict]) -> dict[str, float]:
     """The key's figures of insertion trials, ``{estimator: run_trials report}``."""
     return {f"{name}: {kind}": float(report["summary"][kind]) for name, report in reports.items()
-            for kind in ("successes", "error_mm_mean")}
+            for kind in ("successes", "error_mm_mean", "yaw_error_deg_mean") if kind in report["summary"]}
 
 
 def curve_figures(rows: list[dict]) -> dict[str, float]:
@@ -99,9 +103,12 @@ def show(lesson: str, figures: dict[str, float], key: dict | None = None) -> lis
     return off
 
 
-def record(lesson_figures: dict[str, dict[str, float]], budgets: dict[str, dict], machine: str) -> dict:
-    """Write this mode's figures into the key, keeping the other mode's; returns the whole key."""
+def record(lesson_figures: dict[str, dict[str, float]], budgets: dict[str, dict], machine: str, keep: bool = False) -> dict:
+    """Write this mode's figures into the key, keeping the other mode's (and, with ``keep``, this mode's other
+    lessons); returns the whole key."""
     key = load()
+    if keep:
+        lesson_figures = {**key.get(mode(), {}).get("lessons", {}), **lesson_figures}
     key[mode()] = {"machine": machine, "budgets": budgets, "lessons": lesson_figures}
     files.write_json(KEY, key)
     return key

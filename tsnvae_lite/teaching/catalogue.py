@@ -477,6 +477,39 @@ DEBUGGED_LX = _trains_a_latent(
     hint="read each line against eq:Lx and eq:transition_prior, and ask of every number what unit it is in.")
 
 
+def _poses_across_the_wrap(rng: np.random.Generator) -> dict:
+    shape = (int(rng.integers(1, 4)), 3) if rng.random() < 0.5 else (3,)
+    low, high = [-0.03, -0.03, -np.pi], [0.03, 0.03, np.pi]  # m, m, rad: yaws anywhere, so differences pass ±π
+    return {"x_goal": rng.uniform(low, high, size=shape), "x_now": rng.uniform(low, high, size=shape)}
+
+
+POSE_ERROR = Exercise(
+    name="pose_error",
+    lesson="07_beyond_full_pose",
+    points=2,
+    reference="tsnvae_lite.control:pose_error",
+    make_inputs=_poses_across_the_wrap,
+    hint="subtract, then bring the yaw's difference (the last value) into [-π, π): (d + π) mod 2π − π; "
+         "X and Y are lengths and are not wrapped.",
+)
+
+
+def _nominal_and_pose(rng: np.random.Generator) -> dict:
+    return {"nominal": _rigid(rng, 0.03),  # the plug on the gel for the nominal grasp (the CAD's), m
+            "pose": np.array([rng.uniform(-5, 5), rng.uniform(-30, 30), rng.uniform(-0.35, 0.35)])}  # mm, mm, rad
+
+
+TURNED_POSE = Exercise(
+    name="turned_pose",
+    lesson="07_beyond_full_pose",
+    points=3,
+    reference="tsnvae_lite.baselines.tactile_pose:turned_pose",
+    make_inputs=_nominal_and_pose,
+    hint="turn about the plug's own z: multiply the rotation by Rz(yaw) on the right (R @ Rz), not on the left; "
+         "then set the translation's first two entries to the pose's (x_m, y_m) in metres, keeping its third.",
+)
+
+
 EXERCISES: tuple[Exercise, ...] = (
     TRANSITION_MEAN,
     INSERTION_POSITION,
@@ -497,6 +530,8 @@ EXERCISES: tuple[Exercise, ...] = (
     CONTROL_LOOP,
     INVERT,
     COMPENSATED_GOAL,
+    POSE_ERROR,
+    TURNED_POSE,
 )
 
 

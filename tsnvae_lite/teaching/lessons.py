@@ -23,7 +23,11 @@ WORLD_MODELS = {  # lesson -> (the label it shows, the variant, its settings), t
                                 for s in SIGMA_SWEEP),
     "05_ts_nvae": (("ts-nvae", "ts-nvae", {}), ("ts-nvae-noaddkl", "ts-nvae-noaddkl", {})),
     "06_control_vs_cfil": (("ts-nvae", "ts-nvae", {}),),
+    "07_beyond_full_pose": (("ts-nvae-pose", "ts-nvae-pose", {}),),
 }
+FULL_POSE_LESSONS = ("07_beyond_full_pose",)  # these train and run on the full-pose protocol (x, y, yaw)
+TRIAL_LESSONS = {"06_control_vs_cfil": "ts-nvae", "07_beyond_full_pose": "ts-nvae-pose"}  # lesson -> its world model
+#                 beside the three CFIL baselines in its insertion trials
 
 
 @dataclass(frozen=True)
@@ -48,6 +52,8 @@ LESSONS = (
     Lesson("04_sigma_x_failure", "Why sigma_x = 1 fails", "the transition uncertainty pins the latent to metres"),
     Lesson("05_ts_nvae", "TS-NVAE", "the tactile branch and the domain-knowledge KLs"),
     Lesson("06_control_vs_cfil", "Proportional control versus CFIL", "positioning in the latent space, judged by insertion"),
+    Lesson("07_beyond_full_pose", "Beyond the paper: full pose", "the grasp's yaw, a 3-D latent (x, y, θ), P-control and "
+           "CFIL in full pose"),
 )
 
 
@@ -60,13 +66,21 @@ def table() -> str:
     return "\n".join(rows)
 
 
-def datasets(train_episodes: int = 30, val_episodes: int = 70):
-    """The lessons' training (seed 0) and validation (seed 1) episodes, collected afresh (seconds)."""
+def datasets(train_episodes: int = 30, val_episodes: int = 70, full_pose: bool = False):
+    """The lessons' training (seed 0) and validation (seed 1) episodes, collected afresh (seconds); ``full_pose``:
+    on the full-pose protocol (``CellConfig.full_pose()``)."""
     from tsnvae_lite import data
     from tsnvae_lite.sim import CellConfig
+    from tsnvae_lite.sim.config import FULL_POSE
 
-    return tuple(data.collect(CellConfig(episodes=episodes, seed=seed), progress=False)
+    cell = FULL_POSE if full_pose else {}
+    return tuple(data.collect(CellConfig(episodes=episodes, seed=seed, **cell), progress=False)
                  for episodes, seed in ((train_episodes, 0), (val_episodes, 1)))
+
+
+def lesson_datasets(lesson: str):
+    """The data ``lesson`` trains on: the paper's protocol, or the full pose for :data:`FULL_POSE_LESSONS`."""
+    return datasets(full_pose=lesson in FULL_POSE_LESSONS)
 
 
 @dataclass(frozen=True)
@@ -82,6 +96,7 @@ BUDGETS = {  # full mode: each lesson's own training stays under 10 minutes on a
     "04_sigma_x_failure": Budget(800, 800),  # three runs; the latent's scale shows long before the paper's budget
     "05_ts_nvae": Budget(1200, 1750),
     "06_control_vs_cfil": Budget(1200, 1750),  # lesson 05's, so its ts-nvae run is reused
+    "07_beyond_full_pose": Budget(1000, 3500),  # Table I's budget, as docs/experiments.md#full-pose measured it
 }
 TEST_BUDGET = Budget(150, 150)  # test mode: a short run that still shows the trend
 
@@ -125,7 +140,7 @@ def cfil_config():
 
 
 def train_cfil(datasets, cell=None, progress: bool = True) -> dict[str, Path]:
-    """Train (or pick up) lesson 06's three CFIL baselines on the lessons' data: {variant: run folder}."""
+    """Train (or pick up) the three CFIL baselines on a lesson's data (06's, or 07's full pose): {variant: run folder}."""
     from tsnvae_lite import compute
     from tsnvae_lite.baselines import cfil
 
@@ -134,7 +149,8 @@ def train_cfil(datasets, cell=None, progress: bool = True) -> dict[str, Path]:
     key = hashlib.sha1(json.dumps(config.to_dict(), sort_keys=True).encode())
     for array in (datasets[0].camera, datasets[0].tactile, datasets[1].camera):
         key.update(np.ascontiguousarray(array).data)
-    folders = {variant: paths.LESSON_RUNS / f"{variant}-{key.hexdigest()[:8]}" for variant in cfil.VARIANTS}
+    pose = "-pose" if np.shape(datasets[0].eval_position)[-1] == 3 else ""
+    folders = {variant: paths.LESSON_RUNS / f"{variant}{pose}-{key.hexdigest()[:8]}" for variant in cfil.VARIANTS}
     for variant, folder in folders.items():
         metrics = folder / cfil.METRICS
         if not metrics.exists() or "stale" in json.loads(metrics.read_text()):  # else trained with these settings
@@ -144,8 +160,8 @@ def train_cfil(datasets, cell=None, progress: bool = True) -> dict[str, Path]:
 
 
 def trials(estimators: dict, cell, progress: bool = True) -> dict[str, dict]:
-    """Lesson 06's insertion trials: the same seeded grasps and starts for each estimator (40, as the paper
-    ran for its main rows; 4 in test mode)."""
+    """Lesson 06's and 07's insertion trials: the same seeded grasps and starts for each estimator (40, as the
+    paper ran for its main rows; 4 in test mode)."""
     from tsnvae_lite import insertion_trials
 
     config = insertion_trials.TrialConfig(trials=runmode.pick(full=40, test=4), seed=0)
@@ -163,23 +179,41 @@ def insertion_curve() -> list[dict]:
     return insertion.success_curve(list(INSERTION_OFFSETS_MM), trials=runmode.pick(full=100, test=8), seed=0)
 
 
-def measure_key(progress: bool = True) -> dict:
-    """Measure every figure the lessons print beside the answer key (training or picking up the runs, and
-    running lesson 06's trials), and record them in the key."""
+def lesson_trials(lesson: str, datasets, progress: bool = True) -> dict[str, dict]:
+    """The trials of a lesson of :data:`TRIAL_LESSONS`: its world model and the three CFIL baselines, trained on
+    ``datasets`` (or picked up), each run on the same seeded trials in the lesson's cell."""
     from tsnvae_lite import insertion_trials
     from tsnvae_lite.baselines import cfil
-    from tsnvae_lite.experiments.reproduce import machine
-    from tsnvae_lite.sim import Cell, gelsight
+    from tsnvae_lite.sim import Cell, CellConfig
 
-    data, cell = datasets(), Cell()
-    figures = {"01_the_cell": answer_key.curve_figures(insertion_curve()),
-               "02_gelsight_sensor_model": {"no contact: corner_darkening": gelsight.TactileSensor().corner_darkening()}}
-    figures |= {lesson: answer_key.world_model_figures(train_lesson(lesson, data, progress)) for lesson in WORLD_MODELS}
-    model = train_lesson("06_control_vs_cfil", data, progress)["ts-nvae"][0]
-    estimators = {"ts-nvae": insertion_trials.WorldModelEstimator(model),
-                  **{variant: cfil.load(folder) for variant, folder in train_cfil(data, cell, progress).items()}}
-    figures["06_control_vs_cfil"].update(answer_key.trial_figures(trials(estimators, cell, progress)))
-    return answer_key.record(figures, {lesson: asdict(budget(lesson)) for lesson in BUDGETS}, machine())
+    label = TRIAL_LESSONS[lesson]
+    with Cell(CellConfig.full_pose() if lesson in FULL_POSE_LESSONS else CellConfig()) as cell:
+        estimators = {label: insertion_trials.WorldModelEstimator(train_lesson(lesson, datasets, progress)[label][0]),
+                      **{variant: cfil.load(folder) for variant, folder in train_cfil(datasets, cell, progress).items()}}
+        return trials(estimators, cell, progress)
+
+
+def measure_key(progress: bool = True, only: tuple[str, ...] = ()) -> dict:
+    """Measure every figure the lessons print beside the answer key (training or picking up the runs, and
+    running the lessons' trials), and record them in the key; ``only``: just these lessons, the others kept."""
+    from tsnvae_lite.experiments.reproduce import machine
+    from tsnvae_lite.sim import gelsight
+
+    chosen = only or tuple(lesson.stem for lesson in LESSONS)
+    unknown = [stem for stem in chosen if stem not in {lesson.stem for lesson in LESSONS}]
+    if unknown:
+        raise ValueError(f"lessons {unknown}: name them by their notebook's stem, e.g. 07_beyond_full_pose.")
+    figures = {}
+    if "01_the_cell" in chosen:
+        figures["01_the_cell"] = answer_key.curve_figures(insertion_curve())
+    if "02_gelsight_sensor_model" in chosen:
+        figures["02_gelsight_sensor_model"] = {"no contact: corner_darkening": gelsight.TactileSensor().corner_darkening()}
+    for lesson in (stem for stem in WORLD_MODELS if stem in chosen):
+        data = lesson_datasets(lesson)
+        figures[lesson] = answer_key.world_model_figures(train_lesson(lesson, data, progress))
+        if lesson in TRIAL_LESSONS:
+            figures[lesson].update(answer_key.trial_figures(lesson_trials(lesson, data, progress)))
+    return answer_key.record(figures, {lesson: asdict(budget(lesson)) for lesson in BUDGETS}, machine(), keep=bool(only))
 
 
 def table_one(out: Path, run: bool = False) -> tuple[str, Path] | None:
@@ -204,16 +238,17 @@ def table_one(out: Path, run: bool = False) -> tuple[str, Path] | None:
 
 
 def prepare(progress: bool = True) -> list[str]:
-    """Train every run the lessons reuse, once: each lesson's world models and lesson 06's CFIL baselines.
+    """Train every run the lessons reuse, once: each lesson's world models and lessons 06's and 07's CFIL baselines.
 
     Runs already there are picked up, and an interrupted one resumes. Returns what was prepared.
     """
-    data = datasets()
     done = []
     for lesson in WORLD_MODELS:
+        data = lesson_datasets(lesson)
         for label in train_lesson(lesson, data, progress):
             done.append(f"{lesson}: {label}")
-    done += [f"06_control_vs_cfil: {variant}" for variant in train_cfil(data, progress=progress)]
+        if lesson in TRIAL_LESSONS:
+            done += [f"{lesson}: {variant}" for variant in train_cfil(data, progress=progress)]
     return done
 
 
