@@ -54,10 +54,14 @@ def prepared_runs() -> list[Path]:
     """The run folders the lessons read, as ``lessons prepare`` leaves them (it must have run)."""
     from tsnvae_lite import models
 
-    data = lessons.datasets()
-    folders = [lessons.run_folder(models.variant(variant, **settings), data[0], lessons.budget(lesson))
-               for lesson, runs in lessons.WORLD_MODELS.items() for _, variant, settings in runs]
-    folders += list(lessons.train_cfil(data, progress=False).values())
+    data = {pose: lessons.datasets(full_pose=pose) for pose in (False, True)}  # the paper's protocol, the full pose
+    folders = []
+    for lesson, runs in lessons.WORLD_MODELS.items():
+        train = data[lesson in lessons.FULL_POSE_LESSONS]
+        folders += [lessons.run_folder(models.variant(variant, **settings), train[0], lessons.budget(lesson))
+                    for _, variant, settings in runs]
+        if lesson in lessons.TRIAL_LESSONS:
+            folders += list(lessons.train_cfil(train, progress=False).values())
     folders = list(dict.fromkeys(folders))  # lessons 05 and 06 share their ts-nvae run
     missing = [f.name for f in folders if not f.is_dir()]
     if missing:

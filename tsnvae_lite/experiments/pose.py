@@ -25,8 +25,9 @@ from tsnvae_lite.experiments.reproduce import ReproduceConfig, datasets, machine
 POSE_METHODS = ("ts-nvae-pose", *methods.CFIL_METHODS)  # every method that estimates (x, y, yaw)
 
 
-def table_markdown(summaries: dict[str, dict], seconds: float, runs: int = 1) -> str:
-    """The full-pose table: successes, the XY positioning error and the yaw error of each method."""
+def table_markdown(summaries: dict[str, dict], seconds: float | None = None, runs: int = 1) -> str:
+    """The full-pose table: successes, the XY positioning error and the yaw error of each method (and, given
+    ``seconds``, the pipeline's time)."""
     lines = ["| Method | success | XY error [mm] | yaw error [deg] | converged, time [s] |", "|---|---|---|---|---|"]
     for name in POSE_METHODS:
         s = summaries[name]
@@ -35,8 +36,9 @@ def table_markdown(summaries: dict[str, dict], seconds: float, runs: int = 1) ->
                      f"{s['error_mm_mean']:.2f} ± {s['error_mm_std']:.2f} | "
                      f"{s['yaw_error_deg_mean']:.2f} ± {s['yaw_error_deg_std']:.2f} | {converged} |")
     lines += ["", "XY error: plug axis to socket axis when the controller stops; yaw error: the plug's turn against the "
-                  "socket's, absolute; mean ± std over the trials. Success: contact physics of the descent. "
-                  f"The pipeline took {seconds / 60:.1f} min" + ("." if runs == 1 else f" over {runs} runs.")]
+                  "socket's, absolute; mean ± std over the trials. Success: contact physics of the descent."
+                  + ("" if seconds is None else f" The pipeline took {seconds / 60:.1f} min"
+                     + ("." if runs == 1 else f" over {runs} runs."))]
     return "\n".join(lines) + "\n"
 
 
