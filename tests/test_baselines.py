@@ -283,3 +283,14 @@ def test_full_pose_cfil_is_refused_on_paper_data(pose_runs, tiny):
     _, folders = pose_runs
     with pytest.raises(ValueError, match="3-D poses"):
         cfil.evaluate(cfil.load(folders["cfil"]), tiny)
+
+
+def test_ncc_maps_scores_each_template_as_ncc_map_does():
+    rng = np.random.default_rng(4)
+    image = rng.integers(0, 256, (24, 24, 3)).astype(np.uint8)
+    templates = [rng.integers(0, 256, (8, 8, 3)).astype(np.uint8) for _ in range(3)] + [image[5:13, 7:15]]
+    maps = tp.ncc_maps(templates, image)
+    assert maps.shape == (4, 17, 17)
+    for template, scores in zip(templates, maps):
+        assert np.allclose(scores, tp.ncc_map(template, image), atol=1e-12)
+    assert np.unravel_index(np.argmax(maps[3]), maps[3].shape) == (5, 7) and maps[3].max() > 1 - 1e-9

@@ -514,14 +514,17 @@ def evaluate(estimator: CFILEstimator, dataset) -> dict:
     result = {"validation_episodes": int(position.shape[0]), **_rmse("coarse", error),
               **(_rmse("coarse_near", error[near]) if near.any() else {"coarse_near_rmse_mm": None}),
               "coarse_near_frames": int(near.sum())}
-    goals = np.array([estimator.goal(image) for image in dataset.tactile])
-    result |= _rmse("goal", control.pose_error(goals, insertion))
-    if estimator.variant != "cfil":
+    if estimator.variant == "cfil":
+        result |= _rmse("goal", control.pose_error(np.array([estimator.goal(image) for image in dataset.tactile]), insertion))
+    else:
+        seen = np.array([estimator.sensor_pose(image) for image in dataset.tactile])  # once: template matching is slow
+        goals = np.array([estimator.goal_from_sensor_pose(p) for p in seen])
+        result |= _rmse("goal", control.pose_error(goals, insertion))
         grasps = np.asarray(dataset.eval_grasp)
         true = tp.plug_in_sensor(grasps) - tp.plug_in_sensor([[0.0, 0.0]])[0]
         if pose:
             true = np.c_[true, grasps[:, 3]]
-        estimated = np.array([estimator.sensor_pose(image) for image in dataset.tactile]) - estimator.expert_pose
+        estimated = seen - estimator.expert_pose
         in_metres = estimated - true
         in_metres[:, :2] /= 1000
         result |= _rmse("sensor_pose", in_metres)

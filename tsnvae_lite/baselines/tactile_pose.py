@@ -163,11 +163,27 @@ def ncc_map(template: np.ndarray, image: np.ndarray) -> np.ndarray:
 
     (H-h+1, W-w+1) scores in [-1, 1]; 1 is identical up to brightness and contrast.
     """
-    windows = np.lib.stride_tricks.sliding_window_view(image.astype(float), template.shape)[..., 0, :, :, :]
-    reference = template.astype(float)
-    reference = (reference - reference.mean()) / max(reference.std(), 1e-12)
-    centred = windows - windows.mean(axis=(-3, -2, -1), keepdims=True)
+    centred = _centred_windows(image, template.shape)
+    reference = _normalised(template)
     return (centred * reference).mean(axis=(-3, -2, -1)) / np.maximum(centred.std(axis=(-3, -2, -1)), 1e-12)
+
+
+def ncc_maps(templates: list[np.ndarray], image: np.ndarray) -> np.ndarray:
+    """:func:`ncc_map` of several templates of one shape, (K, H-h+1, W-w+1): the windows centred once, for speed."""
+    centred = _centred_windows(image, templates[0].shape)
+    references = np.stack([_normalised(template) for template in templates])
+    products = np.einsum("ijhwc,khwc->kij", centred, references, optimize=True) / references[0].size
+    return products / np.maximum(centred.std(axis=(-3, -2, -1)), 1e-12)
+
+
+def _centred_windows(image: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    windows = np.lib.stride_tricks.sliding_window_view(image.astype(float), shape)[..., 0, :, :, :]
+    return windows - windows.mean(axis=(-3, -2, -1), keepdims=True)
+
+
+def _normalised(template: np.ndarray) -> np.ndarray:
+    reference = template.astype(float)
+    return (reference - reference.mean()) / max(reference.std(), 1e-12)
 
 
 def match_template(template: np.ndarray, image: np.ndarray) -> tuple[int, int, float]:
@@ -280,7 +296,7 @@ class TemplateMatcher:
         image = check_image(tactile_image)
         for_yaw, for_shift = self.bank
         seen = self._prepared(image, self.config.yaw_subtract_background)
-        best = np.array([ncc_map(template, seen).max() for template in for_yaw])
+        best = ncc_maps(for_yaw, seen).max(axis=(1, 2))
         k = int(np.argmax(best))
         turn = parabola_offset(best[k - 1], best[k], best[k + 1]) if 0 < k < len(best) - 1 else 0.0
         # The print's centre moves with the yaw, so the shift is read from the two prints nearest the yaw found.
