@@ -29,7 +29,7 @@ from tsnvae_lite.baselines import compensation
 from tsnvae_lite.baselines import tactile_pose as tp
 from tsnvae_lite.checkpoints import CHECKPOINT
 from tsnvae_lite.models.networks import MLP, KeypointEncoder, in_chunks
-from tsnvae_lite.sim.cell import TOOL_ROTATION
+from tsnvae_lite.sim.cell import tool_yaw
 
 VARIANTS = methods.CFIL_METHODS
 METRICS = checkpoints.METRICS
@@ -122,12 +122,6 @@ class CFILConfig:
 
 
 # ---------------------------------------------------------------- the expert demonstration
-
-def tool_yaw(rotation: np.ndarray) -> float:
-    """rad: a TCP orientation's turn about the vertical, as the cell counts it (Cell.tcp_yaw)."""
-    turn = np.asarray(rotation, float)[:3, :3] @ TOOL_ROTATION.T
-    return float(np.arctan2(turn[1, 0], turn[0, 0]))
-
 
 @dataclass
 class Demonstration:

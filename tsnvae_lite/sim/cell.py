@@ -31,6 +31,12 @@ from tsnvae_lite.sim.scene import GraspPose
 TOOL_ROTATION = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 
 
+def tool_yaw(rotation: np.ndarray) -> float:
+    """rad: a TCP orientation's (3x3, or the rotation of a 4x4 pose) turn about the vertical from TOOL_ROTATION."""
+    turn = np.asarray(rotation, float)[:3, :3] @ TOOL_ROTATION.T
+    return float(np.arctan2(turn[1, 0], turn[0, 0]))
+
+
 def insertion_position(socket_xy: np.ndarray, tcp_xy: np.ndarray, tip_xy: np.ndarray) -> np.ndarray:
     """The TCP XY (m) that puts the plug's tip on the socket's axis: x_g = tcp + (socket - tip).
 
@@ -90,8 +96,7 @@ class Cell:
 
     def tcp_yaw(self) -> float:
         """rad: the tool's turn about the vertical from the socket's orientation (0 in the paper's cell)."""
-        turn = self.tcp_rotation() @ TOOL_ROTATION.T
-        return float(np.arctan2(turn[1, 0], turn[0, 0]))
+        return tool_yaw(self.tcp_rotation())
 
     def tcp_pose(self) -> np.ndarray:
         """The TCP's (x m, y m) in the paper's cell, (x m, y m, yaw rad) in the full-pose one."""
