@@ -18,9 +18,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import torch
 
 import ablation  # record/ is the script's folder, first on the path
 from tsnvae_lite import latent_metrics, train
+from tsnvae_lite.models import networks
 
 BANDS_MM = (0.0, 1.0, 2.0, 3.0, 5.0, np.inf)  # distance to the nearest training frame
 NEAR_MM = 3.0  # "near the training data": within this of a training frame
@@ -48,12 +50,31 @@ def report(name: str, evaluation: latent_metrics.Evaluation, training_positions:
     sides = {"-X": away[:, 0] < -EDGE_MM, "+X": away[:, 0] > EDGE_MM, "-Y": away[:, 1] < -EDGE_MM, "+Y": away[:, 1] > EDGE_MM}
     print(f"{name} frames over {BANDS_MM[-2]:g} mm from training, beyond {EDGE_MM:g} mm of the centre: "
           + ", ".join(f"{side} {np.mean(inside) * 100 if far.any() else 0:.0f} %" for side, inside in sides.items()))
+    worst = np.argsort(-np.abs(error[:, 0]))[:3]
+    print(f"{name} largest X errors: " + ", ".join(f"{error[i, 0]:+.1f} mm at ({(frames[i, 0] - centre[0]) * 1e3:+.0f}, "
+                                                    f"{(frames[i, 1] - centre[1]) * 1e3:+.0f}) mm" for i in worst))
     near = distance < NEAR_MM
     r, slope, _ = latent_metrics.fit_axes(evaluation.latent.reshape(-1, 2)[near], frames[near])
     print(f"{name} r all frames: {evaluation.r[0]:.4f} / {evaluation.r[1]:.4f} X / Y")
     print(f"{name} r near training: {r[0]:.4f} / {r[1]:.4f} X / Y")
     print(f"{name} slope all frames: {evaluation.slope[0]:.3f} / {evaluation.slope[1]:.3f} X / Y")
     print(f"{name} slope near training: {slope[0]:.3f} / {slope[1]:.3f} X / Y", flush=True)
+
+
+def probe(name: str, model, train_data, val_data) -> None:
+    """RMS error (mm) on the frames over 5 mm from training of a least-squares map, fitted on the training
+    frames, from the camera encoder's features to the true positions (supervised: a diagnosis only)."""
+    def features(camera: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            encoded = networks.in_chunks(lambda images: model.camera_encoder(model.camera_tensor(images)),
+                                         camera.reshape(-1, *camera.shape[-3:]))
+        return np.c_[encoded.double().numpy(), np.ones(len(encoded))]
+    train_positions, val_positions = (d.eval_position.reshape(-1, 2) for d in (train_data, val_data))
+    weights = np.linalg.lstsq(features(train_data.camera), train_positions, rcond=None)[0]
+    far = nearest_mm(val_positions, train_positions) >= BANDS_MM[-2]
+    error = (features(val_data.camera)[far] @ weights - val_positions[far]) * 1e3
+    rms = np.sqrt((error ** 2).mean(0))
+    print(f"{name} probe over {BANDS_MM[-2]:g} mm from training: error {rms[0]:.2f} / {rms[1]:.2f} mm X / Y", flush=True)
 
 
 def main() -> None:
@@ -65,8 +86,9 @@ def main() -> None:
     for seed in args.data_seeds:
         kept = ablation.measure(ablation.tag(changes), out, changes, seed, args)
         train_data, val_data = ablation.datasets(out, seed, changes["cell"], args.train_episodes)
-        evaluation = latent_metrics.evaluate(train.load_model(out / "runs" / kept["run"], device="cpu"), val_data)
-        report(f"{ablation.tag(changes)} data {seed}", evaluation, train_data.eval_position)
+        model = train.load_model(out / "runs" / kept["run"], device="cpu")
+        report(f"{ablation.tag(changes)} data {seed}", latent_metrics.evaluate(model, val_data), train_data.eval_position)
+        probe(f"{ablation.tag(changes)} data {seed}", model, train_data, val_data)
 
 
 if __name__ == "__main__":

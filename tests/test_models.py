@@ -109,6 +109,9 @@ def test_variants_are_the_papers_table():
         models.variant("ts-vae")
     with pytest.raises(ValueError, match="keypoint_dilations=\\(0, 2\\)"):
         models.variant("ts-nvae", keypoint_dilations=(0, 2))
+    with pytest.raises(ValueError, match="keypoints=0: give at least 1"):
+        models.variant("ts-nvae", keypoints=0)
+    assert models.build("ts-nvae", keypoints=24).camera_encoder.features == 48
     with pytest.raises(ValueError, match="camera_encoder='resnet'"):
         models.variant("ts-nvae", camera_encoder="resnet")
 
@@ -299,6 +302,23 @@ def test_the_full_pose_latent_has_the_yaw_in_its_own_unit_and_one_transition_std
     assert float(additional_kl(zero, spread, zero, spread, config.internal_sigma_g)) == pytest.approx(0.0, abs=1e-6)
     with pytest.raises(ValueError, match="latent_dim=4"):
         models.variant("ts-nvae", latent_dim=4)
+
+
+def test_the_full_pose_insertion_turns_the_grasp_offset_with_its_yaw():
+    """p(x_g|z) with ``rigid_insertion``: X, Y = p_0 + R(θ_g) v, θ_g and v the head's outputs."""
+    branch = models.build("ts-nvae-pose", rigid_insertion=True).tactile_branch
+    assert models.build("ts-nvae", rigid_insertion=True).tactile_branch.pivot is None  # no yaw, nothing to turn
+    assert models.build("ts-nvae-pose").tactile_branch.pivot is None
+    z = torch.randn(5, branch.config.z_dim, generator=torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        branch.pivot.copy_(torch.tensor([0.3, -0.2]))
+        raw, raw_std = branch.insertion(z)
+        mean, std = branch.insertion_of(z)
+    turn = raw[:, 2].numpy() * branch.config.axis_units[2]  # internal yaw units to radians
+    expected = np.stack([0.3 + np.cos(turn) * raw[:, 0].numpy() - np.sin(turn) * raw[:, 1].numpy(),
+                         -0.2 + np.sin(turn) * raw[:, 0].numpy() + np.cos(turn) * raw[:, 1].numpy()], 1)
+    np.testing.assert_allclose(mean[:, :2].numpy(), expected, rtol=1e-5, atol=1e-6)
+    assert torch.equal(mean[:, 2], raw[:, 2]) and torch.equal(std, raw_std)
 
 
 def test_ts_nvae_pose_trains_on_full_pose_data_and_reports_each_axis(tmp_path):

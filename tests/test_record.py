@@ -61,3 +61,17 @@ def test_the_kits_camera_field_keeps_the_board_in_view_at_the_workspace_edge():
                           text=True, timeout=300)
     least = int(done.stdout.split("least ")[1].split("%")[0])
     assert done.returncode == 0 and least >= 40, done.stdout + done.stderr
+
+
+def test_pose_readout_turns_vectors_the_right_way(monkeypatch):
+    import numpy as np
+
+    monkeypatch.syspath_prepend(str(paths.RECORD))  # as when run: the script's folder first on the path
+    readout = _script("pose_readout")
+    xy = np.array([[1.0, 0.0], [0.3, -0.2]])
+    np.testing.assert_allclose(readout.turn(np.array([np.pi / 2, 0.4]), xy)[0], [0.0, 1.0], atol=1e-12)
+    yaw = np.array([0.3, -1.1])
+    np.testing.assert_allclose(readout.turn(-yaw, readout.turn(yaw, xy)), xy, atol=1e-12)
+    images = np.random.default_rng(0).integers(0, 256, (2, 64, 64, 3), dtype=np.uint8)
+    means = readout.block_means(images)
+    assert means.shape == (2, 192) and means[0, 0] == pytest.approx(images[0, :8, :8, 0].mean() / 255)

@@ -83,6 +83,25 @@ def test_wrist_camera_sees_the_board_at_the_workspace_edge():
     assert (seen == cell.model.geom("board").id).mean() >= 0.45
 
 
+def test_camera_field_sets_the_wrist_camera(cell):
+    """``CellConfig.camera_field`` is the field the wrist camera renders with: wider, the hub shrinks."""
+    def hub_pixels(c: Cell) -> int:
+        renderer = gl.renderer(c.model, 64, 64)
+        renderer.enable_segmentation_rendering()
+        renderer.update_scene(c.data, "wrist")
+        seen = renderer.render()[..., 0]
+        renderer.close()
+        return int((seen == c.model.geom("hub_body").id).sum())
+
+    wide = Cell(CellConfig(camera_field=66.0))
+    assert wide.model.camera("wrist").fovy[0] == 66.0 and cell.model.camera("wrist").fovy[0] == 56.0
+    cell.reset(GraspPose())
+    assert hub_pixels(wide) < hub_pixels(cell)
+    wide.close()
+    with pytest.raises(ValueError, match="camera_field=150 deg: use 20 to 120"):
+        CellConfig(camera_field=150)
+
+
 def test_tactile_image_is_the_gelsight_model_of_the_gel_depth(cell):
     cell.reset(GraspPose(0.0, 0.0))
     image = cell.tactile_image()

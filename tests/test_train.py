@@ -129,6 +129,18 @@ def test_resume_refuses_other_settings(tmp_path):
                     tmp_path, progress=False)
 
 
+def test_resume_takes_a_checkpoint_that_predates_a_setting(tmp_path):
+    """A model setting added since a checkpoint was written had its default then: the run resumes."""
+    dataset = synthetic_dataset()
+    train.train(models.variant("ts-nvae"), train.TrainConfig(steps=1, **QUICK), dataset, tmp_path, progress=False)
+    state = torch.load(tmp_path / train.CHECKPOINT, weights_only=True)
+    del state["model_config"]["keypoints"], state["model_config"]["rigid_insertion"]
+    torch.save(state, tmp_path / train.CHECKPOINT)
+    result = train.train(models.variant("ts-nvae"), train.TrainConfig(steps=2, **QUICK), dataset, tmp_path,
+                         progress=False)
+    assert result["steps"] == 2
+
+
 def test_metrics_json_has_the_documented_keys(tmp_path):
     dataset = synthetic_dataset()
     result = train.train(models.variant("ts-nvae"), train.TrainConfig(steps=2, **QUICK), dataset, tmp_path,

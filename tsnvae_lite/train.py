@@ -209,7 +209,8 @@ class _Run:
 
     def _resume(self) -> None:
         state = read_checkpoint(self.out / CHECKPOINT, self.device)
-        if state["model_config"] != self.config.to_dict():
+        saved_model = ModelConfig.from_dict(state["model_config"], f"{self.out / CHECKPOINT}: model settings")
+        if saved_model != self.config:  # a setting the checkpoint predates had its default then
             raise ValueError(f"{self.out / CHECKPOINT} was trained with other model settings "
                              f"({state['model_config']['variant']}); give another --out, or delete the folder to start again.")
         saved = settings.from_dict(TrainConfig, state["train_config"], f"{self.out / CHECKPOINT}: training settings")

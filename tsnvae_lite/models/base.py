@@ -49,7 +49,8 @@ class WorldModel(nn.Module):
         if config.camera_encoder == "conv":
             self.camera_encoder = ConvEncoder(3, config.camera_size)
         else:
-            self.camera_encoder = KeypointEncoder(3, config.camera_size, dilations=config.keypoint_dilations)
+            self.camera_encoder = KeypointEncoder(3, config.camera_size, config.keypoints,
+                                                  dilations=config.keypoint_dilations)
         # A posterior std of about σ_x at the start keeps the first transition KLs near their optimum's scale.
         self.camera_posterior = GaussianHead(self.camera_encoder.features, d, config.hidden,
                                              init_std=min(1.0, config.sigma_x / config.internal_unit),

@@ -32,11 +32,13 @@ class ModelConfig:
     sigma_g: float = 1.5e-3  # σ_g, m: insertion-position (grasp pose) variation, ±3 mm = ±2 σ_g
     sigma_theta: float = 3.2e-3  # σ_θ, rad (D = 3): transition yaw uncertainty, σ_x over the UR5e's 31.5 mm flange radius
     sigma_theta_g: float = math.radians(10)  # σ_θg, rad (D = 3): grasp yaw variation, θ_g = ±20 deg = ±2 σ_θg
+    rigid_insertion: bool = False  # kit (D = 3): p(x_g|z)'s X and Y turn with its yaw, a rigid grasp (models/tactile.py)
     standard_normal_kl: bool = False  # NVAE's extra KL(q(x|I) ‖ N(0, 1)), σ = 1 m, on every frame
     z_dim: int = 8  # kit: dimensions of the tactile latent z (the paper does not say)
     hidden: int = 16  # units in each of the 2 hidden LeakyReLU layers of every MLP (paper)
     camera_encoder: str = "keypoints"  # kit: "keypoints" (networks.KeypointEncoder) or "conv" (networks.ConvEncoder)
     keypoint_dilations: tuple[int, ...] = (1, 2, 4)  # kit: the keypoint encoder's 3x3 convolutions
+    keypoints: int = 16  # kit: K, the keypoint encoder's maps (2K features to the head)
     linear_skip: bool = True  # kit: every Gaussian head's mean adds a linear map of its input (networks.GaussianHead)
     sigma_image: float = 1.0  # kit: σ_I of the Gaussian p(I|x) over pixel values in [0, 1] (docs/experiments.md#sigma-image)
     sigma_tactile: float = 1.0  # kit: σ of the Gaussian p(I_z|z) over normalised tactile values
@@ -66,6 +68,8 @@ class ModelConfig:
         if not self.keypoint_dilations or any(not isinstance(d, int) or d < 1 for d in self.keypoint_dilations):
             raise ValueError(f"keypoint_dilations={self.keypoint_dilations!r}: give one or more positive integers, "
                              f"e.g. (1, 2, 4).")
+        if self.keypoints < 1:
+            raise ValueError(f"keypoints={self.keypoints!r}: give at least 1 keypoint map (the kit's 16).")
         if self.tactile_channels not in (1, 3):
             raise ValueError(f"tactile_channels={self.tactile_channels!r}: 1 (gel depth) or 3 (RGB image).")
         if self.trainable_abc and self.transition != "newtonian":

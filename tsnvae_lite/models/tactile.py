@@ -48,11 +48,32 @@ class TactileBranch(nn.Module):
         self.decoder = ConvDecoder(config.z_dim, c, config.tactile_size)  # p(I_z|z)
         self.insertion = GaussianHead(config.z_dim, config.latent_dim, config.hidden, init_std=config.internal_sigma_g,
                                       linear_skip=config.linear_skip)  # p(x_g|z)
+        self.pivot = None
+        if config.latent_dim == 3 and config.rigid_insertion:
+            self.pivot = nn.Parameter(torch.zeros(2))  # p_0, internal units
+            self.yaw_unit = config.axis_units[2]  # rad per internal unit of the yaw
+
+    def insertion_of(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """p(x_g|z): mean and std (..., D), internal units.
+
+        With a yaw (``rigid_insertion``) the head gives the yaw θ_g and a vector v, and the mean's X and
+        Y are p_0 + R(θ_g) v: the plug turns with the hand, so the TCP that puts its tip on the socket
+        moves by the grasp's offset turned by the insertion yaw. Affine in the offsets only in the
+        hand's frame, the map is a product of offset and yaw in the latent's (docs/experiments.md#full-pose).
+        """
+        mean, std = self.insertion(z)
+        if self.pivot is None:
+            return mean, std
+        turn = mean[..., 2] * self.yaw_unit
+        cos, sin = torch.cos(turn), torch.sin(turn)
+        x = self.pivot[0] + cos * mean[..., 0] - sin * mean[..., 1]
+        y = self.pivot[1] + sin * mean[..., 0] + cos * mean[..., 1]
+        return torch.stack([x, y, mean[..., 2]], -1), std
 
     def insertion_mean(self, tactile: torch.Tensor) -> torch.Tensor:
         """E[p(x_g|z)] at z = E[q(z|I_z)], internal units (N, D)."""
         z_mean, _ = self.posterior(self.encoder(tactile))
-        return self.insertion(z_mean)[0]
+        return self.insertion_of(z_mean)[0]
 
     def terms(self, tactile: torch.Tensor, image_goal: torch.Tensor, q_goal: tuple[torch.Tensor, torch.Tensor],
               camera_nll: CameraNLL, generator: torch.Generator | None) -> dict[str, torch.Tensor]:
@@ -64,7 +85,7 @@ class TactileBranch(nn.Module):
         z = rsample(z_mean, z_std, generator)  # E_{q(z|I_z)}
         tactile_mean = self.decoder(z)
         tactile_nll = -gaussian_log_likelihood(tactile, tactile_mean, self.config.sigma_tactile).sum((1, 2, 3))
-        g_mean, g_std = self.insertion(z)  # p(x_g|z)
+        g_mean, g_std = self.insertion_of(z)  # p(x_g|z)
         x_goal = rsample(g_mean, g_std, generator)  # E_{p(x_g|z)}
         terms = {"z_nll": tactile_nll.mean(),  # −log p(I_z|z)
                  "g_nll": camera_nll(image_goal, x_goal).mean(),  # −log p(I_g|x_g)

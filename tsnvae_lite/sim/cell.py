@@ -22,7 +22,7 @@ from tsnvae_lite.sim import gelsight
 from tsnvae_lite.gl import mujoco
 from tsnvae_lite.sim import scene
 from tsnvae_lite.sim.arm import VelocityController, WorkspaceError, rotation_z
-from tsnvae_lite.sim.camera import GelCamera, WristCamera, robot_mask, snapshot
+from tsnvae_lite.sim.camera import WRIST_CAMERA, GelCamera, WristCamera, robot_mask, snapshot
 from tsnvae_lite.sim.config import CellConfig
 from tsnvae_lite.sim.insertion import InsertionConfig, InsertionResult, InsertionSim
 from tsnvae_lite.sim.scene import GraspPose
@@ -64,6 +64,7 @@ class Cell:
     def __init__(self, config: CellConfig = CellConfig(), insertion: InsertionConfig | None = None):
         self.config = config
         self.model = scene.build_model()
+        self.model.cam_fovy[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, WRIST_CAMERA)] = config.camera_field
         self._controller = VelocityController(self.model, "tcp", config.ik_substep)
         self.data = self._controller.data
         self._ids = {name: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name)

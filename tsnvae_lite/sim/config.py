@@ -26,6 +26,7 @@ class CellConfig:
     episodes: int = 30  # N, episodes in the paper's dataset
     grasp_offset: float = 0.003  # m: in-hand offset of the plug, uniform in ±3 mm along X and Y
     camera_resolution: int = 64  # px, square wrist-camera image (64, 128 or 224)
+    camera_field: float = 56.0  # deg: the wrist camera's square field of view (docs/experiments.md#camera-field)
     mask_robot: bool = True  # blank the wrist camera's pixels that show the gripper, fingers and plug (sim/camera.py)
     seed: int = 0  # seeds every draw of a collection run: grasps and actions
     tactile_resolution: int = 64  # px, square gel-camera depth image
@@ -62,6 +63,9 @@ class CellConfig:
                              f"so the plug stays on the gel.")
         if self.steps < 1 or self.episodes < 1:
             raise ValueError(f"episodes={self.episodes!r}, steps={self.steps!r}: both must be at least 1.")
+        if not 20 <= self.camera_field <= 120:  # also NaN
+            raise ValueError(f"camera_field={self.camera_field!r} deg: use 20 to 120 deg (the kit's 56), so the "
+                             f"camera sees the hub and not its own gripper alone.")
         if self.tactile_resolution < 8:
             raise ValueError(f"tactile_resolution={self.tactile_resolution!r} px: use at least 8 (64 is the default).")
         if self.collect_period * self.action_range > self.workspace_half_width:  # else most draws leave the box

@@ -1,0 +1,107 @@
+"""docs/experiments.md#full-pose: what limits the full-pose insertion position read from the tactile image.
+
+On a finished ``reproduce --pose`` folder's data (30 training grasps, 70 validation ones) it prints
+- how far the insertion TCP's X and Y are from an affine map of the grasp's offsets, in the latent's
+  (world) frame and in the hand's (the insertion yaw turned back): the plug turns with the hand;
+- the RMS error on the validation grasps of a ridge read-out of the tactile image's 8 x 8 block means
+  (what the tactile branch reads; ``record/stratified_grasps.py``'s ridge), fitted on the training grasps
+  with the true insertion pose: X and Y read directly, and read in the hand's frame then turned by the
+  yaw read (and by the true yaw). Supervised with the truth, a diagnosis only.
+With ``--grasps N ...`` it also renders N new training grasps (stratified as ``collect`` draws them) and
+70 validation ones, and prints the read-out's errors from each N: how far more grasps than the paper's
+30 would take it.
+
+    python record/pose_readout.py results [--grasps 30 100 300]
+
+Prints ``name: value unit`` lines.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import stratified_grasps  # record/ is the script's folder, first on the path
+from stratified_grasps import ridge
+from tsnvae_lite import data
+from tsnvae_lite.models.networks import PooledEncoder
+from tsnvae_lite.sim import Cell, CellConfig, GraspPose
+
+
+def turn(yaw: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """R(yaw) @ xy for each row: yaw (N,), xy (N, 2)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.stack([c * xy[:, 0] - s * xy[:, 1], s * xy[:, 0] + c * xy[:, 1]], 1)
+
+
+def block_means(tactile: np.ndarray) -> np.ndarray:
+    """The tactile branch's block means of (N, S, S, 3) uint8 images, before its standardisation."""
+    images = torch.as_tensor(tactile).permute(0, 3, 1, 2).double() / 255
+    return PooledEncoder(images.shape[1], images.shape[-1]).double().net(images).numpy()
+
+
+def rms_mm(error: np.ndarray) -> str:
+    x, y = np.sqrt((error ** 2).mean(0)) * 1e3
+    return f"{x:.3f} / {y:.3f} mm X / Y"
+
+
+def rendered(cell: Cell, count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Block means and insertion poses of ``count`` new full-pose grasps, drawn and noised from ``seed``."""
+    config = cell.config
+    grasps = GraspPose.stratified(np.random.default_rng(seed), config.grasp_offset, count, config.grasp_yaw)
+    features = stratified_grasps.block_means(cell, grasps, (seed,))
+    poses = []
+    for grasp in grasps:
+        cell.reset(grasp)
+        poses.append(cell.insertion_position())
+    return features, np.array(poses)
+
+
+def more_grasps(counts: list[int]) -> None:
+    with Cell(CellConfig.full_pose()) as cell:
+        features_v, poses_v = rendered(cell, 70, 1)
+        centre = poses_v[:, :2].mean(0)
+        for count in counts:
+            features, poses = rendered(cell, count, 100 + count)
+            for what, target, truth in (("XY", poses[:, :2] - centre, poses_v[:, :2] - centre),
+                                        ("yaw", poses[:, 2:], poses_v[:, 2:])):
+                mean, scale, weights = ridge(features, target)
+                error = np.c_[(features_v - mean) / scale, np.ones(len(features_v))] @ weights - truth
+                shown = rms_mm(error) if what == "XY" else f"{np.degrees(np.sqrt((error ** 2).mean())):.2f} deg"
+                print(f"readout from {count} rendered grasps, {what}: {shown}", flush=True)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("results", help="a finished `reproduce --pose` output folder")
+    p.add_argument("--grasps", type=int, nargs="*", default=[], help="also read out from this many rendered grasps")
+    args = p.parse_args()
+    folder = Path(args.results) / "pose" / "data"
+    training, validation = data.load(folder / "train.npz"), data.load(folder / "val.npz")
+    centre = training.eval_insertion_position[:, :2].mean(0)
+    for name, d in (("training", training), ("validation", validation)):
+        xy, yaw = d.eval_insertion_position[:, :2] - centre, d.eval_insertion_position[:, 2]
+        offsets = np.c_[d.eval_grasp[:, :2], np.ones(d.episodes)]
+        for frame, target in (("latent's", xy), ("hand's", turn(-yaw, xy))):
+            fitted = offsets @ np.linalg.lstsq(offsets, target, rcond=None)[0]
+            print(f"{name} insertion XY off an affine map of the offsets, in the {frame} frame: {rms_mm(target - fitted)}")
+    features = block_means(training.tactile)
+    xy_t, yaw_t = training.eval_insertion_position[:, :2] - centre, training.eval_insertion_position[:, 2]
+    xy_v, yaw_v = validation.eval_insertion_position[:, :2] - centre, validation.eval_insertion_position[:, 2]
+
+    def read(target: np.ndarray) -> np.ndarray:
+        mean, scale, weights = ridge(features, target)
+        return np.c_[(block_means(validation.tactile) - mean) / scale, np.ones(validation.episodes)] @ weights
+    yaw, hand = read(yaw_t[:, None])[:, 0], read(turn(-yaw_t, xy_t))  # one penalty a target: metres and radians
+    print(f"readout yaw: {np.degrees(np.sqrt(((yaw - yaw_v) ** 2).mean())):.2f} deg")
+    print(f"readout XY direct: {rms_mm(read(xy_t) - xy_v)}")
+    print(f"readout XY in the hand's frame, turned by the yaw read: {rms_mm(turn(yaw, hand) - xy_v)}")
+    print(f"readout XY in the hand's frame, turned by the true yaw: {rms_mm(turn(yaw_v, hand) - xy_v)}")
+    more_grasps(args.grasps)
+
+
+if __name__ == "__main__":
+    main()
