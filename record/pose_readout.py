@@ -1,15 +1,14 @@
 """docs/experiments.md#full-pose: what limits the full-pose insertion position read from the tactile image.
 
-On a finished ``reproduce --pose`` folder's data (30 training grasps, 70 validation ones) it prints
-- how far the insertion TCP's X and Y are from an affine map of the grasp's offsets, in the latent's
-  (world) frame and in the hand's (the insertion yaw turned back): the plug turns with the hand;
-- the RMS error on the validation grasps of a ridge read-out of the tactile image's 8 x 8 block means
-  (what the tactile branch reads; ``record/stratified_grasps.py``'s ridge), fitted on the training grasps
-  with the true insertion pose: X and Y read directly, and read in the hand's frame then turned by the
-  yaw read (and by the true yaw). Supervised with the truth, a diagnosis only.
-With ``--grasps N ...`` it also renders N new training grasps (stratified as ``collect`` draws them) and
-70 validation ones, and prints the read-out's errors from each N: how far more grasps than the paper's
-30 would take it.
+On a finished ``reproduce --pose`` folder's data (30 training grasps, 70 validation ones) it prints how far
+the insertion TCP's X and Y are from an affine map of the grasp's offsets, in the latent's (world) frame
+and in the hand's (the insertion yaw turned back: the plug turns with the hand), and the validation RMS
+error of a ridge read-out of the tactile image's 8 x 8 block means (what the tactile branch reads;
+``record/stratified_grasps.py``'s ridge) fitted on the training grasps with the true pose: X and Y read
+directly, and in the hand's frame turned by the yaw read (and by the true yaw). A diagnosis only.
+``--grasps N ...`` renders N new training grasps (stratified as ``collect`` draws them) and 70 validation
+ones, and reads out from each N, from the tactile image and from the gel's noiseless depth (a perfect
+inversion of the shading): how far more grasps, or a better sensor model's inverse, would take it.
 
     python record/pose_readout.py results [--grasps 30 100 300]
 
@@ -37,10 +36,15 @@ def turn(yaw: np.ndarray, xy: np.ndarray) -> np.ndarray:
     return np.stack([c * xy[:, 0] - s * xy[:, 1], s * xy[:, 0] + c * xy[:, 1]], 1)
 
 
+def block_means_of(images: np.ndarray) -> np.ndarray:
+    """The tactile branch's block means of (N, S, S, C) images, before its standardisation."""
+    tensor = torch.as_tensor(images).permute(0, 3, 1, 2).double()
+    return PooledEncoder(tensor.shape[1], tensor.shape[-1]).double().net(tensor).numpy()
+
+
 def block_means(tactile: np.ndarray) -> np.ndarray:
-    """The tactile branch's block means of (N, S, S, 3) uint8 images, before its standardisation."""
-    images = torch.as_tensor(tactile).permute(0, 3, 1, 2).double() / 255
-    return PooledEncoder(images.shape[1], images.shape[-1]).double().net(images).numpy()
+    """Of (N, S, S, 3) uint8 tactile images, in [0, 1]."""
+    return block_means_of(tactile.astype(float) / 255)
 
 
 def rms_mm(error: np.ndarray) -> str:
@@ -48,15 +52,18 @@ def rms_mm(error: np.ndarray) -> str:
     return f"{x:.3f} / {y:.3f} mm X / Y"
 
 
-def rendered(cell: Cell, count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Block means and insertion poses of ``count`` new full-pose grasps, drawn and noised from ``seed``."""
+def rendered(cell: Cell, count: int, seed: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Block means of the tactile image and of the gel's depth (noiseless: what a perfect inversion of
+    the shading would give), and the insertion poses, of ``count`` new full-pose grasps from ``seed``."""
     config = cell.config
     grasps = GraspPose.stratified(np.random.default_rng(seed), config.grasp_offset, count, config.grasp_yaw)
-    features = stratified_grasps.block_means(cell, grasps, (seed,))
-    poses = []
+    features = {"tactile image": stratified_grasps.block_means(cell, grasps, (seed,))}
+    depths, poses = [], []
     for grasp in grasps:
         cell.reset(grasp)
+        depths.append(cell.gel_depth()[None, ..., None])
         poses.append(cell.insertion_position())
+    features["gel depth"] = block_means_of(np.concatenate(depths))
     return features, np.array(poses)
 
 
@@ -66,12 +73,14 @@ def more_grasps(counts: list[int]) -> None:
         centre = poses_v[:, :2].mean(0)
         for count in counts:
             features, poses = rendered(cell, count, 100 + count)
-            for what, target, truth in (("XY", poses[:, :2] - centre, poses_v[:, :2] - centre),
-                                        ("yaw", poses[:, 2:], poses_v[:, 2:])):
-                mean, scale, weights = ridge(features, target)
-                error = np.c_[(features_v - mean) / scale, np.ones(len(features_v))] @ weights - truth
-                shown = rms_mm(error) if what == "XY" else f"{np.degrees(np.sqrt((error ** 2).mean())):.2f} deg"
-                print(f"readout from {count} rendered grasps, {what}: {shown}", flush=True)
+            for source in features:
+                for what, target, truth in (("XY", poses[:, :2] - centre, poses_v[:, :2] - centre),
+                                            ("yaw", poses[:, 2:], poses_v[:, 2:])):
+                    mean, scale, weights = ridge(features[source], target)
+                    x = np.c_[(features_v[source] - mean) / scale, np.ones(len(poses_v))]
+                    error = x @ weights - truth
+                    shown = rms_mm(error) if what == "XY" else f"{np.degrees(np.sqrt((error ** 2).mean())):.2f} deg"
+                    print(f"readout from {count} rendered grasps' {source}, {what}: {shown}", flush=True)
 
 
 def main() -> None:

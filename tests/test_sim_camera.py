@@ -6,6 +6,7 @@ import pytest
 import tsnvae_lite  # noqa: F401
 from tsnvae_lite import gl
 from tsnvae_lite.sim import Cell, CellConfig, GraspPose, indentation
+from tsnvae_lite.sim.camera import WristCamera
 
 
 @pytest.fixture(scope="module")
@@ -100,6 +101,22 @@ def test_camera_field_sets_the_wrist_camera(cell):
     wide.close()
     with pytest.raises(ValueError, match="camera_field=150 deg: use 20 to 120"):
         CellConfig(camera_field=150)
+
+
+def test_supersampling_averages_the_samples_of_each_pixel(cell):
+    """``camera_supersample`` k: each pixel the mean of a k x k render, masked as the one-sample frame."""
+    fine = Cell(CellConfig(camera_supersample=2, mask_robot=False))
+    fine.reset(GraspPose())
+    sharp = WristCamera(fine.model, 128)
+    samples = sharp.render(fine.data).astype(float)
+    sharp.close()
+    np.testing.assert_array_equal(fine.camera_image(), np.rint(samples.reshape(64, 2, 64, 2, 3).mean((1, 3))))
+    fine.close()
+    masked = Cell(CellConfig(camera_supersample=2))
+    assert (masked.camera_image()[cell.robot_mask()] == 0).all()
+    masked.close()
+    with pytest.raises(ValueError, match="camera_supersample=3: use a whole number from 1 .* to 2 at 224 px"):
+        CellConfig(camera_resolution=224, camera_supersample=3)
 
 
 def test_tactile_image_is_the_gelsight_model_of_the_gel_depth(cell):

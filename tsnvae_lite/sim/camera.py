@@ -63,11 +63,15 @@ def robot_mask(model, data, grasps, resolution: int = 64) -> np.ndarray:
 
 
 class WristCamera:
-    """RGB frames (H, W, 3) uint8 from the tool-mounted camera, black where ``mask`` is True."""
+    """RGB frames (H, W, 3) uint8 from the tool-mounted camera, black where ``mask`` is True.
 
-    def __init__(self, model, resolution: int = 64, mask: np.ndarray | None = None):
-        self.resolution = resolution
-        self._renderer = gl.renderer(model, resolution, resolution)
+    With ``supersample`` k > 1 each pixel is the mean of k x k rendered samples, as a real sensor's
+    pixel integrates the light over its area: an edge then moves through the pixel's value smoothly.
+    """
+
+    def __init__(self, model, resolution: int = 64, mask: np.ndarray | None = None, supersample: int = 1):
+        self.resolution, self.supersample = resolution, supersample
+        self._renderer = gl.renderer(model, resolution * supersample, resolution * supersample)
         self._option = _scene_option((0, 1, 2, 3))
         if mask is not None and mask.shape != (resolution, resolution):
             raise ValueError(f"mask has shape {mask.shape}; expected ({resolution}, {resolution}) for this camera.")
@@ -76,6 +80,9 @@ class WristCamera:
     def render(self, data) -> np.ndarray:
         self._renderer.update_scene(data, WRIST_CAMERA, scene_option=self._option)
         image = self._renderer.render()
+        if self.supersample > 1:
+            r, k = self.resolution, self.supersample
+            image = np.rint(image.reshape(r, k, r, k, 3).mean((1, 3))).astype(np.uint8)
         return image if self._keep is None else image * self._keep
 
     def close(self) -> None:

@@ -235,7 +235,8 @@ class Cell:
         union over the grasps at the corners, edges and centre of ±``config.grasp_offset``.
         """
         if self._wrist is None:
-            self._wrist = WristCamera(self.model, self.config.camera_resolution, self.robot_mask())
+            self._wrist = WristCamera(self.model, self.config.camera_resolution, self.robot_mask(),
+                                      self.config.camera_supersample)
         return self._wrist.render(self.data)
 
     def robot_mask(self) -> np.ndarray | None:

@@ -9,6 +9,7 @@ from tsnvae_lite.limits import check_seed
 from tsnvae_lite.sim.scene import MAX_OFFSET_Y, MAX_YAW
 
 CAMERA_RESOLUTIONS = (64, 128, 224)  # px: 64 is the kit's default, 224 the paper's ResNet input
+OFFSCREEN_PX = 480  # px: the height of the offscreen buffer assets/cell.xml gives (<global offheight>)
 
 
 @dataclass(frozen=True)
@@ -27,6 +28,7 @@ class CellConfig:
     grasp_offset: float = 0.003  # m: in-hand offset of the plug, uniform in ±3 mm along X and Y
     camera_resolution: int = 64  # px, square wrist-camera image (64, 128 or 224)
     camera_field: float = 56.0  # deg: the wrist camera's square field of view (docs/experiments.md#camera-field)
+    camera_supersample: int = 1  # k: each wrist-camera pixel averages k x k rendered samples (1: one sample)
     mask_robot: bool = True  # blank the wrist camera's pixels that show the gripper, fingers and plug (sim/camera.py)
     seed: int = 0  # seeds every draw of a collection run: grasps and actions
     tactile_resolution: int = 64  # px, square gel-camera depth image
@@ -66,6 +68,11 @@ class CellConfig:
         if not 20 <= self.camera_field <= 120:  # also NaN
             raise ValueError(f"camera_field={self.camera_field!r} deg: use 20 to 120 deg (the kit's 56), so the "
                              f"camera sees the hub and not its own gripper alone.")
+        if not (isinstance(self.camera_supersample, int) and 1 <= self.camera_supersample
+                and self.camera_resolution * self.camera_supersample <= OFFSCREEN_PX):
+            raise ValueError(f"camera_supersample={self.camera_supersample!r}: use a whole number from 1 (one sample) "
+                             f"to {OFFSCREEN_PX // self.camera_resolution} at {self.camera_resolution} px, so the "
+                             f"rendered image fits the scene's {OFFSCREEN_PX} px offscreen buffer.")
         if self.tactile_resolution < 8:
             raise ValueError(f"tactile_resolution={self.tactile_resolution!r} px: use at least 8 (64 is the default).")
         if self.collect_period * self.action_range > self.workspace_half_width:  # else most draws leave the box
