@@ -75,3 +75,21 @@ def test_pose_readout_turns_vectors_the_right_way(monkeypatch):
     images = np.random.default_rng(0).integers(0, 256, (2, 64, 64, 3), dtype=np.uint8)
     means = readout.block_means(images)
     assert means.shape == (2, 192) and means[0, 0] == pytest.approx(images[0, :8, :8, 0].mean() / 255)
+
+
+def test_tactile_readout_changes_the_phase_only_while_asked(monkeypatch):
+    import torch
+
+    from tsnvae_lite.models.tactile import TactileBranch
+
+    monkeypatch.syspath_prepend(str(paths.RECORD))
+    readout = _script("tactile_readout")
+    monkeypatch.setattr(TactileBranch, "terms", lambda self, tactile: {"z_nll": self.encoder(tactile), "g_nll": 2.0})
+    branch = type("Branch", (), {"encoder": torch.nn.Identity()})()
+    ones = torch.ones(3, 4)
+    with readout.phase_change("without", "z_nll"):
+        assert TactileBranch.terms(branch, ones) == {"g_nll": 2.0}
+    with readout.phase_change("noise", 0.5):
+        noisy = TactileBranch.terms(branch, ones)["z_nll"]
+        assert 0.1 < (noisy - ones).std() < 1.0
+    assert torch.equal(TactileBranch.terms(branch, ones)["z_nll"], ones)  # as it was, noise and filter gone

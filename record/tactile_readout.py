@@ -1,0 +1,138 @@
+"""docs/experiments.md#tactile-readout: how well ts-nvae's tactile branch reads the goal, against what its
+own block means hold.
+
+Control stops where the camera reads E[p(x_g|z)], so the trials' error is the branch's disagreement with
+the camera's reading of the goal image I_g. For each data seed's kit run of ``record/ablation.py`` (trained
+if absent) it prints that disagreement on the validation episodes (RMS, mm X / Y, and the largest),
+beside that of a ridge read-out of the branch's standardised block means fitted to the 30 training
+goals' readings (penalty by leave-one-out; no true positions used). Each ``--phase`` retrains the branch by the
+tactile phase alone on the same camera with one change: ``model.FIELD=VALUE``, ``noise=S`` (Gaussian
+noise of S on the block means while training) or ``without=TERM`` (a term of eq:Lz left out), and with ``--phase-trials N`` runs the kit run's
+insertion trials with it.
+
+    python record/tactile_readout.py --data-seeds 4 5 --threads 1 --phase model.sigma_tactile=3.0 --phase without=z_nll
+
+Prints ``name: value unit`` lines.
+"""
+
+from __future__ import annotations
+
+import ast
+import copy
+from contextlib import contextmanager
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import ablation  # record/ is the script's folder, first on the path
+from stratified_grasps import ridge
+from tsnvae_lite import insertion_trials, latent_metrics, models, train
+from tsnvae_lite.models import WorldModel
+from tsnvae_lite.models.tactile import TactileBranch
+from tsnvae_lite.sim import Cell
+
+
+def block_means(model, tactile: np.ndarray) -> np.ndarray:
+    with torch.no_grad():
+        return model.tactile_branch.encoder(model.tactile_tensor(tactile)).double().numpy()
+
+
+def against_reading(estimate: np.ndarray, evaluation: latent_metrics.Evaluation) -> str:
+    """An estimate of the validation goals (m, in the robot's frame) against the camera's reading of them."""
+    error = (estimate - evaluation.reading[:, 0]) * 1e3
+    rms = np.sqrt((error ** 2).mean(0))
+    return f"{rms[0]:.3f} / {rms[1]:.3f} mm X / Y, largest {np.linalg.norm(error, axis=1).max():.2f} mm"
+
+
+def ridge_estimate(model, train_data, val_data, evaluation: latent_metrics.Evaluation) -> np.ndarray:
+    """The ridge read-out's estimate of the validation goals, in the robot's frame (m)."""
+    targets = model.encode(np.asarray(train_data.camera)[:, 0])  # the readings of the training goals, m
+    mean, scale, weights = ridge(block_means(model, train_data.tactile), targets)
+    features = (block_means(model, val_data.tactile) - mean) / scale
+    return (np.c_[features, np.ones(len(features))] @ weights - evaluation.intercept) / evaluation.slope
+
+
+@contextmanager
+def phase_change(kind: str, value):
+    """While it lasts, the tactile phase trains with block-mean noise or without a term of eq:Lz."""
+    plain_terms = TactileBranch.terms
+    if kind == "without":
+        TactileBranch.terms = lambda self, *a, **k: {n: t for n, t in plain_terms(self, *a, **k).items() if n != value}
+    if kind == "noise":
+        generator = torch.Generator().manual_seed(0)
+
+        def noisy_terms(self, tactile, *a, **k):
+            forward = self.encoder.forward
+
+            def noisy(image: torch.Tensor) -> torch.Tensor:
+                features = forward(image)
+                return features + value * torch.randn(features.shape, generator=generator)
+            self.encoder.forward = noisy
+            try:
+                return plain_terms(self, tactile, *a, **k)
+            finally:
+                del self.encoder.forward
+        TactileBranch.terms = noisy_terms
+    try:
+        yield
+    finally:
+        TactileBranch.terms = plain_terms
+
+
+def retrained(run: Path, change: str, train_data, val_data) -> tuple[latent_metrics.Evaluation, WorldModel]:
+    """The validation figures and the model after the tactile phase alone, with ``change``, on ``run``'s camera."""
+    key, _, text = change.partition("=")
+    value = ast.literal_eval(text) if key != "without" else text
+    trained = train.load_model(run, device="cpu")
+    config = trained.config
+    state = trained.state_dict()
+    if key.startswith("model."):
+        config = replace(config, **{key.removeprefix("model."): value})
+        fresh = models.build(config).state_dict()  # the branch's shapes may change; it starts afresh anyway
+        state = {**fresh, **{k: v for k, v in state.items() if not k.startswith("tactile_branch.")}}
+    measured = []
+
+    def report(step: int, model: WorldModel) -> None:
+        measured.append((latent_metrics.evaluate(model, val_data), copy.deepcopy(model).eval()))
+
+    with phase_change(key, value):
+        phase_config = train.TrainConfig()
+        train.tactile_phase(config, state, train_data, phase_config, torch.device("cpu"), progress=False,
+                            report=report, report_every=phase_config.tactile_phase_steps)
+    return measured[-1]
+
+
+def main() -> None:
+    p = ablation.parser(__doc__.splitlines()[0])
+    p.add_argument("--phase", action="append", default=[], metavar="CHANGE", help="a tactile phase change (repeatable)")
+    p.add_argument("--phase-trials", type=int, default=0, help="insertion trials of each changed branch (0: none)")
+    args = p.parse_args()
+    out, kit = Path(args.out), ablation.parse_changes([])
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    for seed in args.data_seeds:
+        kept = ablation.measure("kit", out, kit, seed, args)
+        train_data, val_data = ablation.datasets(out, seed, {}, args.train_episodes)
+        run = out / "runs" / kept["run"]
+        model = train.load_model(run, device="cpu")
+        evaluation = latent_metrics.evaluate(model, val_data)
+        print(f"data {seed} branch against the reading: {against_reading(evaluation.insertion_estimate, evaluation)}")
+        print(f"data {seed} ridge against the reading: "
+              f"{against_reading(ridge_estimate(model, train_data, val_data, evaluation), evaluation)}", flush=True)
+        for change in args.phase:
+            changed, model = retrained(run, change, train_data, val_data)
+            print(f"data {seed} {change} against the reading: {against_reading(changed.insertion_estimate, changed)}, "
+                  f"x_g error {changed.summary()['xg_error_mm']:.3f} mm", flush=True)
+            if args.phase_trials:
+                with Cell() as cell:  # the kit run's trials: the same seed, grasps and starts
+                    trials = insertion_trials.run_trials(insertion_trials.WorldModelEstimator(model),
+                                                         insertion_trials.TrialConfig(trials=args.phase_trials, seed=seed),
+                                                         cell, progress=False)["summary"]
+                print(f"data {seed} {change} inserted: {trials['successes']}/{trials['trials']} trials, error "
+                      f"{trials['error_mm_mean']:.3f} ± {trials['error_mm_std']:.3f} mm", flush=True)
+
+
+if __name__ == "__main__":
+    main()
