@@ -41,6 +41,29 @@ def test_a_figure_the_key_lacks_fails_in_test_mode(monkeypatch):
         answer_key.show("05_ts_nvae", {"nvae: r Y": 0.5}, KEY)
 
 
+def test_a_run_within_the_key_of_another_machine_passes_and_says_so(monkeypatch, capsys):
+    monkeypatch.setenv(runmode.ENV_VAR, "1")
+    other = {"machine": "AMD EPYC, 2 cores", "lessons": {"05_ts_nvae": {"ts-nvae: r X": 0.90}}}
+    key = {**KEY, "test on other machines": [other]}
+    assert answer_key.show("05_ts_nvae", {"ts-nvae: r X": 0.905}, key) == []
+    assert "measured on AMD EPYC" in capsys.readouterr().out
+    with pytest.raises(answer_key.AnswerKeyMismatch, match="r X"):  # within neither key
+        answer_key.show("05_ts_nvae", {"ts-nvae: r X": 0.925}, key)
+
+
+def test_another_machines_figures_are_kept_beside_the_key_not_in_its_place(monkeypatch, tmp_path):
+    monkeypatch.setenv(runmode.ENV_VAR, "1")
+    monkeypatch.setattr(answer_key, "KEY", tmp_path / "key.json")
+    answer_key.record({"05_ts_nvae": {"ts-nvae: r X": 0.95}}, {"05_ts_nvae": {"steps": 5}}, "intel")
+    for value in (0.90, 0.91):  # measured twice on the same machine: the later replaces the earlier
+        key = answer_key.record({"05_ts_nvae": {"ts-nvae: r X": value}}, {"05_ts_nvae": {"steps": 5}}, "amd",
+                                another_machine=True)
+    assert key["test"]["machine"] == "intel" and key["test"]["lessons"]["05_ts_nvae"]["ts-nvae: r X"] == 0.95
+    assert key["test on other machines"] == [{"machine": "amd", "lessons": {"05_ts_nvae": {"ts-nvae: r X": 0.91}}}]
+    with pytest.raises(ValueError, match="other budgets"):
+        answer_key.record({}, {"05_ts_nvae": {"steps": 6}}, "amd", another_machine=True)
+
+
 def test_figures_are_named_by_run_and_kind():
     evaluation = SimpleNamespace(r=[0.9, 0.8], slope=[1.0, 1.1])
     figures = answer_key.world_model_figures({"ts-nvae": (None, evaluation, {"xg_error_mm": 0.2}),

@@ -106,7 +106,7 @@ def _lessons(args: argparse.Namespace) -> int:
     if args.action == "key":
         from tsnvae_lite.teaching import answer_key, guide
 
-        key = lessons.measure_key(progress=not args.quiet, only=tuple(args.lesson))
+        key = lessons.measure_key(progress=not args.quiet, only=tuple(args.lesson), another_machine=args.another_machine)
         guide.write_section("answer-key", answer_key.table(key))
         print(f"wrote {answer_key.KEY} and LECTURERS.md's answer key after {time.perf_counter() - started:.0f} s "
               f"({runmode.describe()})")
@@ -367,6 +367,8 @@ def parser() -> argparse.ArgumentParser:
                         "the answer key of this mode (TSNVAE_LITE_TEST=1: test mode) into the library and LECTURERS.md")
     p.add_argument("--lesson", action="append", default=[], metavar="STEM",
                    help="key: measure only this lesson (repeatable), keeping the key's other figures")
+    p.add_argument("--another-machine", action="store_true",
+                   help="key: keep this machine's figures beside the key (another CPU rounds otherwise), not in its place")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(run=_lessons)
 

@@ -79,8 +79,23 @@ def compare(lesson: str, figures: dict[str, float], key: dict | None = None) -> 
             for name, value in figures.items()]
 
 
+def other_machines(key: dict) -> list[dict]:
+    """This mode's keys measured on other machines (``lessons key --another-machine``): [{"machine", "lessons"}]."""
+    return key.get(f"{mode()} on other machines", [])
+
+
+def _outside(lesson: str, figures: dict[str, float], measured: dict) -> list[str]:
+    expected = measured.get("lessons", {}).get(lesson, {})
+    return [name for name, value in figures.items()
+            if name not in expected or abs(value - expected[name]) > tolerance(name, expected[name])]
+
+
 def show(lesson: str, figures: dict[str, float], key: dict | None = None) -> list[str]:
-    """Print this run's figures beside the key's; returns those outside the tolerance (test mode: raises)."""
+    """Print this run's figures beside the key's; returns those outside the tolerance (test mode: raises).
+
+    Training rounds otherwise on another CPU, so a run whose figures all lie within a key measured on another
+    machine (the machine's arithmetic, not a change of the kit) passes too, and says which."""
+    key = load() if key is None else key
     rows = compare(lesson, figures, key)
     width = max(len(name) for name, *_ in rows)
     print(f"{'':{width}s} {'this run':>10s} {'answer key':>11s}  ({mode()} mode)")
@@ -93,6 +108,10 @@ def show(lesson: str, figures: dict[str, float], key: dict | None = None) -> lis
         within = abs(value - expected) <= tol
         off += [] if within else [name]
         print(f"{name:{width}s} {value:10.4f} {expected:11.4f}  ± {tol:g}{'' if within else '  <- outside'}")
+    matched = next((other["machine"] for other in other_machines(key) if off and not _outside(lesson, figures, other)), None)
+    if matched:
+        print(f"every figure is within the key measured on {matched}: this machine's arithmetic is that one's")
+        return []
     if off and runmode.is_test_mode():
         raise AnswerKeyMismatch(f"{lesson}: {', '.join(off)} differ from the answer key ({KEY.name}) by more than its "
                                 f"tolerance; if the kit changed on purpose, run `TSNVAE_LITE_TEST=1 python -m "
@@ -103,10 +122,20 @@ def show(lesson: str, figures: dict[str, float], key: dict | None = None) -> lis
     return off
 
 
-def record(lesson_figures: dict[str, dict[str, float]], budgets: dict[str, dict], machine: str, keep: bool = False) -> dict:
+def record(lesson_figures: dict[str, dict[str, float]], budgets: dict[str, dict], machine: str, keep: bool = False,
+           another_machine: bool = False) -> dict:
     """Write this mode's figures into the key, keeping the other mode's (and, with ``keep``, this mode's other
-    lessons); returns the whole key."""
+    lessons); returns the whole key. With ``another_machine`` they are kept beside this mode's key, as the
+    figures of this machine's arithmetic, which :func:`show` accepts too; the key itself stays."""
     key = load()
+    if another_machine:
+        if key.get(mode(), {}).get("budgets") != budgets:
+            raise ValueError(f"the {mode()} key was measured on other budgets: measure it again first "
+                             f"(`python -m tsnvae_lite lessons key`), then on the other machines.")
+        others = [other for other in other_machines(key) if other["machine"] != machine]
+        key[f"{mode()} on other machines"] = others + [{"machine": machine, "lessons": lesson_figures}]
+        files.write_json(KEY, key)
+        return key
     if keep:
         lesson_figures = {**key.get(mode(), {}).get("lessons", {}), **lesson_figures}
     key[mode()] = {"machine": machine, "budgets": budgets, "lessons": lesson_figures}

@@ -193,9 +193,10 @@ def lesson_trials(lesson: str, datasets, progress: bool = True) -> dict[str, dic
         return trials(estimators, cell, progress)
 
 
-def measure_key(progress: bool = True, only: tuple[str, ...] = ()) -> dict:
+def measure_key(progress: bool = True, only: tuple[str, ...] = (), another_machine: bool = False) -> dict:
     """Measure every figure the lessons print beside the answer key (training or picking up the runs, and
-    running the lessons' trials), and record them in the key; ``only``: just these lessons, the others kept."""
+    running the lessons' trials), and record them in the key; ``only``: just these lessons, the others kept;
+    ``another_machine``: as this machine's figures beside the key (:func:`answer_key.record`)."""
     from tsnvae_lite.experiments.reproduce import machine
     from tsnvae_lite.sim import gelsight
 
@@ -213,7 +214,10 @@ def measure_key(progress: bool = True, only: tuple[str, ...] = ()) -> dict:
         figures[lesson] = answer_key.world_model_figures(train_lesson(lesson, data, progress))
         if lesson in TRIAL_LESSONS:
             figures[lesson].update(answer_key.trial_figures(lesson_trials(lesson, data, progress)))
-    return answer_key.record(figures, {lesson: asdict(budget(lesson)) for lesson in BUDGETS}, machine(), keep=bool(only))
+    if another_machine and only:
+        raise ValueError("--another-machine measures every lesson: leave out --lesson.")
+    return answer_key.record(figures, {lesson: asdict(budget(lesson)) for lesson in BUDGETS}, machine(), keep=bool(only),
+                             another_machine=another_machine)
 
 
 def table_one(out: Path, run: bool = False) -> tuple[str, Path] | None:
