@@ -84,8 +84,8 @@ def other_machines(key: dict) -> list[dict]:
     return key.get(f"{mode()} on other machines", [])
 
 
-def _outside(lesson: str, figures: dict[str, float], measured: dict) -> list[str]:
-    expected = measured.get("lessons", {}).get(lesson, {})
+def _outside(lesson: str, figures: dict[str, float], other_key: dict) -> list[str]:
+    expected = other_key.get("lessons", {}).get(lesson, {})
     return [name for name, value in figures.items()
             if name not in expected or abs(value - expected[name]) > tolerance(name, expected[name])]
 
