@@ -84,10 +84,9 @@ def other_machines(key: dict) -> list[dict]:
     return key.get(f"{mode()} on other machines", [])
 
 
-def _outside(lesson: str, figures: dict[str, float], other_key: dict) -> list[str]:
-    expected = other_key.get("lessons", {}).get(lesson, {})
-    return [name for name, value in figures.items()
-            if name not in expected or abs(value - expected[name]) > tolerance(name, expected[name])]
+def _outside(rows: list[tuple[str, float, float | None, float | None]]) -> list[str]:
+    """The figures of :func:`compare`'s rows that the key lacks or that lie outside its tolerance."""
+    return [name for name, value, expected, tol in rows if expected is None or abs(value - expected) > tol]
 
 
 def show(lesson: str, figures: dict[str, float], key: dict | None = None) -> list[str]:
@@ -99,16 +98,14 @@ def show(lesson: str, figures: dict[str, float], key: dict | None = None) -> lis
     rows = compare(lesson, figures, key)
     width = max(len(name) for name, *_ in rows)
     print(f"{'':{width}s} {'this run':>10s} {'answer key':>11s}  ({mode()} mode)")
-    off = []
+    off = _outside(rows)
     for name, value, expected, tol in rows:
         if expected is None:
-            off.append(name)
             print(f"{name:{width}s} {value:10.4f} {'none':>11s}")
             continue
-        within = abs(value - expected) <= tol
-        off += [] if within else [name]
-        print(f"{name:{width}s} {value:10.4f} {expected:11.4f}  ± {tol:g}{'' if within else '  <- outside'}")
-    matched = next((other["machine"] for other in other_machines(key) if off and not _outside(lesson, figures, other)), None)
+        print(f"{name:{width}s} {value:10.4f} {expected:11.4f}  ± {tol:g}{'  <- outside' if name in off else ''}")
+    matched = next((other["machine"] for other in other_machines(key)
+                    if off and not _outside(compare(lesson, figures, {mode(): other}))), None)
     if matched:
         print(f"every figure is within the key measured on {matched}: this machine's arithmetic is that one's")
         return []
