@@ -334,3 +334,52 @@ def test_ts_nvae_pose_trains_on_full_pose_data_and_reports_each_axis(tmp_path):
     assert model.encode(dataset.camera[:1, :2]).shape == (1, 2, 3)
     with pytest.raises(ValueError, match="variant ts-nvae-pose has a 3-D latent.*the paper's protocol"):
         model.batch(*(synthetic_dataset(episodes=1, steps=2).camera, np.zeros((1, 2, 2))))
+
+
+def test_shifted_sequences_move_whole_walks_and_blank_what_a_real_view_blanks():
+    dataset = synthetic_dataset(episodes=2, steps=4)
+    camera = np.maximum(dataset.camera, 1)
+    camera[..., 20:30, 24:40, :] = 0  # the robot's pixels: black in every frame
+    blank = (camera == 0).all(-1).all((0, 1))
+    model = models.build("ts-nvae", camera_shift=3)
+    model.fit_normaliser(dataset.tactile, camera)
+    keep = model.camera_keep.bool().numpy()
+    grown = np.zeros_like(blank)
+    for du in range(-3, 4):
+        for dv in range(-3, 4):
+            grown |= np.roll(np.pad(blank, 3), (dv, du), (0, 1))[3:-3, 3:-3]
+    assert blank.any() and np.array_equal(keep, ~grown)
+    images = model.camera_tensor(camera)
+    shifted = model.shifted_sequences(images, torch.Generator().manual_seed(0))
+    assert shifted.shape == images.shape
+    for sequence, original in zip(shifted, images):  # one translation for every frame of a walk
+        found = {(du, dv) for du in range(-3, 4) for dv in range(-3, 4)
+                 if torch.equal(sequence[:, :, 8:56, 8:56], original[:, :, 8 + dv:56 + dv, 8 + du:56 + du])}
+        assert len(found) == 1
+    kept = torch.as_tensor(keep.ravel())
+    for view in model.camera_view(shifted), model.camera_view(images):
+        pixels = view.amax(-3).flatten(-2)  # brightest channel of each pixel
+        assert (pixels[..., ~kept] == 0).all()
+        assert (pixels[..., kept] > 0).all()  # no black pixel of the robot's moved into the kept view
+    model.train()
+    loss, terms = model.loss(model.batch(camera, dataset.action, dataset.tactile), torch.Generator().manual_seed(0))
+    assert torch.isfinite(loss) and {"nll", "kl", "g_kl"} <= set(terms)
+    with pytest.raises(ValueError, match="camera_shift=9 px"):
+        models.variant("ts-nvae", camera_shift=9)
+
+
+def test_the_walk_kl_is_zero_on_a_walk_that_follows_the_actions_and_grows_with_a_wrong_scale():
+    from tsnvae_lite.models.tsnvae import walk_kl
+
+    g = torch.Generator().manual_seed(0)
+    action = torch.rand(3, 20, 2, generator=g, dtype=torch.float64) - 0.5
+    walk = torch.cat([torch.zeros(3, 1, 2, dtype=torch.float64), 0.5 * action.cumsum(1)], 1) + 1.0
+    std = torch.full_like(walk, 0.01)
+    assert walk_kl(walk, (walk, std), action, 0.5, 0.01).abs() < 1e-9
+    scaled = 1.0 + 1.01 * (walk - 1.0)  # a latent 1% too long
+    expected = sum(((scaled[:, t + k] - scaled[:, t] - (walk[:, t + k] - walk[:, t])) ** 2).sum(-1) / (2 * k * 0.01 ** 2)
+                   for k in range(2, 21) for t in range(21 - k)).mean()
+    assert torch.allclose(walk_kl(scaled, (scaled, std), action, 0.5, 0.01), expected)
+    one_step = sum(((scaled[:, t + 1] - scaled[:, t] - (walk[:, t + 1] - walk[:, t])) ** 2).sum(-1) / (2 * 0.01 ** 2)
+                   for t in range(20)).mean()
+    assert expected > 5 * one_step  # the walk notices the scale where one step barely does

@@ -198,7 +198,7 @@ class _Run:
             use_cpu(train_config.threads)
         torch.manual_seed(train_config.seed)
         model = models.build(model_config).to(device)
-        model.fit_normaliser(tactile)
+        model.fit_normaliser(tactile, dataset.camera)
         optimizer = torch.optim.Adam(model.parameters(), lr=train_config.learning_rate)
         run = cls(model_config, train_config, out, device, model, optimizer, tactile)
         if (out / CHECKPOINT).exists():
@@ -345,6 +345,7 @@ def tactile_phase(model_config: ModelConfig, trained: dict[str, torch.Tensor], d
 def history_columns(config: ModelConfig) -> list[str]:
     """What each row of a checkpoint's loss history holds: step, loss, then the variant's terms (nats a sequence)."""
     terms = ["nll", "kl"]  # eq:nvae_elbo / eq:Lx: −log p(I_{t+1}|x_{t+1}) and the transition KL
+    terms += ["walk_kl"] if config.walk_kl else []  # the k-step KLs of eq:transition_prior
     terms += ["n01_kl"] if config.standard_normal_kl else []  # NVAE's KL(q(x|I) ‖ N(0, 1))
     terms += ["z_nll", "g_nll", "g_kl"] if config.tactile else []  # eq:Lz
     terms += ["add_kl"] if config.additional_kl else []  # eq:additional_kl

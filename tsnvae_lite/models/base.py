@@ -66,6 +66,8 @@ class WorldModel(nn.Module):
             self.tactile_branch = TactileBranch(config)
         # The nearest gel depth of the training set (m): fitted by fit_normaliser, saved with the weights.
         self.register_buffer("tactile_depth_near", torch.tensor(0.0, dtype=torch.float64))
+        if config.camera_shift:  # the pixels every view keeps: fitted by fit_normaliser (see shifted_sequences)
+            self.register_buffer("camera_keep", torch.ones(config.camera_size, config.camera_size))
 
     # --- the unit boundary -------------------------------------------------------------------------
     @property
@@ -91,9 +93,15 @@ class WorldModel(nn.Module):
     def device(self) -> torch.device:
         return next(self.parameters()).device
 
-    def fit_normaliser(self, tactile: np.ndarray | None) -> None:
+    def fit_normaliser(self, tactile: np.ndarray | None, camera: np.ndarray | None = None) -> None:
         """Remember what the tactile side needs from the training set: for raw depth its nearest point,
-        then the tactile encoder's standardisation (``PooledEncoder.fit``)."""
+        then the tactile encoder's standardisation (``PooledEncoder.fit``); with ``camera_shift``, the
+        camera pixels black in every training frame (the robot's), grown by the shift, are blanked."""
+        if camera is not None and self.config.camera_shift:
+            blank = torch.as_tensor(np.all(np.asarray(camera).reshape(-1, *np.shape(camera)[-3:]) == 0, axis=(0, -1)))
+            s = self.config.camera_shift
+            grown = nn.functional.max_pool2d(blank[None, None].float(), 2 * s + 1, stride=1, padding=s)[0, 0]
+            self.camera_keep.copy_(1.0 - grown)
         if tactile is None or self.tactile_branch is None:
             return
         if self.config.tactile_channels == 1:
@@ -140,9 +148,27 @@ class WorldModel(nn.Module):
                      tactile=None if tactile is None or self.tactile_branch is None else self.tactile_tensor(tactile))
 
     # --- the shared pieces of the objectives ---------------------------------------------------------
+    def camera_view(self, images: torch.Tensor) -> torch.Tensor:
+        """What the encoder reads and the decoder draws of images (..., 3, S, S): all of it, or with
+        ``camera_shift`` the pixels ``camera_keep`` keeps."""
+        return images * self.camera_keep if self.config.camera_shift else images
+
+    def shifted_sequences(self, images: torch.Tensor, generator: torch.Generator | None) -> torch.Tensor:
+        """Each sequence (B, H+1, 3, S, S) translated as a whole by a uniform integer (du, dv) within
+        ±``camera_shift`` px, edges repeated: as if its walk had started that far away. The transitions
+        still hold, so L_x shows the encoder the hub where no training walk went. The robot's black
+        pixels move with the shift, but never beyond the blanked margin around them, so a shifted view
+        and a real one blank the same pixels."""
+        s = self.config.camera_shift
+        size = images.shape[-1]
+        offsets = torch.randint(0, 2 * s + 1, (len(images), 2), generator=generator, device=images.device).tolist()
+        padded = nn.functional.pad(images.flatten(0, 1), (s, s, s, s), mode="replicate").unflatten(0, images.shape[:2])
+        return torch.stack([padded[i, ..., v:v + size, u:u + size] for i, (u, v) in enumerate(offsets)])
+
     def camera_posterior_of(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """q(x|I) for images (..., 3, S, S): mean and std (..., D), internal units."""
         lead = images.shape[:-3]
+        images = self.camera_view(images)
         mean, std = self.camera_posterior(self.camera_encoder(images.reshape(-1, *images.shape[-3:])))
         return (mean + self.latent_origin).reshape(*lead, -1), std.reshape(*lead, -1)
 
@@ -150,7 +176,7 @@ class WorldModel(nn.Module):
         """−log p(I|x) for images (..., 3, S, S) decoded from latents (..., D): one value an image (nats)."""
         lead = images.shape[:-3]
         mean = self.camera_decoder((latents - self.latent_origin).reshape(-1, latents.shape[-1])).reshape(images.shape)
-        nll = -gaussian_log_likelihood(images, mean, self.config.sigma_image)
+        nll = -gaussian_log_likelihood(self.camera_view(images), self.camera_view(mean), self.config.sigma_image)
         return nll.reshape(*lead, -1).sum(-1)
 
     def transition_terms(self, images: torch.Tensor, posterior: tuple[torch.Tensor, torch.Tensor],

@@ -39,6 +39,8 @@ class ModelConfig:
     camera_encoder: str = "keypoints"  # kit: "keypoints" (networks.KeypointEncoder) or "conv" (networks.ConvEncoder)
     keypoint_dilations: tuple[int, ...] = (1, 2, 4)  # kit: the keypoint encoder's 3x3 convolutions
     keypoints: int = 16  # kit: K, the keypoint encoder's maps (2K features to the head)
+    walk_kl: bool = False  # kit: L_x adds the means' part of the KLs to eq:transition_prior's k-step marginals, k ≥ 2 (tsnvae.walk_kl; docs/experiments.md#camera-shift)
+    camera_shift: int = 0  # kit, px: train on whole sequences translated by up to this, the view blanked around the robot's pixels; 0 = off (docs/experiments.md#camera-shift)
     linear_skip: bool = True  # kit: every Gaussian head's mean adds a linear map of its input (networks.GaussianHead)
     sigma_image: float = 1.0  # kit: σ_I of the Gaussian p(I|x) over pixel values in [0, 1] (docs/experiments.md#sigma-image)
     sigma_tactile: float = 1.0  # kit: σ of the Gaussian p(I_z|z) over normalised tactile values
@@ -68,12 +70,18 @@ class ModelConfig:
         if not self.keypoint_dilations or any(not isinstance(d, int) or d < 1 for d in self.keypoint_dilations):
             raise ValueError(f"keypoint_dilations={self.keypoint_dilations!r}: give one or more positive integers, "
                              f"e.g. (1, 2, 4).")
+        if not 0 <= self.camera_shift <= self.camera_size // 8:
+            raise ValueError(f"camera_shift={self.camera_shift!r} px: 0 (off) up to {self.camera_size // 8} px "
+                             f"for {self.camera_size} px images.")
         if self.keypoints < 1:
             raise ValueError(f"keypoints={self.keypoints!r}: give at least 1 keypoint map (the kit's 16).")
         if self.tactile_channels not in (1, 3):
             raise ValueError(f"tactile_channels={self.tactile_channels!r}: 1 (gel depth) or 3 (RGB image).")
         if self.trainable_abc and self.transition != "newtonian":
             raise ValueError("trainable_abc=True needs transition='newtonian' (A, B, C belong to eq:nvae_vt).")
+        if (self.walk_kl or self.camera_shift) and self.transition != "velocity":
+            raise ValueError(f"walk_kl={self.walk_kl!r} and camera_shift={self.camera_shift!r} belong to TS-NVAE's "
+                             f"velocity transition (eq:transition_prior); set them to False and 0 for {self.transition!r}.")
         if self.additional_kl and not self.tactile:
             raise ValueError("additional_kl=True needs tactile=True: p(x_g|z) comes from the tactile branch.")
 

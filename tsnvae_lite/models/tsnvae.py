@@ -34,9 +34,15 @@ class TSNVAE(WorldModel):
         super().__init__(config)
 
     def loss(self, batch: Batch, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        kept = len(batch.camera) - len(batch.camera) // 2 if self.training and self.config.camera_shift else len(batch.camera)
+        if kept < len(batch.camera):  # the second half shifted, for L_x alone: their goal frames are no longer I_g
+            batch = Batch(torch.cat([batch.camera[:kept], self.shifted_sequences(batch.camera[kept:], generator)]),
+                          batch.action, batch.tactile)
         posterior = self.camera_posterior_of(batch.camera)  # q(x_t|I_t), t = 0..H
         terms = lx(self, batch, generator, posterior)  # eq:Lx
-        terms.update(self.tactile_terms(batch, posterior, generator))  # eq:Lz, eq:additional_kl
+        tactile = None if batch.tactile is None else batch.tactile[:kept]
+        terms.update(self.tactile_terms(Batch(batch.camera[:kept], batch.action[:kept], tactile),
+                                        (posterior[0][:kept], posterior[1][:kept]), generator))  # eq:Lz, eq:additional_kl
         return sum(terms.values()), terms
 
 
@@ -48,4 +54,24 @@ def lx(model: WorldModel, batch: Batch, generator: torch.Generator | None = None
     posterior = model.camera_posterior_of(batch.camera) if posterior is None else posterior
     x = rsample(*posterior, generator)  # E_{q(x_t|I_t)}
     prior_mean = transition_mean(x[:, :-1], batch.action, model.config.dt)  # eq:transition_prior
-    return model.transition_terms(batch.camera, posterior, prior_mean, model.config.sigma_x / model.unit, generator)
+    sigma = model.config.sigma_x / model.unit
+    terms = model.transition_terms(batch.camera, posterior, prior_mean, sigma, generator)
+    if model.config.walk_kl:
+        terms["walk_kl"] = walk_kl(x, posterior, batch.action, model.config.dt, sigma)
+    return terms
+
+
+def walk_kl(x: torch.Tensor, posterior: tuple[torch.Tensor, torch.Tensor], action: torch.Tensor, dt: float,
+            sigma: float) -> torch.Tensor:
+    """The means' part of KL(q(x_{t+k}|I_{t+k}) ‖ N(x_t + Δt Σ_{s<k} u_{t+s}, k σ_x²)), summed over t and k ≥ 2,
+    averaged over sequences: k steps of eq:transition_prior compose into that Gaussian exactly.
+
+    The one-step KL barely notices a latent whose scale is off by 1% (0.03 mm on a 2.5 mm step,
+    against σ_x = 0.1 mm); over k steps the error grows k-fold and its cost with it. Only the means
+    take part, so the posterior's std stays what the one-step KL makes it.
+    """
+    steps = action.shape[1]
+    reach = torch.cat([torch.zeros_like(action[:, :1]), dt * action.cumsum(1)], 1)  # Δt Σ_{s<t} u_s, t = 0..H
+    start, end = torch.triu_indices(steps + 1, steps + 1, offset=2, device=x.device)
+    gap = posterior[0][:, end] - x[:, start] - (reach[:, end] - reach[:, start])
+    return (gap ** 2 / (2 * sigma ** 2 * (end - start).to(x.dtype))[None, :, None]).sum((1, 2)).mean()
