@@ -34,15 +34,16 @@ class TSNVAE(WorldModel):
         super().__init__(config)
 
     def loss(self, batch: Batch, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        kept = len(batch.camera) - len(batch.camera) // 2 if self.training and self.config.camera_shift else len(batch.camera)
-        if kept < len(batch.camera):  # the second half shifted, for L_x alone: their goal frames are no longer I_g
-            batch = Batch(torch.cat([batch.camera[:kept], self.shifted_sequences(batch.camera[kept:], generator)]),
-                          batch.action, batch.tactile)
+        own = batch  # the sequences whose first frame is I_g, for L_z and eq:additional_kl
+        if self.training and self.config.camera_shift:  # the second half shifted, for L_x alone
+            kept = len(batch.camera) - len(batch.camera) // 2
+            own = Batch(batch.camera[:kept], batch.action[:kept], None if batch.tactile is None else batch.tactile[:kept])
+            batch = Batch(torch.cat([own.camera, self.shifted_sequences(batch.camera[kept:], generator)]), batch.action)
         posterior = self.camera_posterior_of(batch.camera)  # q(x_t|I_t), t = 0..H
         terms = lx(self, batch, generator, posterior)  # eq:Lx
-        tactile = None if batch.tactile is None else batch.tactile[:kept]
-        terms.update(self.tactile_terms(Batch(batch.camera[:kept], batch.action[:kept], tactile),
-                                        (posterior[0][:kept], posterior[1][:kept]), generator))  # eq:Lz, eq:additional_kl
+        if own is not batch:
+            posterior = (posterior[0][:len(own.camera)], posterior[1][:len(own.camera)])
+        terms.update(self.tactile_terms(own, posterior, generator))  # eq:Lz, eq:additional_kl
         return sum(terms.values()), terms
 
 
@@ -66,8 +67,8 @@ def walk_kl(x: torch.Tensor, posterior: tuple[torch.Tensor, torch.Tensor], actio
     """The means' part of KL(q(x_{t+k}|I_{t+k}) ‖ N(x_t + Δt Σ_{s<k} u_{t+s}, k σ_x²)), summed over t and k ≥ 2,
     averaged over sequences: k steps of eq:transition_prior compose into that Gaussian exactly.
 
-    The one-step KL barely notices a latent whose scale is off by 1% (0.03 mm on a 2.5 mm step,
-    against σ_x = 0.1 mm); over k steps the error grows k-fold and its cost with it. Only the means
+    The one-step KL barely notices a latent whose scale is off by a percent (one step's error is a
+    small part of σ_x); over k steps the error grows k-fold and its cost with it. Only the means
     take part, so the posterior's std stays what the one-step KL makes it.
     """
     steps = action.shape[1]
