@@ -368,6 +368,43 @@ def test_shifted_sequences_move_whole_walks_and_blank_what_a_real_view_blanks():
         models.variant("ts-nvae", camera_shift=9)
 
 
+def test_warped_sequences_move_whole_walks_and_blank_what_a_real_view_blanks():
+    dataset = synthetic_dataset(episodes=3, steps=4)
+    camera = np.maximum(dataset.camera, 1)
+    camera[..., 20:30, 24:40, :] = 0  # the robot's pixels: black in every frame
+    motion = np.zeros((2, 3, 3))
+    motion[0, 0, 2], motion[0, 2, 0], motion[1, 1, 2] = -400.0, 2.0, -300.0  # px per m, a little perspective
+    model = models.build("ts-nvae", camera_warp=0.006)
+    with pytest.raises(ValueError, match="camera_warp=0.006 needs the cell's camera_motion"):
+        model.fit_normaliser(dataset.tactile, camera)
+    model.fit_normaliser(dataset.tactile, camera, motion)
+    keep = model.camera_keep.bool()
+    blank = torch.as_tensor((camera == 0).all(-1).all((0, 1)))
+    assert blank.any() and not (keep & blank).any() and (~keep & ~blank).any()  # grown around the robot
+    images = model.camera_tensor(camera)
+    warped = model.warped_sequences(images, torch.Generator().manual_seed(0))
+    assert warped.shape == images.shape and not torch.equal(warped, images)
+    backwards = model.warped_sequences(images.flip(1), torch.Generator().manual_seed(0))
+    assert torch.equal(backwards, warped.flip(1))  # one homography for every frame of a walk
+    for view in model.camera_view(warped), model.camera_view(images):
+        pixels = view.amax(-3)  # brightest channel of each pixel
+        assert (pixels[..., ~keep] == 0).all()
+        assert (pixels[..., keep] > 0).all()  # no black pixel of the robot's moved into the kept view
+    model.train()
+    loss, terms = model.loss(model.batch(camera, dataset.action, dataset.tactile), torch.Generator().manual_seed(0))
+    assert torch.isfinite(loss) and {"nll", "kl", "g_kl"} <= set(terms)
+    reloaded = models.build("ts-nvae", camera_warp=0.006)
+    reloaded.load_state_dict(model.state_dict())  # the motion and the view are kept with the weights
+    assert torch.equal(reloaded.camera_motion, model.camera_motion) and torch.equal(reloaded.camera_keep, model.camera_keep)
+    for settings, message in (({"camera_warp": 0.02}, "camera_warp=0.02 m: 0 .off. up to 0.01 m"),
+                              ({"camera_warp": 0.005, "camera_shift": 2}, "choose one way"),
+                              ({"camera_warp": -0.001}, "camera_warp=-0.001 m")):
+        with pytest.raises(ValueError, match=message):
+            models.variant("ts-nvae", **settings)
+    with pytest.raises(ValueError, match="latent_dim=2"):
+        models.variant("ts-nvae-pose", camera_warp=0.005)
+
+
 def test_the_walk_kl_is_zero_on_a_walk_that_follows_the_actions_and_grows_with_a_wrong_scale():
     from tsnvae_lite.models.tsnvae import walk_kl
 

@@ -154,3 +154,59 @@ def test_the_wrist_camera_blanks_the_robot_for_any_grasp_and_only_the_robot():
     np.testing.assert_array_equal(fresh.camera_image(), image)  # the first frame computes the mask, moving the plug
     np.testing.assert_array_equal(fresh.plug_tip_position(), tip)  # ... and puts it back for the grasp in use
     np.testing.assert_array_equal(fresh.gel_depth(), depth)
+
+
+def _wrist_pixels(cell, points):
+    """The wrist camera's pixel coordinates (u right, v down) of world points (N, 3), a pinhole of its field."""
+    import mujoco
+
+    camera = mujoco.mj_name2id(cell.model, mujoco.mjtObj.mjOBJ_CAMERA, "wrist")
+    local = (points - cell.data.cam_xpos[camera]) @ cell.data.cam_xmat[camera].reshape(3, 3)
+    focal = 32 / np.tan(np.radians(cell.model.cam_fovy[camera]) / 2)
+    return np.stack([32 + focal * local[:, 0] / -local[:, 2], 32 - focal * local[:, 1] / -local[:, 2]], 1)
+
+
+def test_the_plane_homography_is_how_a_move_carries_the_plane_and_beats_any_translation(cell):
+    from tsnvae_lite.models.base import source_grid
+    from tsnvae_lite.sim.cell import MOTION_PLANE_DEPTH
+    import torch
+
+    cell.reset(GraspPose())
+    start = cell.insertion_position()
+    motion = cell.camera_motion()
+    move = np.array([0.006, -0.006])
+    homography = np.eye(3) - move[0] * motion[0] - move[1] * motion[1]
+    grid = np.linspace(-0.04, 0.04, 9)
+    plane = np.array([[cell.socket_position[0] + a, cell.socket_position[1] + b,
+                       cell.socket_position[2] - MOTION_PLANE_DEPTH] for a in grid for b in grid])
+    seen, before = _wrist_pixels(cell, plane), cell.camera_image().astype(np.float32)
+    cell.reset(GraspPose(), start + move)
+    after = cell.camera_image().astype(np.float32)
+    inside = ((seen > 0) & (seen < 64)).all(1)
+    predicted = homography @ np.vstack([seen.T, np.ones(len(seen))])
+    flow = _wrist_pixels(cell, plane)[inside] - seen[inside]
+    assert inside.sum() > 20 and np.abs(predicted[:2].T / predicted[2:].T - _wrist_pixels(cell, plane))[inside].max() < 1e-6
+    assert np.abs(flow - flow.mean(0)).max() > 1.0  # a translation misses the plane's own points by over 1 px
+
+    def warped(homographies):  # the frame before the move, through each of (N, 3, 3)
+        sources = source_grid(torch.as_tensor(np.linalg.inv(homographies)), 64).float()
+        image = torch.as_tensor(before).permute(2, 0, 1)[None].expand(len(homographies), -1, -1, -1)
+        return torch.nn.functional.grid_sample(image, sources, padding_mode="border", align_corners=False).permute(0, 2, 3, 1).numpy()
+
+    robot = torch.as_tensor((before == 0).all(-1), dtype=torch.float32)[None, None]
+    keep = torch.nn.functional.max_pool2d(robot, 9, stride=1, padding=4)[0, 0].numpy() == 0  # 4 px off the robot
+    keep[:6], keep[-6:], keep[:, :6], keep[:, -6:] = False, False, False, False  # and off the repeated edges
+    rms = lambda images: np.sqrt(((images - after) ** 2)[:, keep].mean((1, 2)))
+    shifts = np.array([[[1, 0, du / 2], [0, 1, dv / 2], [0, 0, 1.0]] for du in range(-12, 13) for dv in range(-12, 13)])
+    plane_error, unmoved_error = rms(warped(np.stack([homography, np.eye(3)])))
+    assert plane_error < min(rms(warped(shifts)).min(), 0.5 * unmoved_error)  # the rendered frame, hub and board
+    # camera_warp's lattice (models.base.warp_reach) needs every pixel to move under 2 px over 2 mm
+    pixels = np.stack([*np.meshgrid(np.arange(64) + 0.5, np.arange(64) + 0.5), np.ones((64, 64))]).reshape(3, -1)
+    for step in np.eye(2) * 0.002:
+        moved = (np.eye(3) - step[0] * motion[0] - step[1] * motion[1]) @ pixels
+        assert np.abs(moved[:2] / moved[2] - pixels[:2]).max() < 2.0
+
+
+def test_camera_motion_refuses_the_full_pose_cell():
+    with Cell(CellConfig.full_pose()) as full_pose, pytest.raises(ValueError, match="full-pose cell turns the camera"):
+        full_pose.camera_motion()

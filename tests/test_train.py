@@ -201,3 +201,15 @@ def test_training_never_reads_the_true_positions(tmp_path):
         assert torch.equal(value, seen[key]), key
 
 
+
+
+def test_camera_warp_trains_with_the_data_cells_view_and_keeps_it(tmp_path):
+    from tsnvae_lite.sim import Cell
+
+    dataset = synthetic_dataset()
+    train.train(models.variant("ts-nvae", camera_warp=0.004), train.TrainConfig(steps=2, **QUICK), dataset, tmp_path,
+                progress=False)
+    model = train.load_model(tmp_path, device="cpu")
+    with Cell(dataset.cell_config()) as cell:
+        assert np.array_equal(model.camera_motion.numpy(), cell.camera_motion())
+    assert 0 < model.camera_keep.mean() < 1

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tsnvae_lite import files
+from tsnvae_lite import files, settings
 from tsnvae_lite.sim.config import CellConfig
 
 FORMAT = "tsnvae-lite/dataset"
@@ -85,6 +85,12 @@ class Dataset:
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: getattr(self, k) for k in TRAINING_KEYS + EVAL_KEYS}
+
+    def cell_config(self) -> CellConfig:
+        """The cell the file was collected in, as its meta records it (the kit's cell if it records none)."""
+        recorded = self.meta.get("config")
+        return settings.from_dict(CellConfig, recorded, "the data file's cell settings") if isinstance(recorded, dict) \
+            else CellConfig()
 
     def head(self, episodes: int) -> "Dataset":
         """The first ``episodes`` episodes (views, not copies), e.g. for a sample-efficiency sweep."""

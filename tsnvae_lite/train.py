@@ -166,6 +166,16 @@ class _Interruption:
             signal.signal(signal.SIGINT, self._previous)
 
 
+def camera_motion(model_config: ModelConfig, dataset) -> np.ndarray | None:
+    """What ``camera_warp`` needs of the data's cell (``Cell.camera_motion``); None without it."""
+    if not model_config.camera_warp:
+        return None
+    from tsnvae_lite.sim.cell import Cell  # builds the MuJoCo scene: only when asked for
+
+    with Cell(dataset.cell_config()) as cell:
+        return cell.camera_motion()
+
+
 @dataclass
 class _Run:
     """A run folder's state between steps: the model, its optimiser and average, and where it got to."""
@@ -198,7 +208,7 @@ class _Run:
             use_cpu(train_config.threads)
         torch.manual_seed(train_config.seed)
         model = models.build(model_config).to(device)
-        model.fit_normaliser(tactile, dataset.camera)
+        model.fit_normaliser(tactile, dataset.camera, camera_motion(model_config, dataset))
         optimizer = torch.optim.Adam(model.parameters(), lr=train_config.learning_rate)
         run = cls(model_config, train_config, out, device, model, optimizer, tactile)
         if (out / CHECKPOINT).exists():

@@ -5,6 +5,7 @@ tensors in the internal unit (see ``ModelConfig.internal_unit``) and back.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,8 +67,10 @@ class WorldModel(nn.Module):
             self.tactile_branch = TactileBranch(config)
         # The nearest gel depth of the training set (m): fitted by fit_normaliser, saved with the weights.
         self.register_buffer("tactile_depth_near", torch.tensor(0.0, dtype=torch.float64))
-        if config.camera_shift:  # the pixels every view keeps: fitted by fit_normaliser (see shifted_sequences)
+        if config.moves_walks:  # the pixels every view keeps: fitted by fit_normaliser (see moved_sequences)
             self.register_buffer("camera_keep", torch.ones(config.camera_size, config.camera_size))
+        if config.camera_warp:  # the view's homography per metre of TCP move (sim.camera.plane_motion), fitted too
+            self.register_buffer("camera_motion", torch.zeros(2, 3, 3, dtype=torch.float64))
 
     # --- the unit boundary -------------------------------------------------------------------------
     @property
@@ -93,15 +96,28 @@ class WorldModel(nn.Module):
     def device(self) -> torch.device:
         return next(self.parameters()).device
 
-    def fit_normaliser(self, tactile: np.ndarray | None, camera: np.ndarray | None = None) -> None:
+    def fit_normaliser(self, tactile: np.ndarray | None, camera: np.ndarray | None = None,
+                       camera_motion: np.ndarray | None = None) -> None:
         """Remember what the tactile side needs from the training set: for raw depth its nearest point,
-        then the tactile encoder's standardisation (``PooledEncoder.fit``); with ``camera_shift``, the
-        camera pixels black in every training frame (the robot's), grown by the shift, are blanked."""
-        if camera is not None and self.config.camera_shift:
-            blank = torch.as_tensor(np.all(np.asarray(camera).reshape(-1, *np.shape(camera)[-3:]) == 0, axis=(0, -1)))
-            s = self.config.camera_shift
-            grown = nn.functional.max_pool2d(blank[None, None].float(), 2 * s + 1, stride=1, padding=s)[0, 0]
-            self.camera_keep.copy_(1.0 - grown)
+        then the tactile encoder's standardisation (``PooledEncoder.fit``). With ``camera_shift`` or
+        ``camera_warp``, the camera pixels black in every training frame (the robot's) are blanked, grown
+        by as far as a move can carry them; ``camera_warp`` needs ``camera_motion``, the cell's
+        ``Cell.camera_motion()``, and keeps it."""
+        if camera is not None and self.config.moves_walks:
+            blank = np.all(np.asarray(camera).reshape(-1, *np.shape(camera)[-3:]) == 0, axis=(0, -1))
+            if self.config.camera_warp:
+                if camera_motion is None or np.shape(camera_motion) != (2, 3, 3):
+                    raise ValueError(f"camera_warp={self.config.camera_warp!r} needs the cell's camera_motion, (2, 3, 3); "
+                                     f"got {None if camera_motion is None else np.shape(camera_motion)}: pass "
+                                     f"Cell(config).camera_motion() for the data's cell.")
+                self.camera_motion.copy_(torch.as_tensor(camera_motion))
+                reach = warp_reach(blank, np.asarray(camera_motion, dtype=np.float64), self.config.camera_warp)
+                self.camera_keep.copy_(torch.as_tensor(~reach).float())
+            else:
+                s = self.config.camera_shift
+                grown = nn.functional.max_pool2d(torch.as_tensor(blank)[None, None].float(), 2 * s + 1, stride=1,
+                                                 padding=s)[0, 0]
+                self.camera_keep.copy_(1.0 - grown)
         if tactile is None or self.tactile_branch is None:
             return
         if self.config.tactile_channels == 1:
@@ -150,8 +166,8 @@ class WorldModel(nn.Module):
     # --- the shared pieces of the objectives ---------------------------------------------------------
     def camera_view(self, images: torch.Tensor) -> torch.Tensor:
         """What the encoder reads and the decoder draws of images (..., 3, S, S): all of it, or with
-        ``camera_shift`` the pixels ``camera_keep`` keeps."""
-        return images * self.camera_keep if self.config.camera_shift else images
+        ``camera_shift`` or ``camera_warp`` the pixels ``camera_keep`` keeps."""
+        return images * self.camera_keep if self.config.moves_walks else images
 
     def shifted_sequences(self, images: torch.Tensor, generator: torch.Generator | None) -> torch.Tensor:
         """Each sequence (B, H+1, 3, S, S) translated as a whole by a uniform integer (du, dv) within
@@ -164,6 +180,24 @@ class WorldModel(nn.Module):
         offsets = torch.randint(0, 2 * s + 1, (len(images), 2), generator=generator, device=images.device).tolist()
         padded = nn.functional.pad(images.flatten(0, 1), (s, s, s, s), mode="replicate").unflatten(0, images.shape[:2])
         return torch.stack([padded[i, ..., v:v + size, u:u + size] for i, (u, v) in enumerate(offsets)])
+
+    def warped_sequences(self, images: torch.Tensor, generator: torch.Generator | None) -> torch.Tensor:
+        """Each sequence (B, H+1, 3, S, S) as the camera would have seen it with the TCP a uniform
+        (t_x, t_y) within ±``camera_warp`` m away, every frame through one homography of the view's plane
+        (``camera_motion``), bilinear, edges repeated. Unlike a translation, it moves the near side of this
+        oblique view more than the far side, as a real move does (docs/experiments.md#camera-warp)."""
+        size = images.shape[-1]
+        t = (torch.rand(len(images), 2, generator=generator, device=images.device, dtype=torch.float64) * 2 - 1)
+        homography = torch.eye(3, dtype=torch.float64, device=images.device) \
+            - torch.einsum("bk,kij->bij", t * self.config.camera_warp, self.camera_motion)
+        grid = source_grid(torch.linalg.inv(homography), size).to(images.dtype)
+        moved = nn.functional.grid_sample(images.flatten(1, 2), grid, mode="bilinear", padding_mode="border",
+                                          align_corners=False)
+        return moved.unflatten(1, images.shape[1:3])
+
+    def moved_sequences(self, images: torch.Tensor, generator: torch.Generator | None) -> torch.Tensor:
+        """The training walks moved in the image, by ``camera_warp`` or else ``camera_shift``."""
+        return (self.warped_sequences if self.config.camera_warp else self.shifted_sequences)(images, generator)
 
     def camera_posterior_of(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """q(x|I) for images (..., 3, S, S): mean and std (..., D), internal units."""
@@ -234,6 +268,38 @@ class WorldModel(nn.Module):
                              f"use nvae-tactile or a ts-nvae variant.")
         mean = self.tactile_branch.insertion_mean(self.tactile_tensor(tactile))
         return self.to_metres(mean.double().cpu().numpy())
+
+
+def source_grid(inverse: torch.Tensor, size: int) -> torch.Tensor:
+    """grid_sample's grid (B, S, S, 2) that reads each output pixel p from inverse[b] @ p (pixel centres at
+    i + 0.5, u right, v down): the image moved by the homographies whose inverses are ``inverse`` (B, 3, 3)."""
+    centres = torch.arange(size, dtype=inverse.dtype, device=inverse.device) + 0.5
+    v, u = torch.meshgrid(centres, centres, indexing="ij")
+    pixels = torch.stack([u.flatten(), v.flatten(), torch.ones_like(u.flatten())])
+    source = inverse @ pixels
+    source = source[:, :2] / source[:, 2:]
+    return (source / size * 2 - 1).transpose(1, 2).reshape(len(inverse), size, size, 2)
+
+
+def warp_reach(blank: np.ndarray, motion: np.ndarray, width: float) -> np.ndarray:
+    """(S, S) bool: the pixels whose bilinear sources touch a ``blank`` pixel for some move within ±``width``
+    m through the homographies of ``motion`` (2, 3, 3). The moves tried lie on a lattice at most 2 mm apart,
+    corners included: over 2 mm no pixel of this view moves 2 px, so the lattice's neighbours cover the
+    moves between."""
+    size = blank.shape[-1]
+    reach = blank.copy()
+    lattice = np.linspace(-width, width, 1 + 2 * math.ceil(width / 0.002))
+    for tx in lattice:
+        for ty in lattice:
+            homography = np.eye(3) - tx * motion[0] - ty * motion[1]
+            source = source_grid(torch.as_tensor(np.linalg.inv(homography))[None], size)[0].numpy()
+            source = (source + 1) / 2 * size - 0.5  # in pixel indices
+            for du in (0, 1):
+                for dv in (0, 1):
+                    u = np.clip(np.floor(source[..., 0]).astype(int) + du, 0, size - 1)
+                    v = np.clip(np.floor(source[..., 1]).astype(int) + dv, 0, size - 1)
+                    reach |= blank[v, u]
+    return reach
 
 
 def standard_normal_kl(posterior: tuple[torch.Tensor, torch.Tensor], sigma_internal: float) -> torch.Tensor:

@@ -15,6 +15,7 @@ from tsnvae_lite import methods, settings
 
 TRANSITIONS = ("velocity", "newtonian")
 CAMERA_ENCODERS = ("keypoints", "conv")
+MAX_CAMERA_WARP = 0.01  # m: camera_warp's largest move
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,7 @@ class ModelConfig:
     keypoints: int = 16  # kit: K, the keypoint encoder's maps (2K features to the head)
     walk_kl: bool = False  # kit: L_x adds the means' part of the KLs to eq:transition_prior's k-step marginals, k ≥ 2 (tsnvae.walk_kl; docs/experiments.md#camera-shift)
     camera_shift: int = 0  # kit, px: train on whole sequences translated by up to this, the view blanked around the robot's pixels; 0 = off (docs/experiments.md#camera-shift)
+    camera_warp: float = 0.0  # kit, m: as camera_shift, but each walk seen from up to this far off in X and Y (the view's plane homography); 0 = off (docs/experiments.md#camera-warp)
     linear_skip: bool = True  # kit: every Gaussian head's mean adds a linear map of its input (networks.GaussianHead)
     sigma_image: float = 1.0  # kit: σ_I of the Gaussian p(I|x) over pixel values in [0, 1] (docs/experiments.md#sigma-image)
     sigma_tactile: float = 1.0  # kit: σ of the Gaussian p(I_z|z) over normalised tactile values
@@ -79,11 +81,26 @@ class ModelConfig:
             raise ValueError(f"tactile_channels={self.tactile_channels!r}: 1 (gel depth) or 3 (RGB image).")
         if self.trainable_abc and self.transition != "newtonian":
             raise ValueError("trainable_abc=True needs transition='newtonian' (A, B, C belong to eq:nvae_vt).")
-        if (self.walk_kl or self.camera_shift) and self.transition != "velocity":
-            raise ValueError(f"walk_kl={self.walk_kl!r} and camera_shift={self.camera_shift!r} belong to TS-NVAE's "
-                             f"velocity transition (eq:transition_prior); set them to False and 0 for {self.transition!r}.")
+        if not 0 <= self.camera_warp <= MAX_CAMERA_WARP:  # also NaN
+            raise ValueError(f"camera_warp={self.camera_warp!r} m: 0 (off) up to {MAX_CAMERA_WARP} m; further off, the "
+                             f"blanked reach of the robot's pixels covers most of the view.")
+        if self.camera_shift and self.camera_warp:
+            raise ValueError(f"camera_shift={self.camera_shift!r} and camera_warp={self.camera_warp!r}: choose one way "
+                             f"of moving the training walks; set the other to 0.")
+        if self.camera_warp and self.latent_dim != 2:
+            raise ValueError(f"camera_warp={self.camera_warp!r} needs the paper's X/Y latent (latent_dim=2): a yawed "
+                             f"camera's view is no plane homography of an X/Y move.")
+        if (self.walk_kl or self.camera_shift or self.camera_warp) and self.transition != "velocity":
+            raise ValueError(f"walk_kl={self.walk_kl!r}, camera_shift={self.camera_shift!r} and camera_warp="
+                             f"{self.camera_warp!r} belong to TS-NVAE's velocity transition (eq:transition_prior); "
+                             f"set them to False, 0 and 0 for {self.transition!r}.")
         if self.additional_kl and not self.tactile:
             raise ValueError("additional_kl=True needs tactile=True: p(x_g|z) comes from the tactile branch.")
+
+    @property
+    def moves_walks(self) -> bool:
+        """Whether training moves half of each mini-batch in the image (``camera_shift`` or ``camera_warp``)."""
+        return bool(self.camera_shift or self.camera_warp)
 
     @property
     def internal_unit(self) -> float:

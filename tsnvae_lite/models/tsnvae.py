@@ -35,10 +35,10 @@ class TSNVAE(WorldModel):
 
     def loss(self, batch: Batch, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         own = batch  # the sequences whose first frame is I_g, for L_z and eq:additional_kl
-        if self.training and self.config.camera_shift:  # the second half shifted, for L_x alone
+        if self.training and self.config.moves_walks:  # the second half moved, for L_x alone
             kept = len(batch.camera) - len(batch.camera) // 2
             own = Batch(batch.camera[:kept], batch.action[:kept], None if batch.tactile is None else batch.tactile[:kept])
-            batch = Batch(torch.cat([own.camera, self.shifted_sequences(batch.camera[kept:], generator)]), batch.action)
+            batch = Batch(torch.cat([own.camera, self.moved_sequences(batch.camera[kept:], generator)]), batch.action)
         posterior = self.camera_posterior_of(batch.camera)  # q(x_t|I_t), t = 0..H
         terms = lx(self, batch, generator, posterior)  # eq:Lx
         if own is not batch:

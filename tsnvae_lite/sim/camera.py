@@ -62,6 +62,25 @@ def robot_mask(model, data, grasps, resolution: int = 64) -> np.ndarray:
                                  for i, j in ((0, 0), (-1, 0), (1, 0), (0, -1), (0, 1))])
 
 
+def plane_motion(model, data, resolution: int, plane_height: float) -> np.ndarray:
+    """(2, 3, 3) G_x, G_y: how a TCP move t = (t_x, t_y) m, orientation held, moves the wrist camera's view
+    of the horizontal plane z = ``plane_height`` (m): a pixel p of it goes to H p, H = I − t_x G_x − t_y G_y.
+
+    Pixel coordinates (u right, v down, pixel centres at i + 0.5) of an R x R frame. The plane's
+    homography is I − K Rᵀ t nᵀ (K Rᵀ)⁻¹ / (h − n·c), K the pinhole of the square field, R the camera's
+    orientation, c its centre, n = +z; linear in t, hence the two matrices.
+    """
+    camera = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, WRIST_CAMERA)
+    mujoco.mj_forward(model, data)
+    focal = (resolution / 2) / np.tan(np.radians(model.cam_fovy[camera]) / 2)
+    pinhole = np.array([[focal, 0, resolution / 2], [0, -focal, resolution / 2], [0, 0, 1.0]]) @ np.diag([1, 1, -1])
+    world_to_pixels = pinhole @ data.cam_xmat[camera].reshape(3, 3).T  # the camera looks along its −z
+    normal = np.array([0, 0, 1.0])
+    height = plane_height - normal @ data.cam_xpos[camera]
+    return np.stack([np.outer(world_to_pixels @ axis, np.linalg.inv(world_to_pixels).T @ normal) / height
+                     for axis in np.eye(3)[:2]])
+
+
 class WristCamera:
     """RGB frames (H, W, 3) uint8 from the tool-mounted camera, black where ``mask`` is True.
 

@@ -22,13 +22,15 @@ from tsnvae_lite.sim import gelsight
 from tsnvae_lite.gl import mujoco
 from tsnvae_lite.sim import scene
 from tsnvae_lite.sim.arm import VelocityController, WorkspaceError, rotation_z
-from tsnvae_lite.sim.camera import WRIST_CAMERA, GelCamera, WristCamera, robot_mask, snapshot
+from tsnvae_lite.sim.camera import WRIST_CAMERA, GelCamera, WristCamera, plane_motion, robot_mask, snapshot
 from tsnvae_lite.sim.config import CellConfig
 from tsnvae_lite.sim.insertion import InsertionConfig, InsertionResult, InsertionSim
 from tsnvae_lite.sim.scene import GraspPose
 
 # The held tool orientation: the plug's frame with z up and its 12 mm side along world Y.
 TOOL_ROTATION = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+# m below the port's top: the plane whose homography best predicts a rendered move (docs/experiments.md#camera-warp)
+MOTION_PLANE_DEPTH = 0.01
 
 
 def tool_yaw(rotation: np.ndarray) -> float:
@@ -238,6 +240,15 @@ class Cell:
             self._wrist = WristCamera(self.model, self.config.camera_resolution, self.robot_mask(),
                                       self.config.camera_supersample)
         return self._wrist.render(self.data)
+
+    def camera_motion(self) -> np.ndarray:
+        """(2, 3, 3): the wrist camera's view after a TCP move in X and Y, as the homography of the plane
+        ``MOTION_PLANE_DEPTH`` under the port's top (:func:`tsnvae_lite.sim.camera.plane_motion`)."""
+        if self.config.is_full_pose:
+            raise ValueError("camera_motion: a plane homography holds for a move in X and Y with the tool's "
+                             "orientation fixed, the paper's cell; the full-pose cell turns the camera too.")
+        return plane_motion(self.model, self.data, self.config.camera_resolution,
+                            self.socket_position[2] - MOTION_PLANE_DEPTH)
 
     def robot_mask(self) -> np.ndarray | None:
         """(R, R) bool, the wrist camera's pixels blanked (see :func:`tsnvae_lite.sim.camera.robot_mask`), or None."""

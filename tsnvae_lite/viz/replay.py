@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from tsnvae_lite.data import Dataset
-from tsnvae_lite.sim import Cell, CellConfig, GraspPose
+from tsnvae_lite.sim import Cell, GraspPose
 from tsnvae_lite.viz.cell_view import CellView
 
 
@@ -48,7 +48,7 @@ def episode(dataset: Dataset, index: int, estimated: np.ndarray | None = None,
     """Replay episode ``index`` of a data file as it was collected (its grasp, its walk)."""
     if not 0 <= index < dataset.episodes:
         raise IndexError(f"episode {index} does not exist: the file has episodes 0 to {dataset.episodes - 1}.")
-    config = CellConfig(**dataset.meta["config"]) if "config" in dataset.meta else CellConfig()
+    config = dataset.cell_config()
     cell = cell or Cell(config)
     row = dataset.eval_grasp[index]
     grasp = GraspPose(row[0], row[1], row[3] if len(row) == 4 else 0.0)  # (offset_x, offset_y, tilt[, yaw])
