@@ -20,7 +20,7 @@ import argparse
 import numpy as np
 import torch
 
-from tsnvae_lite.models.base import source_grid
+from tsnvae_lite.models.base import through_homographies
 from tsnvae_lite.sim import Cell, GraspPose
 from tsnvae_lite.sim.camera import plane_motion
 from tsnvae_lite.sim.cell import MOTION_PLANE_DEPTH
@@ -30,11 +30,9 @@ SHIFTS = np.array([[[1, 0, du / 2], [0, 1, dv / 2], [0, 0, 1.0]] for du in range
 
 
 def warped(image: np.ndarray, homographies: np.ndarray) -> np.ndarray:
-    """``image`` (S, S, 3) through each of ``homographies`` (N, 3, 3), bilinear, edges repeated."""
-    sources = source_grid(torch.as_tensor(np.linalg.inv(homographies)), image.shape[0]).float()
+    """``image`` (S, S, 3) through each of ``homographies`` (N, 3, 3)."""
     batch = torch.as_tensor(image).permute(2, 0, 1)[None].expand(len(homographies), -1, -1, -1)
-    moved = torch.nn.functional.grid_sample(batch, sources, padding_mode="border", align_corners=False)
-    return moved.permute(0, 2, 3, 1).numpy()
+    return through_homographies(batch, torch.as_tensor(homographies)).permute(0, 2, 3, 1).numpy()
 
 
 def flow(cell: Cell, motion: np.ndarray, move: np.ndarray) -> np.ndarray:

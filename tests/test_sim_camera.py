@@ -167,7 +167,7 @@ def _wrist_pixels(cell, points):
 
 
 def test_the_plane_homography_is_how_a_move_carries_the_plane_and_beats_any_translation(cell):
-    from tsnvae_lite.models.base import source_grid
+    from tsnvae_lite.models.base import through_homographies
     from tsnvae_lite.sim.cell import MOTION_PLANE_DEPTH
     import torch
 
@@ -189,9 +189,8 @@ def test_the_plane_homography_is_how_a_move_carries_the_plane_and_beats_any_tran
     assert np.abs(flow - flow.mean(0)).max() > 1.0  # a translation misses the plane's own points by over 1 px
 
     def warped(homographies):  # the frame before the move, through each of (N, 3, 3)
-        sources = source_grid(torch.as_tensor(np.linalg.inv(homographies)), 64).float()
         image = torch.as_tensor(before).permute(2, 0, 1)[None].expand(len(homographies), -1, -1, -1)
-        return torch.nn.functional.grid_sample(image, sources, padding_mode="border", align_corners=False).permute(0, 2, 3, 1).numpy()
+        return through_homographies(image, torch.as_tensor(homographies)).permute(0, 2, 3, 1).numpy()
 
     robot = torch.as_tensor((before == 0).all(-1), dtype=torch.float32)[None, None]
     keep = torch.nn.functional.max_pool2d(robot, 9, stride=1, padding=4)[0, 0].numpy() == 0  # 4 px off the robot

@@ -186,14 +186,10 @@ class WorldModel(nn.Module):
         (t_x, t_y) within ±``camera_warp`` m away, every frame through one homography of the view's plane
         (``camera_motion``), bilinear, edges repeated. Unlike a translation, it moves the near side of this
         oblique view more than the far side, as a real move does (docs/experiments.md#camera-warp)."""
-        size = images.shape[-1]
         t = (torch.rand(len(images), 2, generator=generator, device=images.device, dtype=torch.float64) * 2 - 1)
         homography = torch.eye(3, dtype=torch.float64, device=images.device) \
             - torch.einsum("bk,kij->bij", t * self.config.camera_warp, self.camera_motion)
-        grid = source_grid(torch.linalg.inv(homography), size).to(images.dtype)
-        moved = nn.functional.grid_sample(images.flatten(1, 2), grid, mode="bilinear", padding_mode="border",
-                                          align_corners=False)
-        return moved.unflatten(1, images.shape[1:3])
+        return through_homographies(images.flatten(1, 2), homography).unflatten(1, images.shape[1:3])
 
     def moved_sequences(self, images: torch.Tensor, generator: torch.Generator | None) -> torch.Tensor:
         """The training walks moved in the image, by ``camera_warp`` or else ``camera_shift``."""
@@ -279,6 +275,13 @@ def source_grid(inverse: torch.Tensor, size: int) -> torch.Tensor:
     source = inverse @ pixels
     source = source[:, :2] / source[:, 2:]
     return (source / size * 2 - 1).transpose(1, 2).reshape(len(inverse), size, size, 2)
+
+
+def through_homographies(images: torch.Tensor, homographies: torch.Tensor) -> torch.Tensor:
+    """Images (B, C, S, S), each through its homography (B, 3, 3) of pixel coordinates: the output at p is the
+    input at H⁻¹ p, bilinear, edges repeated."""
+    grid = source_grid(torch.linalg.inv(homographies), images.shape[-1]).to(images.dtype)
+    return nn.functional.grid_sample(images, grid, mode="bilinear", padding_mode="border", align_corners=False)
 
 
 def warp_reach(blank: np.ndarray, motion: np.ndarray, width: float) -> np.ndarray:
