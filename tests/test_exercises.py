@@ -70,6 +70,13 @@ def test_a_loss_that_matches_on_batches_but_not_in_kind_is_caught():
     assert not outcome.passed and outcome.line.startswith("[wrong] ts_nvae_lx: case 1 of 3") and "nll: expected" in outcome.line
 
 
+def test_the_lx_exercises_model_trains_the_papers_lx_whatever_the_kits_defaults():
+    from tsnvae_lite.teaching import small_model
+
+    config = small_model.model_config(sigma_x=1e-3)  # a student's L_x is the whole loss: no kit term beside it
+    assert not config.walk_kl and not config.moves_walks and not config.tactile and config.sigma_x == 1e-3
+
+
 def _wrong(x, u, dt):
     return x - dt * u
 

@@ -424,10 +424,10 @@ def _model_and_batch(rng: np.random.Generator) -> dict:
 
     from tsnvae_lite import models
     from tsnvae_lite.models.base import Batch
+    from tsnvae_lite.teaching import small_model
 
     torch.manual_seed(int(rng.integers(2 ** 31)))
-    model = models.build(models.variant("ts-nvae", tactile=False, additional_kl=False, decoded_frames=0,
-                                        sigma_x=float(rng.choice([1e-4, 1e-3])))).double()
+    model = models.build(small_model.model_config(sigma_x=float(rng.choice([1e-4, 1e-3])))).double()
     sequences, steps = int(rng.integers(1, 3)), int(rng.integers(2, 5))
     camera = torch.tensor(rng.uniform(0, 1, (sequences, steps + 1, 3, 64, 64)))
     action = torch.tensor(rng.uniform(-1, 1, (sequences, steps, 2)))  # internal units / s

@@ -31,11 +31,13 @@ def episodes(seed: int):
     return tuple(data.collect(CellConfig(episodes=n, seed=seed + i), progress=False) for i, n in enumerate(EPISODES))
 
 
-def model_config():
-    """TS-NVAE's camera side alone, every transition decoded: what L_x trains."""
+def model_config(**overrides):
+    """TS-NVAE's camera side alone, every transition decoded: what the paper's eq:Lx trains (without the kit's
+    moved walks and k-step KLs, so that a student's L_x is the whole loss)."""
     from tsnvae_lite import models
 
-    return models.variant("ts-nvae", tactile=False, additional_kl=False, decoded_frames=0)
+    return models.variant("ts-nvae", tactile=False, additional_kl=False, decoded_frames=0, walk_kl=False,
+                          camera_warp=0.0, **overrides)
 
 
 def train_latent(lx: Callable, seed: int = 0) -> dict[str, list[float]]:
