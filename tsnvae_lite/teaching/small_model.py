@@ -9,9 +9,12 @@ seed, same figures; the bars tell a right L_x from a wrong one on every seed tri
 from __future__ import annotations
 
 import functools
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import torch
+
+if TYPE_CHECKING:
+    from tsnvae_lite.models.config import ModelConfig
 
 R_BAR = 0.9  # Pearson r the latent must reach on both axes
 SLOPE_BAR = (0.5, 2.0)  # latent metres per true metre, both axes: a latent in the robot's units
@@ -31,7 +34,7 @@ def episodes(seed: int):
     return tuple(data.collect(CellConfig(episodes=n, seed=seed + i), progress=False) for i, n in enumerate(EPISODES))
 
 
-def model_config(**overrides):
+def model_config(**overrides: object) -> ModelConfig:
     """TS-NVAE's camera side alone, every transition decoded: what the paper's eq:Lx trains (without the kit's
     moved walks and k-step KLs, so that a student's L_x is the whole loss)."""
     from tsnvae_lite import models
