@@ -2,13 +2,15 @@
 own block means hold.
 
 Control stops where the camera reads E[p(x_g|z)], so the trials' error is the branch's disagreement with
-the camera's reading of the goal image I_g. For each data seed's kit run of ``record/ablation.py`` (trained
-if absent) it prints that disagreement on the validation episodes (RMS, mm X / Y, and the largest),
-beside that of a ridge read-out of the branch's standardised block means fitted to the 30 training
-goals' readings (penalty by leave-one-out; no true positions used). Each ``--phase`` retrains the branch by the
-tactile phase alone on the same camera with one change: ``model.FIELD=VALUE``, ``noise=S`` (Gaussian
-noise of S on the block means while training) or ``without=TERM`` (a term of eq:Lz left out), and with ``--phase-trials N`` runs the kit run's
-insertion trials with it.
+the camera's reading of the goal image I_g. For each data seed's kit run of ``record/ablation.py`` (with
+``--set``, that change's run; trained if absent) it prints that disagreement on the validation episodes
+(RMS, mm X / Y, and the largest), beside that of a ridge read-out of the branch's standardised block means
+fitted to the 30 training goals' readings (penalty by leave-one-out; no true positions used), then on the
+training goals the branch's mean offset from the reading and where the camera decoder puts them. Each
+``--phase`` retrains the branch by the tactile phase alone on the same camera with one change:
+``model.FIELD=VALUE``, ``noise=S`` (Gaussian noise of S on the block means while training) or
+``without=TERM`` (a term of eq:Lz left out), and with ``--phase-trials N`` runs the run's insertion trials
+with it.
 
     python record/tactile_readout.py --data-seeds 4 5 --threads 1 --phase model.sigma_tactile=3.0 --phase without=z_nll
 
@@ -31,7 +33,7 @@ from stratified_grasps import ridge
 from tsnvae_lite import insertion_trials, latent_metrics, models, train
 from tsnvae_lite.models import WorldModel
 from tsnvae_lite.models.tactile import TactileBranch
-from tsnvae_lite.sim import Cell
+from tsnvae_lite.sim import Cell, CellConfig
 
 
 def block_means(model, tactile: np.ndarray) -> np.ndarray:
@@ -52,6 +54,34 @@ def ridge_estimate(model, train_data, val_data, evaluation: latent_metrics.Evalu
     mean, scale, weights = ridge(block_means(model, train_data.tactile), targets)
     features = (block_means(model, val_data.tactile) - mean) / scale
     return (np.c_[features, np.ones(len(features))] @ weights - evaluation.intercept) / evaluation.slope
+
+
+def decoder_reading(model, camera: np.ndarray, steps: int = 300) -> np.ndarray:
+    """Where the camera decoder puts each image (m, the latent's frame): argmin_x −log p(I|x), by Adam from the
+    encoder's reading. eq:Lz's −log p(I_g|x_g) pulls p(x_g|z) there, and g_kl to the encoder's reading."""
+    model.requires_grad_(False)
+    images = model.camera_tensor(camera)
+    with torch.no_grad():
+        x = model.camera_posterior_of(images)[0].clone()
+    x.requires_grad_(True)
+    optimizer = torch.optim.Adam([x], lr=0.01)  # internal units: a tenth of σ_x a step
+    for _ in range(steps):
+        optimizer.zero_grad()
+        model.camera_nll(images, x).sum().backward()
+        optimizer.step()
+    return model.to_metres(x.detach().double().numpy())
+
+
+def training_goals(model, train_data) -> str:
+    """On the training goals, the latent's frame: the branch's mean offset from the encoder's reading, and the
+    decoder's (mean and RMS), mm X / Y."""
+    goals = np.asarray(train_data.camera)[:, 0]
+    reading = model.encode(goals)
+    branch = (model.predict_insertion(train_data.tactile) - reading).mean(0) * 1e3
+    decoder = (decoder_reading(model, goals) - reading) * 1e3
+    rms = np.sqrt((decoder ** 2).mean(0))
+    return (f"branch {branch[0]:+.3f} / {branch[1]:+.3f} mm X / Y; decoder {decoder.mean(0)[0]:+.3f} / "
+            f"{decoder.mean(0)[1]:+.3f} mm X / Y, RMS {rms[0]:.3f} / {rms[1]:.3f} mm")
 
 
 @contextmanager
@@ -81,8 +111,10 @@ def phase_change(kind: str, value):
         TactileBranch.terms = plain_terms
 
 
-def retrained(run: Path, change: str, train_data, val_data) -> tuple[latent_metrics.Evaluation, WorldModel]:
-    """The validation figures and the model after the tactile phase alone, with ``change``, on ``run``'s camera."""
+def retrained(run: Path, change: str, train_data, val_data,
+              phase_config: train.TrainConfig) -> tuple[latent_metrics.Evaluation, WorldModel]:
+    """The validation figures and the model after the tactile phase alone, with ``change``, on ``run``'s camera;
+    ``phase_config`` is the run's training settings, whose seed the phase draws from."""
     key, _, text = change.partition("=")
     value = ast.literal_eval(text) if key != "without" else text
     trained = train.load_model(run, device="cpu")
@@ -98,7 +130,6 @@ def retrained(run: Path, change: str, train_data, val_data) -> tuple[latent_metr
         measured.append((latent_metrics.evaluate(model, val_data), copy.deepcopy(model).eval()))
 
     with phase_change(key, value):
-        phase_config = train.TrainConfig()
         train.tactile_phase(config, state, train_data, phase_config, torch.device("cpu"), progress=False,
                             report=report, report_every=phase_config.tactile_phase_steps)
     return measured[-1]
@@ -108,25 +139,29 @@ def main() -> None:
     p = ablation.parser(__doc__.splitlines()[0])
     p.add_argument("--phase", action="append", default=[], metavar="CHANGE", help="a tactile phase change (repeatable)")
     p.add_argument("--phase-trials", type=int, default=0, help="insertion trials of each changed branch (0: none)")
+    p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE",
+                   help="the run's change, as for record/ablation.py (repeatable; none: the kit's run)")
     args = p.parse_args()
-    out, kit = Path(args.out), ablation.parse_changes([])
+    out, changes = Path(args.out), ablation.parse_changes(args.set)
+    phase_config = replace(train.TrainConfig(), **changes["train"])
     if args.threads:
         torch.set_num_threads(args.threads)
     for seed in args.data_seeds:
-        kept = ablation.measure("kit", out, kit, seed, args)
-        train_data, val_data = ablation.datasets(out, seed, {}, args.train_episodes)
+        kept = ablation.measure(ablation.tag(changes), out, changes, seed, args)
+        train_data, val_data = ablation.datasets(out, seed, changes["cell"], args.train_episodes)
         run = out / "runs" / kept["run"]
         model = train.load_model(run, device="cpu")
         evaluation = latent_metrics.evaluate(model, val_data)
         print(f"data {seed} branch against the reading: {against_reading(evaluation.insertion_estimate, evaluation)}")
         print(f"data {seed} ridge against the reading: "
               f"{against_reading(ridge_estimate(model, train_data, val_data, evaluation), evaluation)}", flush=True)
+        print(f"data {seed} training goals against the reading: {training_goals(model, train_data)}", flush=True)
         for change in args.phase:
-            changed, model = retrained(run, change, train_data, val_data)
+            changed, model = retrained(run, change, train_data, val_data, phase_config)
             print(f"data {seed} {change} against the reading: {against_reading(changed.insertion_estimate, changed)}, "
                   f"x_g error {changed.summary()['xg_error_mm']:.3f} mm", flush=True)
             if args.phase_trials:
-                with Cell() as cell:  # the kit run's trials: the same seed, grasps and starts
+                with Cell(replace(CellConfig(), **changes["cell"])) as cell:  # the run's trials: same seed, grasps, starts
                     trials = insertion_trials.run_trials(insertion_trials.WorldModelEstimator(model),
                                                          insertion_trials.TrialConfig(trials=args.phase_trials, seed=seed),
                                                          cell, progress=False)["summary"]
