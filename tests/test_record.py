@@ -93,3 +93,20 @@ def test_tactile_readout_changes_the_phase_only_while_asked(monkeypatch):
         noisy = TactileBranch.terms(branch, ones)["z_nll"]
         assert 0.1 < (noisy - ones).std() < 1.0
     assert torch.equal(TactileBranch.terms(branch, ones)["z_nll"], ones)  # as it was, noise and filter gone
+
+
+def test_walk_kl_start_holds_the_starts_and_moves_only_the_ends(monkeypatch):
+    import torch
+
+    from tsnvae_lite.models import tsnvae
+
+    monkeypatch.syspath_prepend(str(paths.RECORD))
+    script = _script("walk_kl_start")
+    generator = torch.Generator().manual_seed(0)
+    x, mean = (torch.randn(2, 5, 2, generator=generator, requires_grad=True) for _ in range(2))
+    action = torch.randn(2, 4, 2, generator=generator)
+    posterior = (mean, torch.ones_like(mean))
+    held = script.held_start(x, posterior, action, 0.5, 0.1)
+    assert torch.equal(held, tsnvae.walk_kl(x, posterior, action, 0.5, 0.1))  # the same KLs
+    held.backward()
+    assert x.grad is None and (mean.grad[:, :2] == 0).all() and (mean.grad[:, 2:] != 0).all()  # I_0, I_1: never ends
