@@ -110,3 +110,16 @@ def test_walk_kl_start_holds_the_starts_and_moves_only_the_ends(monkeypatch):
     assert torch.equal(held, tsnvae.walk_kl(x, posterior, action, 0.5, 0.1))  # the same KLs
     held.backward()
     assert x.grad is None and (mean.grad[:, :2] == 0).all() and (mean.grad[:, 2:] != 0).all()  # I_0, I_1: never ends
+
+
+def test_walk_kl_after_goal_leaves_out_the_walks_that_start_at_the_goal_image(monkeypatch):
+    import torch
+
+    monkeypatch.syspath_prepend(str(paths.RECORD))
+    script = _script("walk_kl_start")
+    generator = torch.Generator().manual_seed(0)
+    x, mean = (torch.randn(2, 6, 2, generator=generator, requires_grad=True) for _ in range(2))
+    action = torch.randn(2, 5, 2, generator=generator)
+    script.after_goal(x, (mean, torch.ones_like(mean)), action, 0.5, 0.1).backward()
+    assert (x.grad[:, 0] == 0).all() and (x.grad[:, 1] != 0).all()  # I_0 starts none of them; I_1 does
+    assert (mean.grad[:, :3] == 0).all() and (mean.grad[:, 3:] != 0).all()  # the first end is I_3
