@@ -95,7 +95,8 @@ def test_tactile_readout_changes_the_phase_only_while_asked(monkeypatch):
     assert torch.equal(TactileBranch.terms(branch, ones)["z_nll"], ones)  # as it was, noise and filter gone
 
 
-def test_walk_kl_start_holds_the_starts_and_moves_only_the_ends(monkeypatch):
+
+def test_walk_kl_start_holds_the_starts_or_leaves_out_the_walks_from_the_goal_image(monkeypatch):
     import torch
 
     from tsnvae_lite.models import tsnvae
@@ -103,23 +104,17 @@ def test_walk_kl_start_holds_the_starts_and_moves_only_the_ends(monkeypatch):
     monkeypatch.syspath_prepend(str(paths.RECORD))
     script = _script("walk_kl_start")
     generator = torch.Generator().manual_seed(0)
-    x, mean = (torch.randn(2, 5, 2, generator=generator, requires_grad=True) for _ in range(2))
-    action = torch.randn(2, 4, 2, generator=generator)
-    posterior = (mean, torch.ones_like(mean))
-    held = script.held_start(x, posterior, action, 0.5, 0.1)
-    assert torch.equal(held, tsnvae.walk_kl(x, posterior, action, 0.5, 0.1))  # the same KLs
-    held.backward()
-    assert x.grad is None and (mean.grad[:, :2] == 0).all() and (mean.grad[:, 2:] != 0).all()  # I_0, I_1: never ends
-
-
-def test_walk_kl_after_goal_leaves_out_the_walks_that_start_at_the_goal_image(monkeypatch):
-    import torch
-
-    monkeypatch.syspath_prepend(str(paths.RECORD))
-    script = _script("walk_kl_start")
-    generator = torch.Generator().manual_seed(0)
-    x, mean = (torch.randn(2, 6, 2, generator=generator, requires_grad=True) for _ in range(2))
     action = torch.randn(2, 5, 2, generator=generator)
-    script.after_goal(x, (mean, torch.ones_like(mean)), action, 0.5, 0.1).backward()
-    assert (x.grad[:, 0] == 0).all() and (x.grad[:, 1] != 0).all()  # I_0 starts none of them; I_1 does
-    assert (mean.grad[:, :3] == 0).all() and (mean.grad[:, 3:] != 0).all()  # the first end is I_3
+    grads = {}
+    for start in script.STARTS:
+        x, mean = (torch.randn(2, 6, 2, generator=generator, requires_grad=True) for _ in range(2))
+        posterior = (mean, torch.ones_like(mean))
+        kl = script.STARTS[start](x, posterior, action, 0.5, 0.1)
+        if start == "held":
+            assert torch.equal(kl, tsnvae.walk_kl(x, posterior, action, 0.5, 0.1))  # the same KLs
+        kl.backward()
+        grads[start] = x.grad, mean.grad
+    (x_held, mean_held), (x_after, mean_after) = grads["held"], grads["after-goal"]
+    assert x_held is None and (mean_held[:, :2] == 0).all() and (mean_held[:, 2:] != 0).all()  # I_0, I_1: never ends
+    assert (x_after[:, 0] == 0).all() and (x_after[:, 1] != 0).all()  # I_0 starts none of them; I_1 does
+    assert (mean_after[:, :3] == 0).all() and (mean_after[:, 3:] != 0).all()  # the first end is I_3
