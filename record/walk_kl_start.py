@@ -1,8 +1,8 @@
 """docs/experiments.md#camera-warp: the k-step KLs (``ModelConfig.walk_kl``) with their starts held, or without I_0.
 
 ``tsnvae.walk_kl`` pulls the mean of q(x_{t+k}|I_{t+k}) towards x_t + Δt Σ u, and its gradient moves x_t as
-well. The goal image I_0 is only ever such a start, never an end, so the KLs can move the camera's reading
-of the goals, which eq:Lz's −log p(I_g|x_g) then sees through a decoder that never decodes I_0 in L_x.
+well. The goal image I_0 is only ever such a start, never an end: two changes test whether that is how the
+KLs move the camera's reading of the goals, which eq:Lz's −log p(I_g|x_g) sees through the decoder.
 ``--start held`` holds the starts (no gradient through x_t), so only the ends' means move; ``--start
 after-goal`` leaves out the walks that start at I_0. For each data seed it trains ts-nvae with the ``--set``
 changes and that change, and prints its validation figures, its trials and, on the training goals, the
@@ -47,7 +47,7 @@ def main() -> None:
     args = p.parse_args()
     changes = ablation.parse_changes(args.set)
     if not changes["model"].get("walk_kl"):
-        raise SystemExit("give --set model.walk_kl=True: the held start changes the k-step KLs only.")
+        raise SystemExit("give --set model.walk_kl=True: --start changes the k-step KLs only.")
     if args.threads:
         torch.set_num_threads(args.threads)
     tsnvae.walk_kl = STARTS[args.start]
