@@ -1,14 +1,15 @@
-"""docs/experiments.md#tactile-readout: how well ts-nvae's tactile branch reads the goal, against what its
-own block means hold.
+"""docs/experiments.md#tactile-readout and #tactile-decay: how well ts-nvae's tactile branch reads the goal,
+against what its own block means hold.
 
 Control stops where the camera reads E[p(x_g|z)], so the trials' error is the branch's disagreement with
 the camera's reading of the goal image I_g. For each data seed's kit run of ``record/ablation.py`` (with
 ``--set``, that change's run; trained if absent) it prints that disagreement on the validation episodes
-(RMS, mm X / Y, and the largest), beside that of a ridge read-out of the branch's standardised block means
-fitted to the 30 training goals' readings (penalty by leave-one-out; no true positions used), then on the
-training goals the branch's mean offset from the reading and where the camera decoder puts them. Each
-``--phase`` retrains the branch by the tactile phase alone on the same camera with one change:
-``model.FIELD=VALUE``, ``noise=S`` (Gaussian noise of S on the block means while training) or
+(RMS, mm X / Y, and the largest); the reading's own departure from a quadratic of the true goal (what no
+read-out of the grasp can follow); a ridge read-out of the branch's standardised block means fitted to the
+30 training goals' readings (penalty by leave-one-out; no true positions used); and on the training goals
+the branch's mean offset from the reading and where the camera decoder puts them. Each ``--phase``
+retrains the branch by the tactile phase alone on the same camera with one change: ``model.FIELD=VALUE``
+or ``train.FIELD=VALUE``, ``noise=S`` (Gaussian noise of S on the block means while training) or
 ``without=TERM`` (a term of eq:Lz left out), and with ``--phase-trials N`` runs the run's insertion trials
 with it.
 
@@ -48,6 +49,17 @@ def against_reading(estimate: np.ndarray, evaluation: latent_metrics.Evaluation)
     return f"{rms[0]:.3f} / {rms[1]:.3f} mm X / Y, largest {np.linalg.norm(error, axis=1).max():.2f} mm"
 
 
+def reading_roughness(evaluation: latent_metrics.Evaluation) -> str:
+    """The camera's reading of the validation goals against a quadratic of their true positions (RMS, mm): what
+    no read-out of the tactile image, a smooth function of the grasp, can follow."""
+    reading, true = evaluation.reading[:, 0] * 1e3, evaluation.insertion_true[:, :2] * 1e3
+    g = true - true.mean(0)
+    design = np.c_[np.ones(len(g)), g, g ** 2, g[:, :1] * g[:, 1:]]
+    residual = reading - design @ np.linalg.lstsq(design, reading, rcond=None)[0]
+    rms = np.sqrt((residual ** 2).mean(0))
+    return f"{rms[0]:.3f} / {rms[1]:.3f} mm X / Y"
+
+
 def ridge_estimate(model, train_data, val_data, evaluation: latent_metrics.Evaluation) -> np.ndarray:
     """The ridge read-out's estimate of the validation goals, in the robot's frame (m)."""
     targets = model.encode(np.asarray(train_data.camera)[:, 0])  # the readings of the training goals, m
@@ -73,15 +85,17 @@ def decoder_reading(model, camera: np.ndarray, steps: int = 300) -> np.ndarray:
 
 
 def training_goals(model, train_data) -> str:
-    """On the training goals, the latent's frame: the branch's mean offset from the encoder's reading, and the
-    decoder's (mean and RMS), mm X / Y."""
+    """On the training goals, the latent's frame: the branch's and the decoder's offsets from the encoder's
+    reading (mean and RMS), mm X / Y."""
     goals = np.asarray(train_data.camera)[:, 0]
     reading = model.encode(goals)
-    branch = (model.predict_insertion(train_data.tactile) - reading).mean(0) * 1e3
+    branch = (model.predict_insertion(train_data.tactile) - reading) * 1e3
     decoder = (decoder_reading(model, goals) - reading) * 1e3
-    rms = np.sqrt((decoder ** 2).mean(0))
-    return (f"branch {branch[0]:+.3f} / {branch[1]:+.3f} mm X / Y; decoder {decoder.mean(0)[0]:+.3f} / "
-            f"{decoder.mean(0)[1]:+.3f} mm X / Y, RMS {rms[0]:.3f} / {rms[1]:.3f} mm")
+    text = []
+    for name, offset in (("branch", branch), ("decoder", decoder)):
+        mean, rms = offset.mean(0), np.sqrt((offset ** 2).mean(0))
+        text.append(f"{name} {mean[0]:+.3f} / {mean[1]:+.3f} mm X / Y, RMS {rms[0]:.3f} / {rms[1]:.3f} mm")
+    return "; ".join(text)
 
 
 @contextmanager
@@ -119,6 +133,8 @@ def retrained(run: Path, change: str, train_data, val_data,
     value = ast.literal_eval(text) if key != "without" else text
     trained = train.load_model(run, device="cpu")
     config = trained.config
+    if key.startswith("train."):
+        phase_config = replace(phase_config, **{key.removeprefix("train."): value})
     state = trained.state_dict()
     if key.startswith("model."):
         config = replace(config, **{key.removeprefix("model."): value})
@@ -153,6 +169,7 @@ def main() -> None:
         model = train.load_model(run, device="cpu")
         evaluation = latent_metrics.evaluate(model, val_data)
         print(f"data {seed} branch against the reading: {against_reading(evaluation.insertion_estimate, evaluation)}")
+        print(f"data {seed} reading against a quadratic of the true goal: {reading_roughness(evaluation)}")
         print(f"data {seed} ridge against the reading: "
               f"{against_reading(ridge_estimate(model, train_data, val_data, evaluation), evaluation)}", flush=True)
         print(f"data {seed} training goals against the reading: {training_goals(model, train_data)}", flush=True)

@@ -96,6 +96,19 @@ def test_tactile_readout_changes_the_phase_only_while_asked(monkeypatch):
 
 
 
+def test_tactile_readout_reading_roughness_is_what_a_quadratic_of_the_goal_leaves(monkeypatch):
+    import numpy as np
+
+    monkeypatch.syspath_prepend(str(paths.RECORD))
+    readout = _script("tactile_readout")
+    goal = np.random.default_rng(0).uniform(-3e-3, 3e-3, size=(50, 2))
+    smooth = np.c_[goal[:, 0] + 40 * goal[:, 1] ** 2, 0.98 * goal[:, 1] + 30 * goal[:, 0] * goal[:, 1]]
+    rough = smooth + np.c_[np.tile([1e-4, -1e-4], 25), np.zeros(50)]
+    for reading, expected in ((smooth, "0.000 / 0.000 mm"), (rough, "0.09")):
+        evaluation = type("Evaluation", (), {"reading": reading[:, None], "insertion_true": goal})()
+        assert readout.reading_roughness(evaluation).startswith(expected)
+
+
 def test_walk_kl_start_holds_the_starts_or_leaves_out_the_walks_from_the_goal_image(monkeypatch):
     import torch
 

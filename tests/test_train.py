@@ -91,6 +91,22 @@ def test_the_tactile_phase_trains_the_branch_alone_after_the_joint_steps(tmp_pat
         train.TrainConfig(tactile_phase_steps=-1)
 
 
+def test_the_tactile_phase_decay_shrinks_the_branch_and_a_new_decay_runs_the_phase_again(tmp_path):
+    dataset = synthetic_dataset(episodes=6)
+    plain = train.TrainConfig(steps=4, **{**QUICK, "tactile_phase_steps": 200})
+    decayed = train.TrainConfig(steps=4, **{**QUICK, "tactile_phase_steps": 200, "tactile_weight_decay": 1.0})
+    train.train(models.variant("ts-nvae"), plain, dataset, tmp_path, progress=False)
+    before = torch.load(tmp_path / train.CHECKPOINT, weights_only=True)["tactile_phase"]
+    train.train(models.variant("ts-nvae"), decayed, dataset, tmp_path, progress=False)  # same camera, other decay
+    after = torch.load(tmp_path / train.CHECKPOINT, weights_only=True)["tactile_phase"]
+    assert (before["weight_decay"], after["weight_decay"]) == (0.0, 1.0)
+    norm = {name: sum(float(w.norm() ** 2) for k, w in phase["weights"].items() if k.endswith("weight"))
+            for name, phase in (("plain", before), ("decayed", after))}
+    assert norm["decayed"] < 0.9 * norm["plain"]
+    with pytest.raises(ValueError, match="tactile_weight_decay=-0.1"):
+        train.TrainConfig(tactile_weight_decay=-0.1)
+
+
 def test_weight_average_follows_early_steps_closely_and_averages_later_ones():
     net = torch.nn.Linear(1, 1, bias=False)
     with torch.no_grad():

@@ -46,6 +46,7 @@ class TrainConfig:
     steps: int = 200_000  # optimiser steps in all (paper: 200 k, about 50 k epochs); the time budget may stop it first
     time_budget_s: float = 0.0  # s of the joint steps' wall time, summed over resumed runs; 0 = no limit
     tactile_phase_steps: int = 3500  # kit: steps of the closing phase that trains the tactile branch on the frozen camera; 0 = none
+    tactile_weight_decay: float = 0.0  # kit: the tactile phase's decoupled weight decay, per unit step size; 0 = none
     seed: int = 0  # seeds the initial weights and, with the step number, every draw of every step
     checkpoint_every: int = 200  # steps between checkpoints (and one at the end)
     average_decay: float = 0.995  # kit: most weight a step keeps in the trained model's running average; 0 = none
@@ -61,6 +62,8 @@ class TrainConfig:
                 raise ValueError(f"{name}={getattr(self, name)!r}: it must be at least 1.")
         if self.tactile_phase_steps < 0:
             raise ValueError(f"tactile_phase_steps={self.tactile_phase_steps!r}: 0 (no tactile phase) or a positive count.")
+        if not (math.isfinite(self.tactile_weight_decay) and self.tactile_weight_decay >= 0):
+            raise ValueError(f"tactile_weight_decay={self.tactile_weight_decay!r}: 0 (none) or a positive decay.")
         if not 0 <= self.average_decay < 1:
             raise ValueError(f"average_decay={self.average_decay!r}: from 0 (no average) up to, not including, 1.")
         if not (math.isfinite(self.learning_rate) and self.learning_rate > 0) or not self.time_budget_s >= 0:
@@ -248,16 +251,18 @@ class _Run:
 
     def finish(self, dataset, validation, joint_done: bool, progress: bool) -> dict:
         """The last checkpoint, the tactile phase once the joint steps are done, and metrics.json."""
-        stale = self.phase is not None and (self.phase["at_step"], self.phase["steps"]) != (
-            self.step, self.train_config.tactile_phase_steps)
+        wanted = (self.step, self.train_config.tactile_phase_steps, self.train_config.tactile_weight_decay)
+        stale = self.phase is not None and (
+            self.phase["at_step"], self.phase["steps"], self.phase.get("weight_decay", 0.0)) != wanted
         if stale:
-            self.phase = None  # trained on an earlier camera, or for another length: it is run again
+            self.phase = None  # trained on an earlier camera, or for another length or decay: it is run again
         if self.step != self.saved_at or stale or not (self.out / CHECKPOINT).exists():
             self.save()  # also where an interrupted tactile phase restarts
         if joint_done and self.phase is None and self.model.tactile_branch is not None and self.train_config.tactile_phase_steps:
             started = time.perf_counter()
             weights = tactile_phase(self.config, self.average.weights, dataset, self.train_config, self.device, progress)
             self.phase = {"at_step": self.step, "steps": self.train_config.tactile_phase_steps,
+                          "weight_decay": self.train_config.tactile_weight_decay,
                           "seconds": time.perf_counter() - started, "weights": weights}
             self.save()
         phase_seconds = 0.0 if self.phase is None else self.phase["seconds"]
@@ -312,7 +317,9 @@ def tactile_phase(model_config: ModelConfig, trained: dict[str, torch.Tensor], d
     eq:additional_kl, against ``trained`` (the weight average of the joint steps), whose camera stays
     as it is. The objective is the paper's; only the schedule is the kit's: in the joint steps the
     branch's targets, the camera's readings q(x_g|I_g) of the goal images, move until the last step
-    and leave the branch behind (docs/experiments.md#tactile-phase).
+    and leave the branch behind (docs/experiments.md#tactile-phase). ``tactile_weight_decay`` shrinks the
+    branch's weights a little every step, like a ridge read-out's penalty: from 30 grasps the branch fits
+    its own goals far closer than it reads new ones (docs/experiments.md#tactile-decay).
 
     ``report(step, model)``, if given, is called every ``report_every`` steps with the model as it
     would be trained so far (the branch's running average), for `bench/bench_tactile_branch.py`.
@@ -332,7 +339,8 @@ def tactile_phase(model_config: ModelConfig, trained: dict[str, torch.Tensor], d
     tactile = model.tactile_tensor(dataset.tactile)
     with torch.no_grad():
         q_goal = model.camera_posterior_of(goal)  # q(x_g|I_g), fixed targets now
-    optimizer = torch.optim.Adam(branch.parameters(), lr=train_config.learning_rate)
+    optimizer = torch.optim.Adam(branch.parameters(), lr=train_config.learning_rate, decoupled_weight_decay=True,
+                                 weight_decay=train_config.tactile_weight_decay)
     average = WeightAverage(branch, train_config.average_decay)
     for step in tqdm(range(train_config.tactile_phase_steps), desc=f"tactile phase {model_config.variant}",
                      unit="step", disable=not progress, dynamic_ncols=True):
