@@ -7,7 +7,7 @@ the camera's reading of the goal image I_g. For each data seed's kit run of ``re
 (RMS, mm X / Y, and the largest); the reading's own departure from a quadratic of the true goal (what no
 read-out of the grasp can follow); a ridge read-out of the branch's standardised block means fitted to the
 30 training goals' readings (penalty by leave-one-out; no true positions used); and on the training goals
-the branch's mean offset from the reading and where the camera decoder puts them. Each ``--phase``
+the branch's offsets from the reading and the camera decoder's (mean and RMS). Each ``--phase``
 retrains the branch by the tactile phase alone on the same camera with one change: ``model.FIELD=VALUE``
 or ``train.FIELD=VALUE``, ``noise=S`` (Gaussian noise of S on the block means while training) or
 ``without=TERM`` (a term of eq:Lz left out), and with ``--phase-trials N`` runs the run's insertion trials
