@@ -258,7 +258,8 @@ def _train(args: argparse.Namespace) -> int:
     model_config = models.variant(args.variant)
     train_config = train.TrainConfig(batch_size=args.batch, steps=args.steps, time_budget_s=args.minutes * 60,
                                      tactile_phase_steps=args.tactile_phase_steps,
-                                     tactile_weight_decay=args.tactile_weight_decay, seed=args.seed, threads=args.threads, device=args.device)
+                                     tactile_weight_decay=args.tactile_weight_decay,
+                                     seed=args.seed, threads=args.threads, device=args.device)
     out = args.out or f"runs/{args.variant}"
     _check_outputs(_run_outputs(out), [args.data, args.val])
     dataset = data.load(args.data)
