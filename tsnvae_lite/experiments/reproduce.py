@@ -213,16 +213,20 @@ BEGIN_TABLE, END_TABLE = "<!-- table1: begin -->", "<!-- table1: end -->"  # REA
 
 
 def machine() -> str:
-    """This machine in a few words: its CPU model and core count."""
+    """This machine in a few words: its CPU model, core count and widest vector instructions. The last
+    matters: torch's kernels differ between AVX2 and AVX-512, and training rounds otherwise on each."""
     import os
     import platform
 
-    model = platform.processor() or platform.machine()
+    model, vectors = platform.processor() or platform.machine(), ""
     cpuinfo = Path("/proc/cpuinfo")
     if cpuinfo.is_file():
-        names = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines() if line.startswith("model name")]
+        lines = cpuinfo.read_text().splitlines()
+        names = [line.split(":", 1)[1].strip() for line in lines if line.startswith("model name")]
+        flags = next((line.split(":", 1)[1].split() for line in lines if line.startswith("flags")), [])
         model = names[0] if names else model
-    return f"{model}, {os.cpu_count()} cores"
+        vectors = ", AVX-512" if "avx512f" in flags else ", AVX2" if "avx2" in flags else ""
+    return f"{model}, {os.cpu_count()} cores{vectors}"
 
 
 def publish(results: Path, reference: Path, readme: Path) -> Path:

@@ -1,0 +1,87 @@
+"""docs/experiments.md#coverage: whether the keypoint encoder's soft-argmax pulls the far frames' reading
+toward the view's centre, as a diffuse attention map does when its feature nears the edge of the view.
+
+For each data seed it picks up the run ``record/ablation.py`` trains with the same ``--set`` changes and
+prints, for the validation frames near the training data and those over 5 mm from it, the model's mean
+reading error away from the training frames' centre (negative: read short), each keypoint's
+attention mass within 1 px of its map's peak (1: a sharp map) averaged over the keypoints; then the RMS
+error (mm), and its mean away from that centre, of a least-squares map from the features to the true
+positions, fitted on the training frames (supervised: a diagnosis only), with every map's temperature multiplied by each ``--sharpen`` factor.
+
+    python record/keypoint_focus.py --set model.camera_warp=0.006 --set train.tactile_weight_decay=1.0 --data-seeds 14
+
+Prints ``name: value unit`` lines.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import ablation  # record/ is the script's folder, first on the path
+import coverage
+from tsnvae_lite import latent_metrics, train
+from tsnvae_lite.models import networks
+
+
+def attention(model, camera: np.ndarray, sharpen: float) -> torch.Tensor:
+    """(N, K, P): each keypoint map's soft-argmax weights over its S/2 x S/2 pixels, temperature x ``sharpen``."""
+    encoder = model.camera_encoder
+    scale = encoder.log_temperature.exp()[:, None] * sharpen
+    return networks.in_chunks(lambda images: torch.softmax(
+        encoder.net(model.camera_view(model.camera_tensor(images))).flatten(2) * scale, dim=-1), camera)
+
+
+def peak_mass(weights: torch.Tensor) -> np.ndarray:
+    """(N,): the mean over keypoints of the attention within 1 px (3 x 3) of each map's peak."""
+    side = int(round(weights.shape[-1] ** 0.5))
+    maps = weights.unflatten(-1, (side, side))
+    pooled = torch.nn.functional.avg_pool2d(maps, 3, stride=1, padding=1, count_include_pad=True) * 9
+    return pooled.flatten(2).max(-1).values.mean(-1).double().numpy()
+
+
+def features(weights: torch.Tensor, model) -> np.ndarray:
+    encoder = model.camera_encoder
+    coordinates = torch.cat([weights @ encoder.grid_u, weights @ encoder.grid_v], dim=-1)
+    return np.c_[coordinates.double().numpy(), np.ones(len(coordinates))]
+
+
+def main() -> None:
+    p = ablation.parser(__doc__.splitlines()[0])
+    p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE", help="the run's change (repeatable)")
+    p.add_argument("--sharpen", type=float, nargs="+", default=[1.0, 2.0, 4.0, 8.0], help="temperature factors")
+    args = p.parse_args()
+    changes = ablation.parse_changes(args.set)
+    out = Path(args.out)
+    torch.set_num_threads(max(args.threads, 1))
+    for seed in args.data_seeds:
+        kept = ablation.measure(ablation.tag(changes), out, changes, seed, args)
+        train_data, val_data = ablation.datasets(out, seed, changes["cell"], args.train_episodes)
+        model = train.load_model(out / "runs" / kept["run"], device="cpu")
+        name = f"{ablation.tag(changes)} data {seed}"
+        train_positions, val_positions = (d.eval_position.reshape(-1, 2) for d in (train_data, val_data))
+        distance = coverage.nearest_mm(val_positions, train_positions)
+        bands = {"near": distance < coverage.NEAR_MM, "far": distance >= coverage.BANDS_MM[-2]}
+        outward = np.sign(val_positions - train_positions.mean(0))  # negative errors along it: read short
+        evaluation = latent_metrics.evaluate(model, val_data)
+        reading = (evaluation.reading - evaluation.position).reshape(-1, 2) * 1e3
+        for band, inside in bands.items():
+            shift = (reading * outward)[inside].mean(0)
+            print(f"{name} model {band}: {inside.mean() * 100:.1f} % of frames, outward {shift[0]:+.2f} / "
+                  f"{shift[1]:+.2f} mm X / Y", flush=True)
+        for sharpen in args.sharpen:
+            train_weights, val_weights = (attention(model, d.camera, sharpen) for d in (train_data, val_data))
+            mass = peak_mass(val_weights)
+            fit = np.linalg.lstsq(features(train_weights, model), train_positions, rcond=None)[0]
+            error = (features(val_weights, model) @ fit - val_positions) * 1e3
+            for band, inside in bands.items():
+                rms = np.sqrt((error[inside] ** 2).mean(0))
+                shift = (error * outward)[inside].mean(0)
+                print(f"{name} sharpen {sharpen:g} {band}: peak mass {mass[inside].mean():.3f}, probe error "
+                      f"{rms[0]:.2f} / {rms[1]:.2f} mm X / Y, outward {shift[0]:+.2f} / {shift[1]:+.2f} mm X / Y", flush=True)
+
+
+if __name__ == "__main__":
+    main()
