@@ -1,4 +1,4 @@
-"""docs/experiments.md#coverage: whether the keypoint encoder's soft-argmax pulls the far frames' reading
+"""docs/experiments.md#warp-anchor: whether the keypoint encoder's soft-argmax pulls the far frames' reading
 toward the view's centre, as a diffuse attention map does when its feature nears the edge of the view.
 
 For each data seed it picks up the run ``record/ablation.py`` trains with the same ``--set`` changes and
@@ -6,7 +6,7 @@ prints, for the validation frames near the training data and those over 5 mm fro
 reading error away from the training frames' centre (negative: read short), each keypoint's
 attention mass within 1 px of its map's peak (1: a sharp map) averaged over the keypoints; then the RMS
 error (mm), and its mean away from that centre, of a least-squares map from the features to the true
-positions, fitted on the training frames (supervised: a diagnosis only), with every map's temperature multiplied by each ``--sharpen`` factor.
+positions, fitted on the training frames (supervised: a diagnosis only).
 
     python record/keypoint_focus.py --set model.camera_warp=0.006 --set train.tactile_weight_decay=1.0 --data-seeds 14
 
@@ -26,10 +26,10 @@ from tsnvae_lite import latent_metrics, train
 from tsnvae_lite.models import networks
 
 
-def attention(model, camera: np.ndarray, sharpen: float) -> torch.Tensor:
-    """(N, K, P): each keypoint map's soft-argmax weights over its S/2 x S/2 pixels, temperature x ``sharpen``."""
+def attention(model, camera: np.ndarray) -> torch.Tensor:
+    """(N, K, P): each keypoint map's soft-argmax weights over its S/2 x S/2 pixels."""
     encoder = model.camera_encoder
-    scale = encoder.log_temperature.exp()[:, None] * sharpen
+    scale = encoder.log_temperature.exp()[:, None]
     return networks.in_chunks(lambda images: torch.softmax(
         encoder.net(model.camera_view(model.camera_tensor(images))).flatten(2) * scale, dim=-1), camera)
 
@@ -51,7 +51,6 @@ def features(weights: torch.Tensor, model) -> np.ndarray:
 def main() -> None:
     p = ablation.parser(__doc__.splitlines()[0])
     p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE", help="the run's change (repeatable)")
-    p.add_argument("--sharpen", type=float, nargs="+", default=[1.0, 2.0, 4.0, 8.0], help="temperature factors")
     args = p.parse_args()
     changes = ablation.parse_changes(args.set)
     out = Path(args.out)
@@ -71,17 +70,14 @@ def main() -> None:
             shift = (reading * outward)[inside].mean(0)
             print(f"{name} model {band}: {inside.mean() * 100:.1f} % of frames, outward {shift[0]:+.2f} / "
                   f"{shift[1]:+.2f} mm X / Y", flush=True)
-        for sharpen in args.sharpen:
-            train_weights, val_weights = (attention(model, d.camera, sharpen) for d in (train_data, val_data))
-            mass = peak_mass(val_weights)
-            fit = np.linalg.lstsq(features(train_weights, model), train_positions, rcond=None)[0]
-            error = (features(val_weights, model) @ fit - val_positions) * 1e3
-            for band, inside in bands.items():
-                rms = np.sqrt((error[inside] ** 2).mean(0))
-                shift = (error * outward)[inside].mean(0)
-                print(f"{name} sharpen {sharpen:g} {band}: peak mass {mass[inside].mean():.3f}, probe error "
-                      f"{rms[0]:.2f} / {rms[1]:.2f} mm X / Y, outward {shift[0]:+.2f} / {shift[1]:+.2f} mm X / Y", flush=True)
-
+        train_weights, val_weights = (attention(model, d.camera) for d in (train_data, val_data))
+        mass = peak_mass(val_weights)
+        fit = np.linalg.lstsq(features(train_weights, model), train_positions, rcond=None)[0]
+        error = (features(val_weights, model) @ fit - val_positions) * 1e3
+        for band, inside in bands.items():
+            rms, shift = np.sqrt((error[inside] ** 2).mean(0)), (error * outward)[inside].mean(0)
+            print(f"{name} {band}: peak mass {mass[inside].mean():.3f}, probe error {rms[0]:.2f} / {rms[1]:.2f} mm "
+                  f"X / Y, outward {shift[0]:+.2f} / {shift[1]:+.2f} mm X / Y", flush=True)
 
 if __name__ == "__main__":
     main()

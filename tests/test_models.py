@@ -382,9 +382,11 @@ def test_warped_sequences_move_whole_walks_and_blank_what_a_real_view_blanks():
     blank = torch.as_tensor((camera == 0).all(-1).all((0, 1)))
     assert blank.any() and not (keep & blank).any() and (~keep & ~blank).any()  # grown around the robot
     images = model.camera_tensor(camera)
-    warped = model.warped_sequences(images, torch.Generator().manual_seed(0))
+    moves = model.warp_moves(len(images), torch.Generator().manual_seed(0), images.device)
+    assert moves.shape == (3, 2) and moves.abs().max() <= 0.006 and moves.abs().min() > 0
+    warped = model.warped_sequences(images, moves)
     assert warped.shape == images.shape and not torch.equal(warped, images)
-    backwards = model.warped_sequences(images.flip(1), torch.Generator().manual_seed(0))
+    backwards = model.warped_sequences(images.flip(1), moves)
     assert torch.equal(backwards, warped.flip(1))  # one homography for every frame of a walk
     for view in model.camera_view(warped), model.camera_view(images):
         pixels = view.amax(-3)  # brightest channel of each pixel
@@ -403,6 +405,28 @@ def test_warped_sequences_move_whole_walks_and_blank_what_a_real_view_blanks():
             models.variant("ts-nvae", **settings)
     with pytest.raises(ValueError, match="latent_dim=2"):
         models.variant("ts-nvae-pose", camera_warp=0.005)
+
+
+def test_the_warp_kl_places_a_moved_walk_at_its_move_and_needs_the_warp():
+    from tsnvae_lite.models.tsnvae import warp_kl
+
+    with pytest.raises(ValueError, match="warp_kl=True needs camera_warp"):
+        models.variant("ts-nvae", warp_kl=True)
+    model = models.build("ts-nvae", camera_warp=0.006, warp_kl=True)
+    walks = model.camera_tensor(synthetic_dataset(episodes=4, steps=3).camera)
+    moves = torch.tensor([[0.006, 0.0], [-0.004, 0.002], [0.0, -0.006], [0.003, 0.003]], dtype=torch.float64)
+    mean, std = model.camera_posterior_of(walks)
+    sigma = torch.full_like(std, model.config.sigma_x / model.unit)
+    with torch.no_grad():
+        placed, unplaced = (mean + model.to_internal(moves)[:, None].float(), sigma), (mean, sigma)
+        at_move, not_moved = (warp_kl(model, walks, moves, posterior, torch.Generator().manual_seed(0))
+                              for posterior in (placed, unplaced))
+    assert at_move < 0.02 * not_moved  # 3 to 6 mm off is thousands of nats at σ_x = 0.1 mm
+    model.fit_normaliser(None, np.asarray(synthetic_dataset(episodes=4, steps=3).camera), np.zeros((2, 3, 3)))
+    model.train()
+    dataset = synthetic_dataset(episodes=4, steps=3)
+    _, terms = model.loss(model.batch(dataset.camera, dataset.action, dataset.tactile), torch.Generator().manual_seed(0))
+    assert "warp_kl" in terms and torch.isfinite(terms["warp_kl"])
 
 
 def test_the_walk_kl_is_zero_on_a_walk_that_follows_the_actions_and_grows_with_a_wrong_scale():

@@ -364,6 +364,7 @@ def history_columns(config: ModelConfig) -> list[str]:
     """What each row of a checkpoint's loss history holds: step, loss, then the variant's terms (nats a sequence)."""
     terms = ["nll", "kl"]  # eq:nvae_elbo / eq:Lx: −log p(I_{t+1}|x_{t+1}) and the transition KL
     terms += ["walk_kl"] if config.walk_kl else []  # the k-step KLs of eq:transition_prior
+    terms += ["warp_kl"] if config.warp_kl else []  # the warped walks' moves as steps of eq:transition_prior
     terms += ["n01_kl"] if config.standard_normal_kl else []  # NVAE's KL(q(x|I) ‖ N(0, 1))
     terms += ["z_nll", "g_nll", "g_kl"] if config.tactile else []  # eq:Lz
     terms += ["add_kl"] if config.additional_kl else []  # eq:additional_kl

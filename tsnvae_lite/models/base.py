@@ -181,19 +181,19 @@ class WorldModel(nn.Module):
         padded = nn.functional.pad(images.flatten(0, 1), (s, s, s, s), mode="replicate").unflatten(0, images.shape[:2])
         return torch.stack([padded[i, ..., v:v + size, u:u + size] for i, (u, v) in enumerate(offsets)])
 
-    def warped_sequences(self, images: torch.Tensor, generator: torch.Generator | None) -> torch.Tensor:
-        """Each sequence (B, H+1, 3, S, S) as the camera would have seen it with the TCP a uniform
-        (t_x, t_y) within ±``camera_warp`` m away, every frame through one homography of the view's plane
-        (``camera_motion``), bilinear, edges repeated. Unlike a translation, it moves the near side of this
-        oblique view more than the far side, as a real move does (docs/experiments.md#camera-warp)."""
-        t = (torch.rand(len(images), 2, generator=generator, device=images.device, dtype=torch.float64) * 2 - 1)
-        homography = torch.eye(3, dtype=torch.float64, device=images.device) \
-            - torch.einsum("bk,kij->bij", t * self.config.camera_warp, self.camera_motion)
-        return through_homographies(images.flatten(1, 2), homography).unflatten(1, images.shape[1:3])
+    def warp_moves(self, count: int, generator: torch.Generator | None, device: torch.device) -> torch.Tensor:
+        """(count, 2) m, float64: TCP moves (t_x, t_y), each uniform within ±``camera_warp`` m."""
+        t = torch.rand(count, 2, generator=generator, device=device, dtype=torch.float64) * 2 - 1
+        return t * self.config.camera_warp
 
-    def moved_sequences(self, images: torch.Tensor, generator: torch.Generator | None) -> torch.Tensor:
-        """The training walks moved in the image, by ``camera_warp`` or else ``camera_shift``."""
-        return (self.warped_sequences if self.config.camera_warp else self.shifted_sequences)(images, generator)
+    def warped_sequences(self, images: torch.Tensor, moves: torch.Tensor) -> torch.Tensor:
+        """Each sequence (B, H+1, 3, S, S) as the camera would have seen it with the TCP ``moves`` (B, 2) m
+        away, every frame through one homography of the view's plane (``camera_motion``), bilinear, edges
+        repeated. Unlike a translation, it moves the near side of this oblique view more than the far side,
+        as a real move does (docs/experiments.md#camera-warp)."""
+        homography = torch.eye(3, dtype=torch.float64, device=images.device) \
+            - torch.einsum("bk,kij->bij", moves, self.camera_motion)
+        return through_homographies(images.flatten(1, 2), homography).unflatten(1, images.shape[1:3])
 
     def camera_posterior_of(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """q(x|I) for images (..., 3, S, S): mean and std (..., D), internal units."""

@@ -43,6 +43,7 @@ class ModelConfig:
     walk_kl: bool = False  # kit: L_x adds the means' part of the KLs to eq:transition_prior's k-step marginals, k ≥ 2 (tsnvae.walk_kl; docs/experiments.md#camera-shift)
     camera_shift: int = 0  # kit, px: train on whole sequences translated by up to this, the view blanked around the robot's pixels; 0 = off (docs/experiments.md#camera-shift)
     camera_warp: float = 0.0  # kit, m: as camera_shift, but each walk seen from up to this far off in X and Y (the view's plane homography); 0 = off (docs/experiments.md#camera-warp)
+    warp_kl: bool = False  # kit: a moved walk's move t as a step of eq:transition_prior: one frame each drawn to N(x + t, σ_x²) (tsnvae.warp_kl; docs/experiments.md#warp-anchor)
     linear_skip: bool = True  # kit: every Gaussian head's mean adds a linear map of its input (networks.GaussianHead)
     sigma_image: float = 1.0  # kit: σ_I of the Gaussian p(I|x) over pixel values in [0, 1] (docs/experiments.md#sigma-image)
     sigma_tactile: float = 1.0  # kit: σ of the Gaussian p(I_z|z) over normalised tactile values
@@ -87,6 +88,8 @@ class ModelConfig:
         if self.camera_shift and self.camera_warp:
             raise ValueError(f"camera_shift={self.camera_shift!r} and camera_warp={self.camera_warp!r}: choose one way "
                              f"of moving the training walks; set the other to 0.")
+        if self.warp_kl and not self.camera_warp:
+            raise ValueError("warp_kl=True needs camera_warp > 0: it ties each warped walk to the move that warped it.")
         if self.camera_warp and self.latent_dim != 2:
             raise ValueError(f"camera_warp={self.camera_warp!r} needs the paper's X/Y latent (latent_dim=2): a yawed "
                              f"camera's view is no plane homography of an X/Y move.")

@@ -21,7 +21,7 @@ import torch
 
 from tsnvae_lite.models.base import Batch, WorldModel
 from tsnvae_lite.models.config import ModelConfig
-from tsnvae_lite.models.distributions import rsample
+from tsnvae_lite.models.distributions import gaussian_kl, rsample
 from tsnvae_lite.models.transition import transition_mean
 
 
@@ -38,12 +38,21 @@ class TSNVAE(WorldModel):
         if self.training and self.config.moves_walks:  # the second half moved, for L_x alone
             kept = len(batch.camera) - len(batch.camera) // 2
             own = Batch(batch.camera[:kept], batch.action[:kept], None if batch.tactile is None else batch.tactile[:kept])
-            batch = Batch(torch.cat([own.camera, self.moved_sequences(batch.camera[kept:], generator)]), batch.action)
+            walks = batch.camera[kept:]
+            if self.config.camera_warp:
+                moves = self.warp_moves(len(walks), generator, walks.device)
+                moved = self.warped_sequences(walks, moves)
+            else:
+                moved = self.shifted_sequences(walks, generator)
+            batch = Batch(torch.cat([own.camera, moved]), batch.action)
         posterior = self.camera_posterior_of(batch.camera)  # q(x_t|I_t), t = 0..H
         terms = lx(self, batch, generator, posterior)  # eq:Lx
         if own is not batch:
+            moved_posterior = (posterior[0][len(own.camera):], posterior[1][len(own.camera):])
             posterior = (posterior[0][:len(own.camera)], posterior[1][:len(own.camera)])
         terms.update(self.tactile_terms(own, posterior, generator))  # eq:Lz, eq:additional_kl
+        if self.training and self.config.warp_kl:
+            terms["warp_kl"] = warp_kl(self, walks, moves, moved_posterior, generator)
         return sum(terms.values()), terms
 
 
@@ -60,6 +69,24 @@ def lx(model: WorldModel, batch: Batch, generator: torch.Generator | None = None
     if model.config.walk_kl:
         terms["walk_kl"] = walk_kl(x, posterior, batch.action, model.config.dt, sigma)
     return terms
+
+
+def warp_kl(model: WorldModel, walks: torch.Tensor, moves: torch.Tensor,
+            moved_posterior: tuple[torch.Tensor, torch.Tensor], generator: torch.Generator | None) -> torch.Tensor:
+    """KL(q(x'_k|I'_k) ‖ N(x_k + t, σ_x²)), x_k ~ q(x_k|I_k), for one random frame k of each walk (B, H+1, 3,
+    S, S) and its view I'_k moved by ``moves`` t (B, 2) m; nats a moved walk.
+
+    L_x ties only differences of latents, so alone it leaves a moved walk's latents free to sit anywhere,
+    and the encoder reads the moves beyond the training walks short. The move is known: as a step of
+    eq:transition_prior with Δt u = t, it says where the moved walk lies (docs/experiments.md#warp-anchor).
+    """
+    rows = torch.arange(len(walks), device=walks.device)
+    frames = torch.randint(walks.shape[1], (len(walks),), generator=generator, device=walks.device)
+    x = rsample(*model.camera_posterior_of(walks[rows, frames]), generator)
+    target = x + model.to_internal(moves).to(x.dtype)
+    sigma = torch.full_like(target, model.config.sigma_x / model.unit)
+    mean, std = moved_posterior[0][rows, frames], moved_posterior[1][rows, frames]
+    return gaussian_kl(mean, std, target, sigma).sum(-1).mean()
 
 
 def walk_kl(x: torch.Tensor, posterior: tuple[torch.Tensor, torch.Tensor], action: torch.Tensor, dt: float,
