@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import ast
 import json
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -87,6 +88,16 @@ def measure(name: str, out: Path, changes: dict, seed: int, args: argparse.Names
     print(f"{name} data {seed} inserted: {report['successes']}/{report['trials']} trials")
     print(f"{name} data {seed} error: {report['error_mm_mean']:.3f} ± {report['error_mm_std']:.3f} mm", flush=True)
     return {"run": run.name, "metrics": result, "trials": report}
+
+
+def kept_runs(args: argparse.Namespace, changes: dict) -> Iterator[tuple[str, object, data.Dataset, data.Dataset]]:
+    """For each of ``args.data_seeds``: the run with ``changes`` (trained, with its trials, if absent) as
+    (its name and data seed, its model, the training data, the validation data), for the scripts that probe it."""
+    out = Path(args.out)
+    for seed in args.data_seeds:
+        kept = measure(tag(changes), out, changes, seed, args)
+        train_data, val_data = datasets(out, seed, changes["cell"], args.train_episodes)
+        yield f"{tag(changes)} data {seed}", train.load_model(out / "runs" / kept["run"], device="cpu"), train_data, val_data
 
 
 def parser(description: str = __doc__.splitlines()[0]) -> argparse.ArgumentParser:

@@ -15,13 +15,12 @@ Prints ``name: value unit`` lines.
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import torch
 
 import ablation  # record/ is the script's folder, first on the path
-from tsnvae_lite import latent_metrics, train
+from tsnvae_lite import latent_metrics
 from tsnvae_lite.models import networks
 
 BANDS_MM = (0.0, 1.0, 2.0, 3.0, 5.0, np.inf)  # distance to the nearest training frame
@@ -81,14 +80,9 @@ def main() -> None:
     p = ablation.parser(__doc__.splitlines()[0])
     p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE", help="the change (repeatable)")
     args = p.parse_args()
-    changes = ablation.parse_changes(args.set)
-    out = Path(args.out)
-    for seed in args.data_seeds:
-        kept = ablation.measure(ablation.tag(changes), out, changes, seed, args)
-        train_data, val_data = ablation.datasets(out, seed, changes["cell"], args.train_episodes)
-        model = train.load_model(out / "runs" / kept["run"], device="cpu")
-        report(f"{ablation.tag(changes)} data {seed}", latent_metrics.evaluate(model, val_data), train_data.eval_position)
-        probe(f"{ablation.tag(changes)} data {seed}", model, train_data, val_data)
+    for name, model, train_data, val_data in ablation.kept_runs(args, ablation.parse_changes(args.set)):
+        report(name, latent_metrics.evaluate(model, val_data), train_data.eval_position)
+        probe(name, model, train_data, val_data)
 
 
 if __name__ == "__main__":

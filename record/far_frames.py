@@ -16,14 +16,13 @@ Prints ``name: value unit`` lines.
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import torch
 
 import ablation  # record/ is the script's folder, first on the path
 import coverage
-from tsnvae_lite import latent_metrics, train
+from tsnvae_lite import latent_metrics
 from tsnvae_lite.models.base import through_homographies
 
 
@@ -42,13 +41,8 @@ def main() -> None:
     changes = ablation.parse_changes(args.set)
     if not changes["model"].get("camera_warp"):
         raise SystemExit("far_frames.py needs a run trained with the warp: give --set model.camera_warp=0.006.")
-    out = Path(args.out)
     torch.set_num_threads(max(args.threads, 1))
-    for seed in args.data_seeds:
-        kept = ablation.measure(ablation.tag(changes), out, changes, seed, args)
-        train_data, val_data = ablation.datasets(out, seed, changes["cell"], args.train_episodes)
-        model = train.load_model(out / "runs" / kept["run"], device="cpu")
-        name = f"{ablation.tag(changes)} data {seed}"
+    for name, model, train_data, val_data in ablation.kept_runs(args, changes):
         evaluation = latent_metrics.evaluate(model, val_data)
         train_positions, val_positions = (d.eval_position.reshape(-1, 2) for d in (train_data, val_data))
         gaps = val_positions[:, None, :] - train_positions[None, :, :]

@@ -15,14 +15,13 @@ Prints ``name: value unit`` lines.
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import torch
 
 import ablation  # record/ is the script's folder, first on the path
 import coverage
-from tsnvae_lite import latent_metrics, train
+from tsnvae_lite import latent_metrics
 from tsnvae_lite.models import networks
 
 
@@ -52,14 +51,8 @@ def main() -> None:
     p = ablation.parser(__doc__.splitlines()[0])
     p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE", help="the run's change (repeatable)")
     args = p.parse_args()
-    changes = ablation.parse_changes(args.set)
-    out = Path(args.out)
     torch.set_num_threads(max(args.threads, 1))
-    for seed in args.data_seeds:
-        kept = ablation.measure(ablation.tag(changes), out, changes, seed, args)
-        train_data, val_data = ablation.datasets(out, seed, changes["cell"], args.train_episodes)
-        model = train.load_model(out / "runs" / kept["run"], device="cpu")
-        name = f"{ablation.tag(changes)} data {seed}"
+    for name, model, train_data, val_data in ablation.kept_runs(args, ablation.parse_changes(args.set)):
         train_positions, val_positions = (d.eval_position.reshape(-1, 2) for d in (train_data, val_data))
         distance = coverage.nearest_mm(val_positions, train_positions)
         bands = {"near": distance < coverage.NEAR_MM, "far": distance >= coverage.BANDS_MM[-2]}
