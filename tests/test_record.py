@@ -131,3 +131,10 @@ def test_walk_kl_start_holds_the_starts_or_leaves_out_the_walks_from_the_goal_im
     assert x_held is None and (mean_held[:, :2] == 0).all() and (mean_held[:, 2:] != 0).all()  # I_0, I_1: never ends
     assert (x_after[:, 0] == 0).all() and (x_after[:, 1] != 0).all()  # I_0 starts none of them; I_1 does
     assert (mean_after[:, :3] == 0).all() and (mean_after[:, 3:] != 0).all()  # the first end is I_3
+
+
+def test_far_frames_refuses_a_run_without_the_warp(tmp_path):
+    done = subprocess.run([sys.executable, str(paths.RECORD / "far_frames.py"), "--data-seeds", "0", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode != 0 and "--set model.camera_warp=0.006" in done.stderr
+    assert not any(tmp_path.iterdir())  # refused before any data or run was made
