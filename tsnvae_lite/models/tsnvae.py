@@ -76,9 +76,9 @@ def warp_kl(model: WorldModel, walks: torch.Tensor, moves: torch.Tensor,
     """KL(q(x'_k|I'_k) ‖ N(x_k + t, σ_x²)), x_k ~ q(x_k|I_k), for one random frame k of each walk (B, H+1, 3,
     S, S) and its view I'_k moved by ``moves`` t (B, 2) m; nats a moved walk.
 
-    L_x ties only differences of latents, so alone it leaves a moved walk's latents free to sit anywhere,
-    and the encoder reads the moves beyond the training walks short. The move is known: as a step of
-    eq:transition_prior with Δt u = t, it says where the moved walk lies (docs/experiments.md#warp-anchor).
+    L_x ties only differences of latents, so alone it leaves a moved walk's latents free to sit anywhere
+    (only the shared decoder places them). The move is known: as a step of eq:transition_prior with
+    Δt u = t, it says where the moved walk lies (docs/experiments.md#warp-anchor).
     """
     rows = torch.arange(len(walks), device=walks.device)
     frames = torch.randint(walks.shape[1], (len(walks),), generator=generator, device=walks.device)
