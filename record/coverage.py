@@ -15,7 +15,6 @@ Prints ``name: value unit`` lines.
 
 from __future__ import annotations
 
-
 import numpy as np
 import torch
 

@@ -16,22 +16,19 @@ Prints ``name: value unit`` lines.
 
 from __future__ import annotations
 
-
 import numpy as np
 import torch
 
 import ablation  # record/ is the script's folder, first on the path
 import coverage
 from tsnvae_lite import latent_metrics
-from tsnvae_lite.models.base import through_homographies
+from tsnvae_lite.models import networks
 
 
 def readings(model, evaluation: latent_metrics.Evaluation, images: torch.Tensor) -> np.ndarray:
     """(N, 2) m: E[q(x|I)] of images (N, 3, S, S), taken back to the robot's frame through the fitted lines."""
-    with torch.no_grad():
-        latent = torch.cat([model.to_metres(model.camera_posterior_of(images[i:i + 256])[0].double())
-                            for i in range(0, len(images), 256)]).numpy()
-    return (latent - np.asarray(evaluation.intercept)) / np.asarray(evaluation.slope)
+    latent = networks.in_chunks(lambda chunk: model.camera_posterior_of(torch.as_tensor(chunk))[0], images)
+    return (model.to_metres(latent.double().numpy()) - np.asarray(evaluation.intercept)) / np.asarray(evaluation.slope)
 
 
 def main() -> None:
@@ -45,15 +42,13 @@ def main() -> None:
     for name, model, train_data, val_data in ablation.kept_runs(args, changes):
         evaluation = latent_metrics.evaluate(model, val_data)
         train_positions, val_positions = (d.eval_position.reshape(-1, 2) for d in (train_data, val_data))
-        gaps = val_positions[:, None, :] - train_positions[None, :, :]
-        nearest = np.sqrt((gaps ** 2).sum(-1)).argmin(1)
-        far = np.flatnonzero(coverage.nearest_mm(val_positions, train_positions) >= coverage.BANDS_MM[-2])
-        move = val_positions[far] - train_positions[nearest[far]]  # m, TCP move from the nearest training frame
+        distance = np.sqrt(((val_positions[:, None, :] - train_positions[None, :, :]) ** 2).sum(-1))  # m
+        far = np.flatnonzero(distance.min(1) * 1e3 >= coverage.BANDS_MM[-2])
+        nearest = distance[far].argmin(1)
+        move = val_positions[far] - train_positions[nearest]  # m, TCP move from the nearest training frame
         real = model.camera_tensor(val_data.camera.reshape(-1, *val_data.camera.shape[-3:])[far])
-        source = model.camera_tensor(train_data.camera.reshape(-1, *train_data.camera.shape[-3:])[nearest[far]])
-        motion = model.camera_motion
-        homography = torch.eye(3, dtype=torch.float64) - torch.einsum("bk,kij->bij", torch.as_tensor(move), motion)
-        made = through_homographies(source, homography)
+        source = model.camera_tensor(train_data.camera.reshape(-1, *train_data.camera.shape[-3:])[nearest])
+        made = model.warped_sequences(source[:, None], torch.as_tensor(move))[:, 0]  # one-frame walks
         keep = model.camera_keep.bool()
         outward = np.sign(val_positions[far] - train_positions.mean(0))
         print(f"{name} far frames: {len(far)}, move from the nearest training frame {np.abs(move).mean(0)[0] * 1e3:.1f} / "

@@ -15,7 +15,6 @@ Prints ``name: value unit`` lines.
 
 from __future__ import annotations
 
-
 import numpy as np
 import torch
 
@@ -71,6 +70,7 @@ def main() -> None:
             rms, shift = np.sqrt((error[inside] ** 2).mean(0)), (error * outward)[inside].mean(0)
             print(f"{name} {band}: peak mass {mass[inside].mean():.3f}, probe error {rms[0]:.2f} / {rms[1]:.2f} mm "
                   f"X / Y, outward {shift[0]:+.2f} / {shift[1]:+.2f} mm X / Y", flush=True)
+
 
 if __name__ == "__main__":
     main()

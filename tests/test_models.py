@@ -413,7 +413,8 @@ def test_the_warp_kl_places_a_moved_walk_at_its_move_and_needs_the_warp():
     with pytest.raises(ValueError, match="warp_kl=True needs camera_warp"):
         models.variant("ts-nvae", warp_kl=True)
     model = models.build("ts-nvae", camera_warp=0.006, warp_kl=True)
-    walks = model.camera_tensor(synthetic_dataset(episodes=4, steps=3).camera)
+    dataset = synthetic_dataset(episodes=4, steps=3)
+    walks = model.camera_tensor(dataset.camera)
     moves = torch.tensor([[0.006, 0.0], [-0.004, 0.002], [0.0, -0.006], [0.003, 0.003]], dtype=torch.float64)
     mean, std = model.camera_posterior_of(walks)
     sigma = torch.full_like(std, model.config.sigma_x / model.unit)
@@ -422,9 +423,8 @@ def test_the_warp_kl_places_a_moved_walk_at_its_move_and_needs_the_warp():
         at_move, not_moved = (warp_kl(model, walks, moves, posterior, torch.Generator().manual_seed(0))
                               for posterior in (placed, unplaced))
     assert at_move < 0.02 * not_moved  # 3 to 6 mm off is thousands of nats at σ_x = 0.1 mm
-    model.fit_normaliser(None, np.asarray(synthetic_dataset(episodes=4, steps=3).camera), np.zeros((2, 3, 3)))
+    model.fit_normaliser(None, np.asarray(dataset.camera), np.zeros((2, 3, 3)))
     model.train()
-    dataset = synthetic_dataset(episodes=4, steps=3)
     _, terms = model.loss(model.batch(dataset.camera, dataset.action, dataset.tactile), torch.Generator().manual_seed(0))
     assert "warp_kl" in terms and torch.isfinite(terms["warp_kl"])
 
