@@ -40,8 +40,8 @@ TRAINING = """
 import resource
 from tsnvae_lite import models
 from tsnvae_lite.teaching import lessons
-lessons.run(models.variant("ts-nvae"), lessons.datasets(), lessons.Budget(steps=60, tactile_phase_steps=60),
-            progress=False)
+lessons.run(models.variant("ts-nvae", **lessons.PAPER_OBJECTIVE), lessons.datasets(),
+            lessons.Budget(steps=60, tactile_phase_steps=60), progress=False)
 print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
 """
 

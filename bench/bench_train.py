@@ -29,8 +29,9 @@ def per_call_ms(fn, repeats: int = 5) -> float:
     return (time.perf_counter() - start) / repeats * 1e3
 
 
-def optimiser_step(variant: str, encode_twice: bool = False):
-    """One optimiser step of ``variant`` on a fixed random mini-batch (8 sequences of 21 frames, raw gel depth).
+def optimiser_step(variant: str, encode_twice: bool = False, **settings):
+    """One optimiser step of ``variant`` (``settings``: ModelConfig fields changed) on a fixed random mini-batch
+    (8 sequences of 21 frames, raw gel depth).
 
     ``encode_twice``: the reference step, which also encodes frames 1..H a second time for the transition
     KL (forward and backward), as the kit's loss once did; the bench prints the kit's step beside it."""
@@ -39,7 +40,7 @@ def optimiser_step(variant: str, encode_twice: bool = False):
     action = rng.uniform(-0.01, 0.01, size=(8, 20, 2))
     tactile = rng.uniform(0.018, 0.025, size=(8, 64, 64)).astype(np.float32)
     torch.manual_seed(0)
-    model = models.build(variant)
+    model = models.build(variant, **settings)
     model.fit_normaliser(tactile)
     optimizer = torch.optim.Adam(model.parameters(), lr=train.TrainConfig.learning_rate)
     batch = model.batch(camera, action, tactile)
@@ -77,6 +78,9 @@ def main() -> None:
     steps = ReproduceConfig().world_model_steps
     print(f"train_step_ts_nvae_encoding_twice: {twice:.0f} ms (the reference: frames 1..H encoded again)")
     print(f"train_step_ts_nvae_over_reference: {kit / twice:.2f} ratio")
+    unmoved = per_call_ms(optimiser_step("ts-nvae", camera_warp=0.0))
+    print(f"train_step_ts_nvae_walks_unmoved: {unmoved:.0f} ms (camera_warp=0; the kit's step over it: "
+          f"{kit / unmoved:.2f} ratio)")
     print(f"train_time_table_one_budget_ts_nvae: {steps * kit / 60e3:.1f} min ({steps} steps; reference "
           f"{REFERENCE_STEPS * twice / 60e3:.1f} min, {REFERENCE_STEPS} steps encoding twice)")
 

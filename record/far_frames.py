@@ -1,7 +1,7 @@
 """docs/experiments.md#warp-anchor: whether the far frames read short because of what the warp cannot show.
 
 For each data seed it picks up the run ``record/ablation.py`` trains with the same ``--set`` changes (a run
-with ``model.camera_warp``), and for every validation frame over 5 mm from the training data it makes the
+with ``model.camera_warp``, the kit's default), and for every validation frame over 5 mm from the training data it makes the
 frame the warp would have made: the nearest training frame through the view's homography of the move
 between the two TCP positions (``Cell.camera_motion``, as ``TSNVAE.warped_sequences`` moves a walk). It prints
 the reading error (mm) of the real far frames and of those made ones, RMS and its mean away from the
@@ -9,7 +9,7 @@ training frames' centre (negative: read short), and how far the made frames' pix
 If the made frames read right and the real ones short, the far frames fail on what a plane's homography
 does not carry (the hub's height, the view's edges); if both read short, on the warp's reach.
 
-    python record/far_frames.py --set model.camera_warp=0.006 --set train.tactile_weight_decay=1.0 --data-seeds 13 14
+    python record/far_frames.py --data-seeds 13 14
 
 Prints ``name: value unit`` lines.
 """
@@ -21,7 +21,7 @@ import torch
 
 import ablation  # record/ is the script's folder, first on the path
 import coverage
-from tsnvae_lite import latent_metrics
+from tsnvae_lite import latent_metrics, models
 from tsnvae_lite.models import networks
 
 
@@ -36,8 +36,9 @@ def main() -> None:
     p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE", help="the run's change (repeatable)")
     args = p.parse_args()
     changes = ablation.parse_changes(args.set)
-    if not changes["model"].get("camera_warp"):
-        raise SystemExit("far_frames.py needs a run trained with the warp: give --set model.camera_warp=0.006.")
+    if not models.variant("ts-nvae", **changes["model"]).camera_warp:
+        raise SystemExit("far_frames.py needs a run trained with the warp: leave out --set model.camera_warp=0 "
+                         "(the kit's default, 0.006 m).")
     torch.set_num_threads(max(args.threads, 1))
     for name, model, train_data, val_data in ablation.kept_runs(args, changes):
         evaluation = latent_metrics.evaluate(model, val_data)

@@ -3,9 +3,9 @@ protocol (``CellConfig.full_pose()``), judged on several data seeds.
 
 For each data seed k it collects full-pose training (30 episodes, seed 2k) and validation (70 episodes,
 seed 2k + 1) data, trains ts-nvae-pose with Table I's budget (``record/ablation.py``'s data and budget
-options), and prints r, slope and the insertion-position error of each axis (X and Y in mm, the yaw in
-deg). ``--set`` changes ``ModelConfig`` or ``TrainConfig`` fields as in ``record/ablation.py``. Runs are kept
-in ``--out`` and picked up when run again.
+options) and its own training settings (``methods``), and prints r, slope and the insertion-position error
+of each axis (X and Y in mm, the yaw in deg). ``--set`` changes ``ModelConfig`` or ``TrainConfig`` fields as
+in ``record/ablation.py``. Runs are kept in ``--out`` and picked up when run again.
 
     python record/full_pose.py --data-seeds 0 1 --threads 1
     python record/full_pose.py --set model.hidden=64 --data-seeds 0 1 --threads 1
@@ -19,7 +19,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import ablation  # record/ is the script's folder, first on the path
-from tsnvae_lite import models, train
+from tsnvae_lite import methods, models, train
 from tsnvae_lite.sim.config import FULL_POSE
 
 
@@ -38,7 +38,8 @@ def main() -> None:
         run = Path(args.out) / "runs" / (f"{label}-data-{seed}" + ("" if budget == ablation.DEFAULT_BUDGET else
                                                                   "-n{}-s{}-p{}".format(*budget)))
         config = replace(train.TrainConfig(steps=args.steps, threads=args.threads,
-                                           tactile_phase_steps=args.tactile_phase_steps), **changes["train"])
+                                           tactile_phase_steps=args.tactile_phase_steps),
+                         **{**methods.get("ts-nvae-pose").training, **changes["train"]})
         result = train.train(models.variant("ts-nvae-pose", **changes["model"]), config, train_data, run, val_data,
                              progress=False)
         r, slope, axes = result["r"], result["slope"], result["xg_error_axes"]

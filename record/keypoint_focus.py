@@ -8,7 +8,7 @@ attention mass within 1 px of its map's peak (1: a sharp map) averaged over the 
 error (mm), and its mean away from that centre, of a least-squares map from the features to the true
 positions, fitted on the training frames (supervised: a diagnosis only).
 
-    python record/keypoint_focus.py --set model.camera_warp=0.006 --set train.tactile_weight_decay=1.0 --data-seeds 14
+    python record/keypoint_focus.py --data-seeds 14
 
 Prints ``name: value unit`` lines.
 """

@@ -64,3 +64,11 @@ def test_a_lesson_run_folder_changes_with_the_training_settings(monkeypatch):
     original = lessons.train_config
     monkeypatch.setattr(lessons, "train_config", lambda b, s=0: replace(original(b, s), learning_rate=3e-4))
     assert lessons.run_folder(config, data, budget) != kit  # another optimiser never serves the kit's run
+
+
+def test_the_lessons_train_the_papers_objective_without_the_kits_regularisers():
+    for lesson, runs in lessons.WORLD_MODELS.items():
+        for label, variant, settings in runs:
+            assert models.variant(variant, **settings).camera_warp == 0.0, (lesson, label)  # Table I's ts-nvae: 0.006
+        assert lessons.train_config(lessons.budget(lesson)).tactile_weight_decay == 0.0, lesson
+    assert models.variant("ts-nvae").camera_warp > 0

@@ -341,7 +341,7 @@ def test_shifted_sequences_move_whole_walks_and_blank_what_a_real_view_blanks():
     camera = np.maximum(dataset.camera, 1)
     camera[..., 20:30, 24:40, :] = 0  # the robot's pixels: black in every frame
     blank = (camera == 0).all(-1).all((0, 1))
-    model = models.build("ts-nvae", camera_shift=3)
+    model = models.build("ts-nvae", camera_shift=3, camera_warp=0.0)
     model.fit_normaliser(dataset.tactile, camera)
     keep = model.camera_keep.bool().numpy()
     grown = np.zeros_like(blank)
@@ -365,7 +365,7 @@ def test_shifted_sequences_move_whole_walks_and_blank_what_a_real_view_blanks():
     loss, terms = model.loss(model.batch(camera, dataset.action, dataset.tactile), torch.Generator().manual_seed(0))
     assert torch.isfinite(loss) and {"nll", "kl", "g_kl"} <= set(terms)
     with pytest.raises(ValueError, match="camera_shift=9 px"):
-        models.variant("ts-nvae", camera_shift=9)
+        models.variant("ts-nvae", camera_shift=9, camera_warp=0.0)
 
 
 def test_warped_sequences_move_whole_walks_and_blank_what_a_real_view_blanks():
@@ -411,7 +411,7 @@ def test_the_warp_kl_places_a_moved_walk_at_its_move_and_needs_the_warp():
     from tsnvae_lite.models.tsnvae import warp_kl
 
     with pytest.raises(ValueError, match="warp_kl=True needs camera_warp"):
-        models.variant("ts-nvae", warp_kl=True)
+        models.variant("ts-nvae", warp_kl=True, camera_warp=0.0)
     model = models.build("ts-nvae", camera_warp=0.006, warp_kl=True)
     dataset = synthetic_dataset(episodes=4, steps=3)
     walks = model.camera_tensor(dataset.camera)

@@ -134,7 +134,7 @@ def test_walk_kl_start_holds_the_starts_or_leaves_out_the_walks_from_the_goal_im
 
 
 def test_far_frames_refuses_a_run_without_the_warp(tmp_path):
-    done = subprocess.run([sys.executable, str(paths.RECORD / "far_frames.py"), "--data-seeds", "0", "--out", str(tmp_path)],
-                          capture_output=True, text=True, timeout=120)
-    assert done.returncode != 0 and "--set model.camera_warp=0.006" in done.stderr
+    done = subprocess.run([sys.executable, str(paths.RECORD / "far_frames.py"), "--set", "model.camera_warp=0.0",
+                           "--data-seeds", "0", "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert done.returncode != 0 and "leave out --set model.camera_warp=0" in done.stderr
     assert not any(tmp_path.iterdir())  # refused before any data or run was made

@@ -93,8 +93,8 @@ def test_the_tactile_phase_trains_the_branch_alone_after_the_joint_steps(tmp_pat
 
 def test_the_tactile_phase_decay_shrinks_the_branch_and_a_new_decay_runs_the_phase_again(tmp_path):
     dataset = synthetic_dataset(episodes=6)
-    plain = train.TrainConfig(steps=4, **{**QUICK, "tactile_phase_steps": 200})
-    decayed = train.TrainConfig(steps=4, **{**QUICK, "tactile_phase_steps": 200, "tactile_weight_decay": 1.0})
+    plain = train.TrainConfig(steps=4, **{**QUICK, "tactile_phase_steps": 200, "tactile_weight_decay": 0.0})
+    decayed = train.TrainConfig(steps=4, **{**QUICK, "tactile_phase_steps": 200})  # the kit's decay, 1
     train.train(models.variant("ts-nvae"), plain, dataset, tmp_path, progress=False)
     before = torch.load(tmp_path / train.CHECKPOINT, weights_only=True)["tactile_phase"]
     train.train(models.variant("ts-nvae"), decayed, dataset, tmp_path, progress=False)  # same camera, other decay
@@ -184,6 +184,25 @@ def test_train_command_trains_resumes_and_measures(tmp_path, capsys):
     assert cli.main(args + ["--steps", "3"]) == 0  # resumes at step 2
     assert json.loads((tmp_path / "run" / train.METRICS).read_text())["steps"] == 3
     assert "insertion error" in capsys.readouterr().out
+
+
+def test_each_variant_trains_with_its_own_tactile_decay_unless_told(tmp_path, monkeypatch):
+    from tsnvae_lite.experiments import common
+
+    data.save(synthetic_dataset(), tmp_path / "train.npz")
+    decays = {}
+
+    def recorded(model_config, train_config, *args, **kwargs):
+        decays.setdefault(model_config.variant, []).append(train_config.tactile_weight_decay)
+        return {"steps": 1, "train_seconds": 0.0, "device": "cpu"}
+
+    monkeypatch.setattr(train, "train", recorded)
+    for variant, told in (("ts-nvae", []), ("ts-nvae-pose", []), ("ts-nvae-pose", ["--tactile-weight-decay", "0.5"])):
+        assert cli.main(["train", "--variant", variant, "--data", str(tmp_path / "train.npz"), "--quiet",
+                         "--out", str(tmp_path / f"{variant}-{len(told)}")] + told) == 0
+    for method in ("ts-nvae", "ts-nvae-pose"):  # Table I's and the full-pose table's pipeline
+        common.train_method(method, tmp_path / method, synthetic_dataset(), None, 0, 1, 1, 1, 1, 1, False)
+    assert decays == {"ts-nvae": [1.0, 1.0], "ts-nvae-pose": [0.0, 0.5, 0.0]}
 
 
 def test_train_command_reports_bad_data_clearly(tmp_path, capsys):

@@ -256,10 +256,10 @@ def _train(args: argparse.Namespace) -> int:
     from tsnvae_lite import data, models, train
 
     model_config = models.variant(args.variant)
+    chosen = {} if args.tactile_weight_decay is None else {"tactile_weight_decay": args.tactile_weight_decay}
     train_config = train.TrainConfig(batch_size=args.batch, steps=args.steps, time_budget_s=args.minutes * 60,
-                                     tactile_phase_steps=args.tactile_phase_steps,
-                                     tactile_weight_decay=args.tactile_weight_decay,
-                                     seed=args.seed, threads=args.threads, device=args.device)
+                                     tactile_phase_steps=args.tactile_phase_steps, seed=args.seed, threads=args.threads,
+                                     device=args.device, **{**methods.get(args.variant).training, **chosen})
     out = args.out or f"runs/{args.variant}"
     _check_outputs(_run_outputs(out), [args.data, args.val])
     dataset = data.load(args.data)
@@ -436,7 +436,11 @@ def parser() -> argparse.ArgumentParser:
     _declared(p, *training, "time_budget_s", "--minutes", scale=60.0, default=TRAIN_MINUTES, type=number(float, 0, 10_080, "min"),
               help="min of the joint steps' wall time, summed over resumed runs (0: no limit); the tactile phase follows")
     _declared(p, *training, "tactile_phase_steps", "--tactile-phase-steps", type=number(int, 0, 1_000_000))
-    _declared(p, *training, "tactile_weight_decay", "--tactile-weight-decay", type=number(float, 0, 100))
+    decay = settings.declared(*training)["tactile_weight_decay"]
+    own = "".join(f"; {m.name}: {m.training['tactile_weight_decay']:g}" for m in methods.METHODS + methods.BEYOND_PAPER
+                  if "tactile_weight_decay" in m.training)
+    _declared(p, *training, "tactile_weight_decay", "--tactile-weight-decay", type=number(float, 0, 100), default=None,
+              help=f"{decay.comment} (default: the variant's, {decay.default:g}{own})")
     _declared(p, *training, "batch_size", "--batch", type=number(int, 1, 1024))
     _declared(p, *training, "seed", "--seed", type=limits.seed())
     _declared(p, *training, "threads", "--threads", type=number(int, 0, limits.cores()))

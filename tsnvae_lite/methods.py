@@ -15,8 +15,10 @@ from typing import Any
 
 WORLD_MODEL, CFIL = "world model", "cfil"
 
-# NewtonianVAE as the paper's baselines use it: acceleration actions, σ = 1, the extra N(0, 1) KL, no tactile branch.
-_NVAE = dict(transition="newtonian", sigma_x=1.0, tactile=False, additional_kl=False, standard_normal_kl=True)
+# NewtonianVAE as the paper's baselines use it: acceleration actions, σ = 1, the extra N(0, 1) KL, no tactile branch;
+# no moved walks, which belong to TS-NVAE's eq:transition_prior.
+_NVAE = dict(transition="newtonian", sigma_x=1.0, tactile=False, additional_kl=False, standard_normal_kl=True,
+             camera_warp=0.0)
 
 
 @dataclass(frozen=True)
@@ -30,6 +32,7 @@ class Method:
     paper_successes: int
     paper_accuracy_mm: str  # the paper's positioning error, mean ± std as printed ("≫50" where it failed)
     settings: dict[str, Any] = field(default_factory=dict)  # world models: ModelConfig fields that differ from TS-NVAE's
+    training: dict[str, Any] = field(default_factory=dict)  # world models: TrainConfig fields that differ from the kit's
 
     @property
     def main(self) -> bool:
@@ -51,7 +54,9 @@ METHODS: tuple[Method, ...] = (
 # Beyond the paper: TS-NVAE with a 3-D latent (x, y, yaw) on the full-pose protocol (CellConfig.full_pose).
 # No row of Table I, so no paper figures.
 BEYOND_PAPER: tuple[Method, ...] = (
-    Method("ts-nvae-pose", "TS-NVAE (x, y, yaw)", WORLD_MODEL, 0, 0, "", {"latent_dim": 3}),
+    # A yawed view is no plane homography; the tactile decay cost the yaw (docs/experiments.md#full-pose).
+    Method("ts-nvae-pose", "TS-NVAE (x, y, yaw)", WORLD_MODEL, 0, 0, "", {"latent_dim": 3, "camera_warp": 0.0},
+           {"tactile_weight_decay": 0.0}),
 )
 NAMES = tuple(m.name for m in METHODS)
 TRAINABLE = NAMES + tuple(m.name for m in BEYOND_PAPER)  # what `train --variant` takes

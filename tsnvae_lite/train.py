@@ -46,7 +46,7 @@ class TrainConfig:
     steps: int = 200_000  # optimiser steps in all (paper: 200 k, about 50 k epochs); the time budget may stop it first
     time_budget_s: float = 0.0  # s of the joint steps' wall time, summed over resumed runs; 0 = no limit
     tactile_phase_steps: int = 3500  # kit: steps of the closing phase that trains the tactile branch on the frozen camera; 0 = none
-    tactile_weight_decay: float = 0.0  # kit: the tactile phase's decoupled weight decay, per unit step size; 0 = none
+    tactile_weight_decay: float = 1.0  # kit: the tactile phase's decoupled weight decay, per unit step size; 0 = none (docs/experiments.md#warp-with-decay)
     seed: int = 0  # seeds the initial weights and, with the step number, every draw of every step
     checkpoint_every: int = 200  # steps between checkpoints (and one at the end)
     average_decay: float = 0.995  # kit: most weight a step keeps in the trained model's running average; 0 = none

@@ -42,7 +42,7 @@ class ModelConfig:
     keypoints: int = 16  # kit: K, the keypoint encoder's maps (2K features to the head)
     walk_kl: bool = False  # kit: L_x adds the means' part of the KLs to eq:transition_prior's k-step marginals, k ≥ 2 (tsnvae.walk_kl; docs/experiments.md#camera-shift)
     camera_shift: int = 0  # kit, px: train on whole sequences translated by up to this, the view blanked around the robot's pixels; 0 = off (docs/experiments.md#camera-shift)
-    camera_warp: float = 0.0  # kit, m: as camera_shift, but each walk seen from up to this far off in X and Y (the view's plane homography); 0 = off (docs/experiments.md#camera-warp)
+    camera_warp: float = 0.006  # kit, m: as camera_shift, but each walk seen from up to this far off in X and Y (the view's plane homography); 0 = off (docs/experiments.md#warp-with-decay)
     warp_kl: bool = False  # kit: a moved walk's move t as a step of eq:transition_prior: one frame each drawn to N(x + t, σ_x²) (tsnvae.warp_kl; docs/experiments.md#warp-anchor)
     linear_skip: bool = True  # kit: every Gaussian head's mean adds a linear map of its input (networks.GaussianHead)
     sigma_image: float = 1.0  # kit: σ_I of the Gaussian p(I|x) over pixel values in [0, 1] (docs/experiments.md#sigma-image)
