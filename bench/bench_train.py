@@ -21,8 +21,9 @@ from tsnvae_lite.models.networks import ConvDecoder, ConvEncoder, KeypointEncode
 REFERENCE_STEPS = 2437  # the budget the kit trained at Adam's 3e-4, before docs/experiments.md#learning-rate
 
 
-def per_call_ms(fn, repeats: int = 5) -> float:
-    fn()  # warm up
+def per_call_ms(fn, repeats: int = 5, warm_up: int = 10) -> float:
+    for _ in range(warm_up):  # a new model's first steps run slower
+        fn()
     start = time.perf_counter()
     for _ in range(repeats):
         fn()
