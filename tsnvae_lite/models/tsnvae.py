@@ -44,7 +44,7 @@ class TSNVAE(WorldModel):
                 moved = self.warped_sequences(walks, moves)
             else:
                 moved = self.shifted_sequences(walks, generator)
-            camera = torch.empty_like(batch.camera)  # the batch's channels-last layout, twice as fast to convolve as cat's
+            camera = torch.empty_like(batch.camera)  # keeps the batch's channels-last layout, which torch.cat would drop
             camera[:kept], camera[kept:] = own.camera, moved
             batch = Batch(camera, batch.action)
         posterior = self.camera_posterior_of(batch.camera)  # q(x_t|I_t), t = 0..H
