@@ -8,12 +8,13 @@ with anything else, 2 torch threads lose more to contention than they gain).
 from __future__ import annotations
 
 import os
+import statistics
 import time
 
 import numpy as np
 import torch
 
-from tsnvae_lite import models, train
+from tsnvae_lite import compute, models, train
 from tsnvae_lite.experiments.reproduce import ReproduceConfig
 from tsnvae_lite.models.networks import ConvDecoder, ConvEncoder, KeypointEncoder
 
@@ -28,6 +29,21 @@ def per_call_ms(fn, repeats: int = 5, warm_up: int = 10) -> float:
     for _ in range(repeats):
         fn()
     return (time.perf_counter() - start) / repeats * 1e3
+
+
+def interleaved_ms(steps: dict, rounds: int = 15, warm_up: int = 10) -> dict:
+    """Median ms of each of ``steps`` (name: fn), called in turn round after round: their ratios then hold
+    at one moment of a machine whose speed drifts."""
+    for fn in steps.values():
+        for _ in range(warm_up):
+            fn()
+    times = {name: [] for name in steps}
+    for _ in range(rounds):
+        for name, fn in steps.items():
+            start = time.perf_counter()
+            fn()
+            times[name].append((time.perf_counter() - start) * 1e3)
+    return {name: statistics.median(t) for name, t in times.items()}
 
 
 def optimiser_step(variant: str, encode_twice: bool = False, **settings):
@@ -60,6 +76,7 @@ def optimiser_step(variant: str, encode_twice: bool = False, **settings):
 def main() -> None:
     threads = int(os.environ.get("TSNVAE_LITE_BENCH_THREADS", "1"))
     torch.set_num_threads(threads)
+    compute.flush_subnormals()  # as training does
     print(f"threads: {threads} count")
     print(f"load_average_1min: {os.getloadavg()[0]:.2f} runnable")
 
@@ -75,11 +92,13 @@ def main() -> None:
         ms = per_call_ms(optimiser_step(name))
         print(f"train_step_{name.replace('-', '_')}: {ms:.0f} ms")
         print(f"train_steps_in_10_min_{name.replace('-', '_')}: {600e3 / ms:.0f} steps")
-    kit, twice = (per_call_ms(optimiser_step("ts-nvae", encode_twice)) for encode_twice in (False, True))
+    timed = interleaved_ms({"kit": optimiser_step("ts-nvae"), "twice": optimiser_step("ts-nvae", encode_twice=True),
+                            "unmoved": optimiser_step("ts-nvae", camera_warp=0.0)})
+    kit, twice, unmoved = timed["kit"], timed["twice"], timed["unmoved"]
     steps = ReproduceConfig().world_model_steps
+    print(f"train_step_ts_nvae_interleaved: {kit:.0f} ms (the three steps below timed in turn, medians)")
     print(f"train_step_ts_nvae_encoding_twice: {twice:.0f} ms (the reference: frames 1..H encoded again)")
     print(f"train_step_ts_nvae_over_reference: {kit / twice:.2f} ratio")
-    unmoved = per_call_ms(optimiser_step("ts-nvae", camera_warp=0.0))
     print(f"train_step_ts_nvae_walks_unmoved: {unmoved:.0f} ms (camera_warp=0; the kit's step over it: "
           f"{kit / unmoved:.2f} ratio)")
     print(f"train_time_table_one_budget_ts_nvae: {steps * kit / 60e3:.1f} min ({steps} steps; reference "
