@@ -138,3 +138,38 @@ def test_far_frames_refuses_a_run_without_the_warp(tmp_path):
                            "--data-seeds", "0", "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
     assert done.returncode != 0 and "leave out --set model.camera_warp=0" in done.stderr
     assert not any(tmp_path.iterdir())  # refused before any data or run was made
+
+
+def test_the_reach_profile_bins_frames_by_how_far_past_the_training_walks_they_lie(monkeypatch):
+    import numpy as np
+
+    monkeypatch.syspath_prepend(str(paths.RECORD))  # the script imports its neighbours
+    profile = _script("reach_profile")
+    training = np.array([[0.0, 0.0], [0.010, 0.0]])  # m: the walks reach +10 mm in X
+    frames = np.array([[0.0045, 0.0], [0.011, 0.0], [0.0135, 0.0], [0.030, 0.0]])
+    past = profile.past_reach(frames, training, axis=0, sign=1.0)
+    assert np.allclose(past, [-5.5, 1.0, 3.5, 20.0])
+    assert np.allclose(profile.past_reach(frames, training, axis=0, sign=-1.0), [-4.5, -11.0, -13.5, -30.0])
+    rows = profile.profile(past, np.array([1.0, 2.0, 3.0, 4.0]))
+    assert rows == [(-6.0, 1, 1.0), (0.0, 1, 2.0), (2.0, 1, 3.0), (6.0, 1, 4.0)]  # the far frame joins the last bin
+
+
+def test_the_second_plate_lies_where_the_camera_sees_it_from_every_corner(monkeypatch):
+    import numpy as np
+
+    from tsnvae_lite.sim import Cell, CellConfig, GraspPose, scene
+
+    monkeypatch.syspath_prepend(str(paths.RECORD))
+    hub_label = _script("hub_label")
+    kit, plated = hub_label.kit_label(), hub_label.plate_label()
+    changed = np.flatnonzero((kit != plated).any(axis=(0, 2)))
+    assert changed.min() == hub_label.SECOND_PLATE and changed.max() < hub_label.SECOND_PLATE + 60
+    monkeypatch.setattr(scene, "hub_label_texture", hub_label.plate_label)
+    with Cell(CellConfig()) as cell:
+        corner = cell.socket_position[:2] + 0.0245  # the +X, +Y corner, where the kit's plate is out of view
+        cell.reset(GraspPose(), start_xy=corner)
+        assert hub_label.reach_profile.plate_pixels(cell.camera_image())[0] >= 5
+    monkeypatch.setattr(scene, "hub_label_texture", hub_label.kit_label)
+    with Cell(CellConfig()) as cell:
+        cell.reset(GraspPose(), start_xy=corner)
+        assert hub_label.reach_profile.plate_pixels(cell.camera_image())[0] == 0
