@@ -403,8 +403,29 @@ def test_warped_sequences_move_whole_walks_and_blank_what_a_real_view_blanks():
                               ({"camera_warp": -0.001}, "camera_warp=-0.001 m")):
         with pytest.raises(ValueError, match=message):
             models.variant("ts-nvae", **settings)
-    with pytest.raises(ValueError, match="latent_dim=2"):
-        models.variant("ts-nvae-pose", camera_warp=0.005)
+    with pytest.raises(ValueError, match="warp_kl=True needs the paper's X/Y latent"):
+        models.variant("ts-nvae-pose", camera_warp=0.005, warp_kl=True)
+
+
+def test_a_turning_camera_sees_one_move_of_the_walk_turned_back_by_the_yaw_since_its_first_frame():
+    model = models.build("ts-nvae-pose", camera_warp=0.006)
+    moves = model.warp_moves(500, torch.Generator().manual_seed(0), torch.device("cpu"))
+    radius = moves.norm(dim=1)
+    assert radius.max() <= 0.006 and (radius > 0.0045).float().mean() > 0.3  # a disc, not its centre only
+    rate = math.radians(20) / model.config.dt  # rad/s: 20 deg a step
+    action = model.to_internal(torch.tensor([[[0.0, 0.0, rate]] * 3, [[0.01, 0.0, 0.0]] * 3], dtype=torch.float64))
+    turned = model.turned_moves(torch.tensor([[0.004, 0.0], [0.001, -0.002]], dtype=torch.float64), action.float())
+    assert turned.shape == (2, 4, 2)
+    for k in range(4):  # R_z(yaw)ᵀ (4, 0) mm: (4 cos, -4 sin) mm
+        angle = math.radians(20 * k)
+        np.testing.assert_allclose(turned[0, k].numpy(), [0.004 * math.cos(angle), -0.004 * math.sin(angle)], rtol=1e-6)
+    np.testing.assert_allclose(turned[1].numpy(), [[0.001, -0.002]] * 4, rtol=1e-6)  # no yaw rate, no turn
+    dataset = synthetic_dataset(episodes=2, steps=3)
+    images = model.camera_tensor(np.maximum(dataset.camera, 1))
+    model.camera_motion.copy_(torch.tensor([[[0, 0, -400.0], [0, 0, 0], [2.0, 0, 0]], [[0, 0, 0], [0, 0, -300.0], [0, 0, 0]]]))
+    each = model.warped_sequences(images, turned)
+    for k in range(4):  # frame k through its own move, as a one-move walk of that frame alone
+        assert torch.allclose(each[:, k], model.warped_sequences(images[:, k:k + 1], turned[:, k])[:, 0], atol=1e-6)
 
 
 def test_the_warp_kl_places_a_moved_walk_at_its_move_and_needs_the_warp():

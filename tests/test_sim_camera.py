@@ -206,6 +206,25 @@ def test_the_plane_homography_is_how_a_move_carries_the_plane_and_beats_any_tran
         assert np.abs(moved[:2] / moved[2] - pixels[:2]).max() < 2.0
 
 
-def test_camera_motion_refuses_the_full_pose_cell():
-    with Cell(CellConfig.full_pose()) as full_pose, pytest.raises(ValueError, match="full-pose cell turns the camera"):
-        full_pose.camera_motion()
+def test_a_turned_tool_sees_a_move_through_the_yaw_zero_homography_of_the_move_turned_back():
+    from tsnvae_lite.sim.arm import rotation_z
+    from tsnvae_lite.sim.cell import MOTION_PLANE_DEPTH
+
+    with Cell(CellConfig.full_pose()) as cell:
+        motion = cell.camera_motion()  # at yaw 0
+        yaw, move = 0.3, np.array([0.005, -0.004])
+        socket = cell.socket_position
+        start = np.array([socket[0] + 0.002, socket[1] - 0.003, yaw])
+        grid = np.linspace(-0.04, 0.04, 9)
+        plane = np.array([[socket[0] + a, socket[1] + b, socket[2] - MOTION_PLANE_DEPTH] for a in grid for b in grid])
+        cell.reset(GraspPose(), start)
+        seen = _wrist_pixels(cell, plane)
+        np.testing.assert_allclose(cell.camera_motion(), motion, atol=1e-9)  # turned back to yaw 0 wherever asked
+        cell.reset(GraspPose(), start + [*move, 0.0])
+        turned = rotation_z(yaw)[:2, :2].T @ move
+        for used, close in ((turned, True), (move, False)):
+            homography = np.eye(3) - used[0] * motion[0] - used[1] * motion[1]
+            predicted = homography @ np.vstack([seen.T, np.ones(len(seen))])
+            inside = ((seen > 0) & (seen < 64)).all(1)
+            error = np.abs(predicted[:2].T / predicted[2:].T - _wrist_pixels(cell, plane))[inside].max()
+            assert inside.sum() > 20 and (error < 1e-6 if close else error > 0.5), (used, error)

@@ -54,7 +54,7 @@ METHODS: tuple[Method, ...] = (
 # Beyond the paper: TS-NVAE with a 3-D latent (x, y, yaw) on the full-pose protocol (CellConfig.full_pose).
 # No row of Table I, so no paper figures.
 BEYOND_PAPER: tuple[Method, ...] = (
-    # A yawed view is no plane homography; the tactile decay cost the yaw (docs/experiments.md#full-pose).
+    # The moved walks and the tactile decay each cost the trials or the yaw here (docs/experiments.md#full-pose).
     Method("ts-nvae-pose", "TS-NVAE (x, y, yaw)", WORLD_MODEL, 0, 0, "", {"latent_dim": 3, "camera_warp": 0.0},
            {"tactile_weight_decay": 0.0}),
 )

@@ -182,17 +182,33 @@ class WorldModel(nn.Module):
         return torch.stack([padded[i, ..., v:v + size, u:u + size] for i, (u, v) in enumerate(offsets)])
 
     def warp_moves(self, count: int, generator: torch.Generator | None, device: torch.device) -> torch.Tensor:
-        """(count, 2) m, float64: TCP moves (t_x, t_y), each uniform within ±``camera_warp`` m."""
-        t = torch.rand(count, 2, generator=generator, device=device, dtype=torch.float64) * 2 - 1
-        return t * self.config.camera_warp
+        """(count, 2) m, float64: TCP moves (t_x, t_y), each uniform within ±``camera_warp`` m; with the yaw
+        (D = 3) uniform within a disc of that radius, which stays inside the square however it is turned."""
+        t = torch.rand(count, 2, generator=generator, device=device, dtype=torch.float64)
+        if self.config.latent_dim == 3:
+            radius, angle = t[:, 0].sqrt(), 2 * math.pi * t[:, 1]
+            return torch.stack([radius * angle.cos(), radius * angle.sin()], 1) * self.config.camera_warp
+        return (t * 2 - 1) * self.config.camera_warp
+
+    def turned_moves(self, moves: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """(B, H+1, 2) m: each walk's move ``moves`` (B, 2), taken in its first frame's camera, in every frame's
+        camera: turned back by the yaw the walk's yaw rates (``action`` (B, H, 3), internal) added since.
+        One fixed move of the TCP, seen by a camera that turns with the tool (``Cell.camera_motion``)."""
+        rate = self.to_metres(action.double())[..., 2]  # rad/s
+        yaw = torch.cat([torch.zeros_like(rate[:, :1]), self.config.dt * rate.cumsum(1)], 1)  # rad since frame 0
+        cos, sin, tx, ty = yaw.cos(), yaw.sin(), moves[:, None, 0], moves[:, None, 1]
+        return torch.stack([cos * tx + sin * ty, cos * ty - sin * tx], -1)  # R_z(yaw)ᵀ t
 
     def warped_sequences(self, images: torch.Tensor, moves: torch.Tensor) -> torch.Tensor:
         """Each sequence (B, H+1, 3, S, S) as the camera would have seen it with the TCP ``moves`` (B, 2) m
         away, every frame through one homography of the view's plane (``camera_motion``), bilinear, edges
-        repeated. Unlike a translation, it moves the near side of this oblique view more than the far side,
-        as a real move does (docs/experiments.md#camera-warp)."""
+        repeated; ``moves`` (B, H+1, 2) gives each frame its own (a turning camera's, :meth:`turned_moves`).
+        Unlike a translation, it moves the near side of this oblique view more than the far side, as a real
+        move does (docs/experiments.md#camera-warp)."""
         homography = torch.eye(3, dtype=torch.float64, device=images.device) \
-            - torch.einsum("bk,kij->bij", moves, self.camera_motion)
+            - torch.einsum("...k,kij->...ij", moves, self.camera_motion)
+        if moves.dim() == 3:
+            return through_homographies(images.flatten(0, 1), homography.flatten(0, 1)).unflatten(0, images.shape[:2])
         return through_homographies(images.flatten(1, 2), homography).unflatten(1, images.shape[1:3])
 
     def camera_posterior_of(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -90,9 +90,9 @@ class ModelConfig:
                              f"of moving the training walks; set the other to 0.")
         if self.warp_kl and not self.camera_warp:
             raise ValueError("warp_kl=True needs camera_warp > 0: it ties each warped walk to the move that warped it.")
-        if self.camera_warp and self.latent_dim != 2:
-            raise ValueError(f"camera_warp={self.camera_warp!r} needs the paper's X/Y latent (latent_dim=2): a yawed "
-                             f"camera's view is no plane homography of an X/Y move.")
+        if self.warp_kl and self.latent_dim != 2:
+            raise ValueError("warp_kl=True needs the paper's X/Y latent (latent_dim=2): with the yaw a moved walk's "
+                             "move is known in its camera's frame, not in the latent's.")
         if (self.walk_kl or self.camera_shift or self.camera_warp) and self.transition != "velocity":
             raise ValueError(f"walk_kl={self.walk_kl!r}, camera_shift={self.camera_shift!r} and camera_warp="
                              f"{self.camera_warp!r} belong to TS-NVAE's velocity transition (eq:transition_prior); "

@@ -41,6 +41,8 @@ class TSNVAE(WorldModel):
             walks = batch.camera[kept:]
             if self.config.camera_warp:
                 moves = self.warp_moves(len(walks), generator, walks.device)
+                if self.config.latent_dim == 3:  # the camera turns with the tool
+                    moves = self.turned_moves(moves, batch.action[kept:])
                 moved = self.warped_sequences(walks, moves)
             else:
                 moved = self.shifted_sequences(walks, generator)

@@ -242,13 +242,16 @@ class Cell:
         return self._wrist.render(self.data)
 
     def camera_motion(self) -> np.ndarray:
-        """(2, 3, 3): the wrist camera's view after a TCP move in X and Y, as the homography of the plane
-        ``MOTION_PLANE_DEPTH`` under the port's top (:func:`tsnvae_lite.sim.camera.plane_motion`)."""
-        if self.config.is_full_pose:
-            raise ValueError("camera_motion: a plane homography holds for a move in X and Y with the tool's "
-                             "orientation fixed, the paper's cell; the full-pose cell turns the camera too.")
-        return plane_motion(self.model, self.data, self.config.camera_resolution,
-                            self.socket_position[2] - MOTION_PLANE_DEPTH)
+        """(2, 3, 3): the wrist camera's view after a TCP move in X and Y, orientation held, as the homography
+        of the plane ``MOTION_PLANE_DEPTH`` under the port's top (:func:`tsnvae_lite.sim.camera.plane_motion`),
+        for the tool at yaw 0. Turned by θ, the tool sees a move t through the same matrices applied to
+        R_z(θ)ᵀ t: a turn about the vertical changes neither the camera's height nor the plane's normal."""
+        motion = plane_motion(self.model, self.data, self.config.camera_resolution,
+                              self.socket_position[2] - MOTION_PLANE_DEPTH)
+        if not self.config.is_full_pose:
+            return motion
+        turn = rotation_z(self.tcp_yaw())[:2, :2]  # back to yaw 0: G_j(0) = Σ_k R_kj G_k(θ)
+        return np.einsum("kj,kab->jab", turn, motion)
 
     def robot_mask(self) -> np.ndarray | None:
         """(R, R) bool, the wrist camera's pixels blanked (see :func:`tsnvae_lite.sim.camera.robot_mask`), or None."""
