@@ -22,6 +22,8 @@ from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
+import torch
+
 from tsnvae_lite import data, insertion_trials, methods, models, paths, train
 from tsnvae_lite.experiments.reproduce import ReproduceConfig
 from tsnvae_lite.sim import Cell, CellConfig
@@ -98,6 +100,16 @@ def kept_runs(args: argparse.Namespace, changes: dict) -> Iterator[tuple[str, ob
         kept = measure(tag(changes), out, changes, seed, args)
         train_data, val_data = datasets(out, seed, changes["cell"], args.train_episodes)
         yield f"{tag(changes)} data {seed}", train.load_model(out / "runs" / kept["run"], device="cpu"), train_data, val_data
+
+
+def probed_runs(description: str) -> Iterator[tuple[str, object, data.Dataset, data.Dataset]]:
+    """For a script that probes kept runs: its command line (:func:`parser`'s options and ``--set``) parsed,
+    torch on ``--threads`` (at least one), and :func:`kept_runs` of it."""
+    p = parser(description)
+    p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE", help="the run's change (repeatable)")
+    args = p.parse_args()
+    torch.set_num_threads(max(args.threads, 1))
+    return kept_runs(args, parse_changes(args.set))
 
 
 def parser(description: str = __doc__.splitlines()[0]) -> argparse.ArgumentParser:

@@ -47,11 +47,7 @@ def features(weights: torch.Tensor, model) -> np.ndarray:
 
 
 def main() -> None:
-    p = ablation.parser(__doc__.splitlines()[0])
-    p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE", help="the run's change (repeatable)")
-    args = p.parse_args()
-    torch.set_num_threads(max(args.threads, 1))
-    for name, model, train_data, val_data in ablation.kept_runs(args, ablation.parse_changes(args.set)):
+    for name, model, train_data, val_data in ablation.probed_runs(__doc__.splitlines()[0]):
         train_positions, val_positions = (d.eval_position.reshape(-1, 2) for d in (train_data, val_data))
         distance = coverage.nearest_mm(val_positions, train_positions)
         bands = {"near": distance < coverage.NEAR_MM, "far": distance >= coverage.BANDS_MM[-2]}

@@ -17,7 +17,6 @@ Prints ``name: value unit`` lines.
 from __future__ import annotations
 
 import numpy as np
-import torch
 
 import ablation  # record/ is the script's folder, first on the path
 from tsnvae_lite import latent_metrics
@@ -45,11 +44,7 @@ def plate_pixels(camera: np.ndarray) -> np.ndarray:
 
 
 def main() -> None:
-    p = ablation.parser(__doc__.splitlines()[0])
-    p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE", help="the run's change (repeatable)")
-    args = p.parse_args()
-    torch.set_num_threads(max(args.threads, 1))
-    for name, model, train_data, val_data in ablation.kept_runs(args, ablation.parse_changes(args.set)):
+    for name, model, train_data, val_data in ablation.probed_runs(__doc__.splitlines()[0]):
         evaluation = latent_metrics.evaluate(model, val_data)
         frames, training = evaluation.position.reshape(-1, 2), train_data.eval_position.reshape(-1, 2)
         error = (evaluation.reading - evaluation.position).reshape(-1, 2) * 1e3
