@@ -1,13 +1,14 @@
-"""docs/experiments.md#coverage, #hub-plate: the kit's ts-nvae in a scene whose hub label holds more that does
-not repeat along X.
+"""docs/experiments.md#coverage, #hub-plate: the kit's ts-nvae in a scene whose hub holds more that does not
+repeat along X.
 
 The hub's ports repeat along X, and its one mark that does not, the logo plate at its -X end, leaves the
-camera's view once the TCP is past +12 to +18 mm in X. ``--label`` changes the label while the script runs
-(the scene's, not the kit's): ``colour``, bold blocks of seven colours and random widths along the hub's
-whole length; ``plate``, a second plate with a red inset, 23 mm on the -X side of the target port, where
-the camera sees it from every corner of the workspace. It prints the plate pixels in view over the
-workspace, then ``record/coverage.py`` and ``record/reach_profile.py`` measure the runs. Data and runs are kept apart from the kit's
-(``--out``, default runs/record-hub-LABEL): they are another scene's.
+camera's view once the TCP is past +12 to +18 mm in X. ``--label`` changes the scene while the script runs
+(not the kit's): ``colour``, bold blocks of seven colours and random widths along the label's whole
+length; ``plate``, a second plate with a red inset, 23 mm on the -X side of the target port, where the
+camera sees it from every corner of the workspace; ``ports``, each port's tongue in a colour of its own,
+so that no two ports look alike. It prints the plate pixels in view over the workspace, then
+``record/coverage.py`` and ``record/reach_profile.py`` measure the runs. Data and runs are kept apart from
+the kit's (``--out``, default runs/record-hub-LABEL): they are another scene's.
 
     python record/hub_label.py --label colour --data-seeds 1 2 --threads 1
     python record/hub_label.py --label plate --data-seeds 21 23 --threads 1
@@ -54,7 +55,30 @@ def plate_label(width: int = 512, height: int = 160, seed: int = scene.TEXTURE_S
     return image
 
 
-LABELS = {"colour": coloured_label, "plate": plate_label}
+TONGUE_RGBA = (0.12, 0.25, 0.75, 1.0)  # assets/cell.xml: the tongue inside each port, all alike
+kit_build, kit_fingerprint = scene.build_model, scene.fingerprint
+
+
+def coloured_ports():
+    """The kit's cell with the seven tongues in seven colours, from the hub's -X end."""
+    model = kit_build()
+    tongues = np.flatnonzero(np.all(np.isclose(model.geom_rgba, TONGUE_RGBA), axis=1))
+    colours = [c for c in COLOURS if min(c) <= reach_profile.PLATE_GREY] + [(90, 60, 230)]  # none reads as the plate
+    for geom, colour in zip(tongues[np.argsort(model.geom_pos[tongues, 0])], colours, strict=True):
+        model.geom_rgba[geom] = (*np.divide(colour, 255), 1.0)
+    return model
+
+
+def use(label: str) -> None:
+    """Put ``label``'s scene in place of the kit's, for the cell and for the data files' fingerprint."""
+    if label == "ports":
+        scene.build_model = coloured_ports
+        scene.fingerprint = lambda: kit_fingerprint() + "-coloured-ports"  # what the geoms' colours change
+    else:
+        scene.hub_label_texture = {"colour": coloured_label, "plate": plate_label}[label]
+
+
+LABELS = ("colour", "plate", "ports")
 
 
 def plate_in_view() -> None:
@@ -73,10 +97,10 @@ def plate_in_view() -> None:
 
 if __name__ == "__main__":
     choice = argparse.ArgumentParser(add_help=False)
-    choice.add_argument("--label", choices=sorted(LABELS), required=True)
+    choice.add_argument("--label", choices=LABELS, required=True)
     known, rest = choice.parse_known_args()
     plate_in_view()  # the kit's label first
-    scene.hub_label_texture = LABELS[known.label]  # build_model and the scene's fingerprint read it from here
+    use(known.label)  # build_model and the scene's fingerprint read it from the module
     plate_in_view()
     sys.argv = [sys.argv[0], *rest]
     if "--out" not in rest:

@@ -173,3 +173,20 @@ def test_the_second_plate_lies_where_the_camera_sees_it_from_every_corner(monkey
     with Cell(CellConfig()) as cell:
         cell.reset(GraspPose(), start_xy=corner)
         assert hub_label.reach_profile.plate_pixels(cell.camera_image())[0] == 0
+
+
+def test_the_coloured_ports_give_each_tongue_its_own_colour_and_the_data_another_fingerprint(monkeypatch):
+    import numpy as np
+
+    from tsnvae_lite.sim import scene
+
+    monkeypatch.syspath_prepend(str(paths.RECORD))
+    hub_label = _script("hub_label")
+    kit = scene.fingerprint()
+    monkeypatch.setattr(scene, "build_model", scene.build_model)  # restored after the test, as use() changes them
+    monkeypatch.setattr(scene, "fingerprint", scene.fingerprint)
+    hub_label.use("ports")
+    model = scene.build_model()
+    tongues = model.geom_rgba[[i for i in range(model.ngeom) if np.isclose(model.geom_size[i], [0.0009, 0.0055, 0.0001]).all()]]
+    assert len(tongues) == 7 and len(np.unique(tongues.round(3), axis=0)) == 7
+    assert not np.isclose(tongues, hub_label.TONGUE_RGBA).all(1).any() and scene.fingerprint() != kit
