@@ -407,6 +407,15 @@ def test_warped_sequences_move_whole_walks_and_blank_what_a_real_view_blanks():
         models.variant("ts-nvae-pose", camera_warp=0.005, warp_kl=True)
 
 
+def test_the_camera_head_alone_can_be_widened():
+    model = models.build("ts-nvae-pose", camera_hidden=64)
+    assert model.camera_posterior.mlp.net[0].out_features == 64
+    assert model.tactile_branch.insertion.mlp.net[0].out_features == 16  # every other head keeps the paper's 16
+    assert models.build("ts-nvae").camera_posterior.mlp.net[0].out_features == 16  # 0: as hidden
+    with pytest.raises(ValueError, match="camera_hidden=-1"):
+        models.variant("ts-nvae", camera_hidden=-1)
+
+
 def test_a_turning_camera_sees_one_move_of_the_walk_turned_back_by_the_yaw_since_its_first_frame():
     model = models.build("ts-nvae-pose", camera_warp=0.006)
     moves = model.warp_moves(500, torch.Generator().manual_seed(0), torch.device("cpu"))

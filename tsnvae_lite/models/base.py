@@ -53,7 +53,7 @@ class WorldModel(nn.Module):
             self.camera_encoder = KeypointEncoder(3, config.camera_size, config.keypoints,
                                                   dilations=config.keypoint_dilations)
         # A posterior std of about σ_x at the start keeps the first transition KLs near their optimum's scale.
-        self.camera_posterior = GaussianHead(self.camera_encoder.features, d, config.hidden,
+        self.camera_posterior = GaussianHead(self.camera_encoder.features, d, config.camera_hidden or config.hidden,
                                              init_std=min(1.0, config.sigma_x / config.internal_unit),
                                              linear_skip=config.linear_skip)
         self.camera_decoder = ConvDecoder(d, 3, config.camera_size)  # p(I|x), shared by I_t and I_g (eq:Lz)

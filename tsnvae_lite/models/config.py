@@ -37,6 +37,7 @@ class ModelConfig:
     standard_normal_kl: bool = False  # NVAE's extra KL(q(x|I) ‖ N(0, 1)), σ = 1 m, on every frame
     z_dim: int = 8  # kit: dimensions of the tactile latent z (the paper does not say)
     hidden: int = 16  # units in each of the 2 hidden LeakyReLU layers of every MLP (paper)
+    camera_hidden: int = 0  # kit: the same for the camera's head q(x|I) alone; 0 = hidden (docs/experiments.md#full-pose)
     camera_encoder: str = "keypoints"  # kit: "keypoints" (networks.KeypointEncoder) or "conv" (networks.ConvEncoder)
     keypoint_dilations: tuple[int, ...] = (1, 2, 4)  # kit: the keypoint encoder's 3x3 convolutions
     keypoints: int = 16  # kit: K, the keypoint encoder's maps (2K features to the head)
@@ -66,6 +67,8 @@ class ModelConfig:
                      "tactile_depth_window"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: it must be positive.")
+        if self.camera_hidden < 0:
+            raise ValueError(f"camera_hidden={self.camera_hidden!r}: 0 (as hidden) or a positive number of units.")
         if self.decoded_frames < 0:
             raise ValueError(f"decoded_frames={self.decoded_frames!r}: 0 (all) or a positive number of transitions.")
         if self.unit < 0:
