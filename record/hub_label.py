@@ -1,8 +1,8 @@
 """docs/experiments.md#coverage, #hub-plate: the kit's ts-nvae in a scene whose hub holds more that does not
 repeat along X.
 
-The hub's ports repeat along X, and its one mark that does not, the logo plate at its -X end, leaves the
-camera's view once the TCP is past +12 to +18 mm in X. ``--label`` changes the scene while the script runs
+The hub's ports repeat along X, and its one mark in view that does not, the logo plate at its -X end,
+leaves the camera's view once the TCP is past +12 to +18 mm in X. ``--label`` changes the scene while the script runs
 (not the kit's): ``colour``, bold blocks of seven colours and random widths along the label's whole
 length; ``plate``, a second plate with a red inset, 23 mm on the -X side of the target port, where the
 camera sees it from every corner of the workspace; ``ports``, each port's tongue in a colour of its own,
