@@ -40,7 +40,7 @@ TRAINING = """
 import resource
 from tsnvae_lite import models
 from tsnvae_lite.teaching import lessons
-lessons.run(models.variant("ts-nvae", **lessons.PAPER_OBJECTIVE), lessons.datasets(),
+lessons.run(models.variant("ts-nvae", **lessons.PAPER_SETTINGS), lessons.datasets(),
             lessons.Budget(steps=60, tactile_phase_steps=60), progress=False)
 print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
 """

@@ -14,7 +14,7 @@ import time
 import numpy as np
 import torch
 
-from tsnvae_lite import compute, models, train
+from tsnvae_lite import compute, methods, models, train
 from tsnvae_lite.experiments.reproduce import ReproduceConfig
 from tsnvae_lite.models.networks import ConvDecoder, ConvEncoder, KeypointEncoder
 
@@ -93,14 +93,17 @@ def main() -> None:
         print(f"train_step_{name.replace('-', '_')}: {ms:.0f} ms")
         print(f"train_steps_in_10_min_{name.replace('-', '_')}: {600e3 / ms:.0f} steps")
     timed = interleaved_ms({"kit": optimiser_step("ts-nvae"), "twice": optimiser_step("ts-nvae", encode_twice=True),
-                            "unmoved": optimiser_step("ts-nvae", camera_warp=0.0)})
+                            "unmoved": optimiser_step("ts-nvae", camera_warp=0.0),
+                            "paper_camera": optimiser_step("ts-nvae", **methods.PAPER_CAMERA)})
     kit, twice, unmoved = timed["kit"], timed["twice"], timed["unmoved"]
     steps = ReproduceConfig().world_model_steps
-    print(f"train_step_ts_nvae_interleaved: {kit:.0f} ms (the three steps below timed in turn, medians)")
+    print(f"train_step_ts_nvae_interleaved: {kit:.0f} ms (the four steps below timed in turn, medians)")
     print(f"train_step_ts_nvae_encoding_twice: {twice:.0f} ms (the reference: frames 1..H encoded again)")
     print(f"train_step_ts_nvae_over_reference: {kit / twice:.2f} ratio")
     print(f"train_step_ts_nvae_walks_unmoved: {unmoved:.0f} ms (camera_warp=0; the kit's step over it: "
           f"{kit / unmoved:.2f} ratio)")
+    print(f"train_step_ts_nvae_paper_camera: {timed['paper_camera']:.0f} ms (zero padding, 16-unit camera head; the "
+          f"kit's step over it: {kit / timed['paper_camera']:.2f} ratio)")
     print(f"train_time_table_one_budget_ts_nvae: {steps * kit / 60e3:.1f} min ({steps} steps; reference "
           f"{REFERENCE_STEPS * twice / 60e3:.1f} min, {REFERENCE_STEPS} steps encoding twice)")
 

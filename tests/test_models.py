@@ -411,9 +411,34 @@ def test_the_camera_head_alone_can_be_widened():
     model = models.build("ts-nvae-pose", camera_hidden=64)
     assert model.camera_posterior.mlp.net[0].out_features == 64
     assert model.tactile_branch.insertion.mlp.net[0].out_features == 16  # every other head keeps the paper's 16
-    assert models.build("ts-nvae").camera_posterior.mlp.net[0].out_features == 16  # 0: as hidden
+    assert models.build("ts-nvae", camera_hidden=0).camera_posterior.mlp.net[0].out_features == 16  # 0: as hidden
     with pytest.raises(ValueError, match="camera_hidden=-1"):
         models.variant("ts-nvae", camera_hidden=-1)
+
+
+def test_replicated_padding_leaves_a_uniform_view_without_an_edge_for_the_keypoints_to_find():
+    grey = torch.full((1, 3, 64, 64), 0.5)
+    for padding, flat in (("zeros", False), ("replicate", True)):
+        torch.manual_seed(0)
+        encoder = models.build("ts-nvae", keypoint_padding=padding).camera_encoder
+        maps = encoder.net(grey)
+        assert torch.allclose(maps, maps[..., :1, :1].expand_as(maps), atol=1e-6) == flat  # zeros: the border differs
+        assert torch.allclose(encoder(grey), torch.zeros(1, 32), atol=1e-5) == flat  # a flat map's soft-argmax: the centre
+    with pytest.raises(ValueError, match="keypoint_padding='reflect'"):
+        models.variant("ts-nvae", keypoint_padding="reflect")
+
+
+def test_table_one_widens_the_camera_and_repeats_its_border_where_the_lessons_keep_the_papers():
+    from tsnvae_lite.teaching import lessons, small_model
+
+    for name in ("ts-nvae", "nvae", "ts-nvae-noaddkl"):
+        assert models.build(name).camera_posterior.mlp.net[0].out_features == 64
+        assert models.build(name).camera_encoder.net[0].padding_mode == "replicate"
+    paper = [models.variant(variant, **settings) for runs in lessons.WORLD_MODELS.values() for _, variant, settings in runs]
+    for config in paper + [small_model.model_config()]:
+        model = models.build(config)
+        assert model.camera_posterior.mlp.net[0].out_features == 16, config.variant
+        assert {layer.padding_mode for layer in model.camera_encoder.net if hasattr(layer, "padding_mode")} == {"zeros"}
 
 
 def test_a_turning_camera_sees_one_move_of_the_walk_turned_back_by_the_yaw_since_its_first_frame():

@@ -154,6 +154,19 @@ def test_the_reach_profile_bins_frames_by_how_far_past_the_training_walks_they_l
     assert rows == [(-6.0, 1, 1.0), (0.0, 1, 2.0), (2.0, 1, 3.0), (6.0, 1, 4.0)]  # the far frame joins the last bin
 
 
+def test_the_border_mass_is_a_maps_attention_in_its_outermost_ring(monkeypatch):
+    import torch
+
+    monkeypatch.syspath_prepend(str(paths.RECORD))
+    focus = _script("keypoint_focus")
+    maps = torch.zeros(1, 3, 8, 8)
+    maps[0, 0] = 1 / 64  # uniform: the ring's 28 pixels of 64
+    maps[0, 1, 0, 5] = 1.0  # all of it on the top edge
+    maps[0, 2, 3, 4] = 1.0  # all of it inside
+    assert torch.allclose(torch.tensor(focus.border_mass(maps.flatten(2))), torch.tensor([[28 / 64, 1.0, 0.0]],
+                                                                                      dtype=torch.float64))
+
+
 def test_the_second_plate_lies_where_the_camera_sees_it_from_every_corner(monkeypatch):
     import numpy as np
 

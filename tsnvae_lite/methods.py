@@ -19,6 +19,9 @@ WORLD_MODEL, CFIL = "world model", "cfil"
 # no moved walks, which belong to TS-NVAE's eq:transition_prior.
 _NVAE = dict(transition="newtonian", sigma_x=1.0, tactile=False, additional_kl=False, standard_normal_kl=True,
              camera_warp=0.0)
+# The camera's networks as the paper's: its head the 2x16 MLP of every head, its convolutions padded with zeros as a
+# ResNet's are. Table I's six widen the head and repeat the border (docs/experiments.md#keypoint-padding).
+PAPER_CAMERA = dict(camera_hidden=0, keypoint_padding="zeros")
 
 
 @dataclass(frozen=True)
@@ -54,8 +57,9 @@ METHODS: tuple[Method, ...] = (
 # Beyond the paper: TS-NVAE with a 3-D latent (x, y, yaw) on the full-pose protocol (CellConfig.full_pose).
 # No row of Table I, so no paper figures.
 BEYOND_PAPER: tuple[Method, ...] = (
-    # The moved walks and the tactile decay each cost the trials or the yaw here (docs/experiments.md#full-pose).
-    Method("ts-nvae-pose", "TS-NVAE (x, y, yaw)", WORLD_MODEL, 0, 0, "", {"latent_dim": 3, "camera_warp": 0.0},
+    # The moved walks, the tactile decay and the wider camera head each cost the trials or the yaw here
+    # (docs/experiments.md#full-pose).
+    Method("ts-nvae-pose", "TS-NVAE (x, y, yaw)", WORLD_MODEL, 0, 0, "", {"latent_dim": 3, "camera_warp": 0.0, **PAPER_CAMERA},
            {"tactile_weight_decay": 0.0}),
 )
 NAMES = tuple(m.name for m in METHODS)

@@ -31,8 +31,8 @@ from tsnvae_lite.models.tactile import TactileBranch
 
 METRICS = checkpoints.METRICS
 FORMAT = "tsnvae-lite/checkpoint"
-FORMAT_VERSION = 5  # 2: keypoint camera encoder, pooled tactile encoder; 3: the latent origin parameter; 4: the weight average;
-#                    5: the closing tactile phase (tactile_phase)
+FORMAT_VERSION = 6  # 2: keypoint camera encoder, pooled tactile encoder; 3: the latent origin parameter; 4: the weight average;
+#                    5: the closing tactile phase (tactile_phase); 6: the camera head's width, the keypoint padding
 LOG_EVERY = 10  # steps between rows of the loss history kept in the checkpoint (see history_columns)
 RESUME_KEPT = ("seed", "batch_size", "learning_rate", "average_decay")  # a resumed run must keep these
 

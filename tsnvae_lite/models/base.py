@@ -51,7 +51,7 @@ class WorldModel(nn.Module):
             self.camera_encoder = ConvEncoder(3, config.camera_size)
         else:
             self.camera_encoder = KeypointEncoder(3, config.camera_size, config.keypoints,
-                                                  dilations=config.keypoint_dilations)
+                                                  dilations=config.keypoint_dilations, padding=config.keypoint_padding)
         # A posterior std of about σ_x at the start keeps the first transition KLs near their optimum's scale.
         self.camera_posterior = GaussianHead(self.camera_encoder.features, d, config.camera_hidden or config.hidden,
                                              init_std=min(1.0, config.sigma_x / config.internal_unit),

@@ -15,6 +15,7 @@ from tsnvae_lite import methods, settings
 
 TRANSITIONS = ("velocity", "newtonian")
 CAMERA_ENCODERS = ("keypoints", "conv")
+KEYPOINT_PADDINGS = ("zeros", "replicate")
 MAX_CAMERA_WARP = 0.01  # m: camera_warp's largest move
 
 
@@ -37,10 +38,12 @@ class ModelConfig:
     standard_normal_kl: bool = False  # NVAE's extra KL(q(x|I) ‖ N(0, 1)), σ = 1 m, on every frame
     z_dim: int = 8  # kit: dimensions of the tactile latent z (the paper does not say)
     hidden: int = 16  # units in each of the 2 hidden LeakyReLU layers of every MLP (paper)
-    camera_hidden: int = 0  # kit: the same for the camera's head q(x|I) alone; 0 = hidden (docs/experiments.md#full-pose)
+    camera_hidden: int = 64  # kit: the same for the camera's head q(x|I) alone; 0 = hidden (docs/experiments.md#keypoint-padding)
     camera_encoder: str = "keypoints"  # kit: "keypoints" (networks.KeypointEncoder) or "conv" (networks.ConvEncoder)
     keypoint_dilations: tuple[int, ...] = (1, 2, 4)  # kit: the keypoint encoder's 3x3 convolutions
     keypoints: int = 16  # kit: K, the keypoint encoder's maps (2K features to the head)
+    keypoint_padding: str = "replicate"  # kit: the keypoint encoder's convolutions pad by repeating the border
+    #                                      pixels, "zeros" as a ResNet does (docs/experiments.md#keypoint-padding)
     walk_kl: bool = False  # kit: L_x adds the means' part of the KLs to eq:transition_prior's k-step marginals, k ≥ 2 (tsnvae.walk_kl; docs/experiments.md#camera-shift)
     camera_shift: int = 0  # kit, px: train on whole sequences translated by up to this, the view blanked around the robot's pixels; 0 = off (docs/experiments.md#camera-shift)
     camera_warp: float = 0.006  # kit, m: as camera_shift, but each walk seen from up to this far off in X and Y (the view's plane homography); 0 = off (docs/experiments.md#warp-with-decay)
@@ -79,6 +82,8 @@ class ModelConfig:
         if not 0 <= self.camera_shift <= self.camera_size // 8:
             raise ValueError(f"camera_shift={self.camera_shift!r} px: 0 (off) up to {self.camera_size // 8} px "
                              f"for {self.camera_size} px images.")
+        if self.keypoint_padding not in KEYPOINT_PADDINGS:
+            raise ValueError(f"keypoint_padding={self.keypoint_padding!r}: use one of {KEYPOINT_PADDINGS}.")
         if self.keypoints < 1:
             raise ValueError(f"keypoints={self.keypoints!r}: give at least 1 keypoint map (the kit's 16).")
         if self.tactile_channels not in (1, 3):

@@ -5,8 +5,9 @@ images with "a simple CNN", then infers each Gaussian with "fully connected netw
 layers of 16 units and the LeakyReLU activation". The pretrained ResNet cannot be downloaded here and
 is far too slow for a 2-core CPU, so the camera encoder is a keypoint network at 64 px
 (:class:`KeypointEncoder`), the tactile encoder standardised block means (:class:`PooledEncoder`),
-and each Gaussian head the paper's 2x16 MLP with a linear skip (:class:`GaussianHead`). Why each,
-measured: docs/experiments.md (#camera-encoder, #tactile-encoder, #linear-skip, #decoder).
+and each Gaussian head the paper's 2x16 MLP with a linear skip (:class:`GaussianHead`; Table I's camera head
+64 units wide). Why each, measured: docs/experiments.md (#camera-encoder, #keypoint-padding, #tactile-encoder,
+#linear-skip, #decoder).
 """
 
 from __future__ import annotations
@@ -48,16 +49,18 @@ class KeypointEncoder(nn.Module):
     Each of the K channels becomes a probability map over the image; its expected (u, v), in
     [-1, 1], moves linearly and with sub-pixel resolution when the scene slides across the view, so
     keypoints interpolate between the positions 30 episodes cover. Dilations widen what each map
-    sees beyond the spacing of the hub's identical ports (docs/experiments.md#camera-encoder).
+    sees beyond the spacing of the hub's identical ports (docs/experiments.md#camera-encoder). ``padding``
+    "replicate" repeats the border pixels: with "zeros" the border itself is a feature, and maps that settle on
+    it stay put while the scene slides (docs/experiments.md#keypoint-padding).
     """
 
     def __init__(self, in_channels: int, image_size: int = 64, keypoints: int = 16, width: int = 16,
-                 dilations: tuple[int, ...] = (1, 1)):
+                 dilations: tuple[int, ...] = (1, 1), padding: str = "zeros"):
         super().__init__()
-        layers: list[nn.Module] = [nn.Conv2d(in_channels, width, 5, stride=2, padding=2)]
+        layers: list[nn.Module] = [nn.Conv2d(in_channels, width, 5, stride=2, padding=2, padding_mode=padding)]
         for i, d in enumerate(dilations):  # 3x3 convolutions at S/2 px; the last makes the K keypoint maps
             layers += [nn.LeakyReLU(), nn.Conv2d(width, keypoints if i == len(dilations) - 1 else width, 3,
-                                                  padding=d, dilation=d)]
+                                                  padding=d, dilation=d, padding_mode=padding)]
         self.net = nn.Sequential(*layers)
         self.field_px = 5 + 4 * sum(dilations)  # receptive field of a keypoint map, in input pixels
         side = image_size // 2

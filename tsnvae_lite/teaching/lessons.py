@@ -13,19 +13,20 @@ from pathlib import Path
 
 import numpy as np
 
-from tsnvae_lite import limits, paths, runmode
+from tsnvae_lite import limits, methods, paths, runmode
 from tsnvae_lite.teaching import answer_key
 
 SIGMA_SWEEP = (1.0, 1e-2, 1e-4)  # σ_x, m: lesson 04's sweep, from NewtonianVAE's 1 to the paper's 1e-4
-# The lessons teach the paper's objective: without the moved walks Table I's runs add (a departure of the kit's,
-# docs/departures.md); the tactile phase likewise without its weight decay (lessons.train_config).
-PAPER_OBJECTIVE = {"camera_warp": 0.0}
+# The lessons teach the paper's objective and networks: without the moved walks and the wider, border-repeating
+# camera that Table I's runs add (departures of the kit's, docs/departures.md); the tactile phase likewise without
+# its weight decay (lessons.train_config).
+PAPER_SETTINGS = {"camera_warp": 0.0, **methods.PAPER_CAMERA}
 WORLD_MODELS = {  # lesson -> (the label it shows, the variant, its settings), trained by train_lesson
-    "03_newtonian_vae": (("nvae", "nvae", {}), ("nvae-trainabc", "nvae-trainabc", {})),
+    "03_newtonian_vae": (("nvae", "nvae", PAPER_SETTINGS), ("nvae-trainabc", "nvae-trainabc", PAPER_SETTINGS)),
     "04_sigma_x_failure": tuple((f"sigma_x = {s:g} m", "ts-nvae-sigma1" if s == 1.0 else "ts-nvae",
-                                 {"sigma_x": s, **PAPER_OBJECTIVE}) for s in SIGMA_SWEEP),
-    "05_ts_nvae": (("ts-nvae", "ts-nvae", PAPER_OBJECTIVE), ("ts-nvae-noaddkl", "ts-nvae-noaddkl", PAPER_OBJECTIVE)),
-    "06_control_vs_cfil": (("ts-nvae", "ts-nvae", PAPER_OBJECTIVE),),
+                                 {"sigma_x": s, **PAPER_SETTINGS}) for s in SIGMA_SWEEP),
+    "05_ts_nvae": (("ts-nvae", "ts-nvae", PAPER_SETTINGS), ("ts-nvae-noaddkl", "ts-nvae-noaddkl", PAPER_SETTINGS)),
+    "06_control_vs_cfil": (("ts-nvae", "ts-nvae", PAPER_SETTINGS),),
     "07_beyond_full_pose": (("ts-nvae-pose", "ts-nvae-pose", {}),),
 }
 FULL_POSE_LESSONS = ("07_beyond_full_pose",)  # these train and run on the full-pose protocol (x, y, yaw)
@@ -277,7 +278,7 @@ def run_folder(config, train_data, budget: Budget, seed: int = 0) -> Path:
 
 def train_config(budget: Budget, seed: int = 0):
     """The training settings of a lesson's run: the kit's, on the lesson's budget and thread count, the tactile
-    phase without its weight decay (the paper's objective, as :data:`PAPER_OBJECTIVE`)."""
+    phase without its weight decay (the paper's objective, as :data:`PAPER_SETTINGS`)."""
     from tsnvae_lite import train
 
     return train.TrainConfig(steps=budget.steps, tactile_phase_steps=budget.tactile_phase_steps, seed=seed,

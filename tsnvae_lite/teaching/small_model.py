@@ -36,11 +36,11 @@ def episodes(seed: int):
 
 def model_config(**overrides: object) -> ModelConfig:
     """TS-NVAE's camera side alone, every transition decoded: what the paper's eq:Lx trains (without the kit's
-    moved walks and k-step KLs, so that a student's L_x is the whole loss)."""
-    from tsnvae_lite import models
+    moved walks and k-step KLs, so that a student's L_x is the whole loss), on the paper's camera networks."""
+    from tsnvae_lite import methods, models
 
     return models.variant("ts-nvae", tactile=False, additional_kl=False, decoded_frames=0, walk_kl=False,
-                          camera_warp=0.0, **overrides)
+                          camera_warp=0.0, **{**methods.PAPER_CAMERA, **overrides})
 
 
 def train_latent(lx: Callable, seed: int = 0) -> dict[str, list[float]]:
