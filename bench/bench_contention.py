@@ -4,7 +4,7 @@ step), while another process keeps one core busy for the whole run, from halfway
 
 Prints ``name: value unit`` lines: each setting's mean step time over the first and the second half
 of ``--steps`` steps (the paper's mini-batch, as bench/bench_train.py), and its ratio to the idle
-1-thread step measured in the same run. The busy process is a pure-Python loop (one core, like a
+1-thread step, timed over ``--steps`` / 2 steps just before each setting. The busy process is a pure-Python loop (one core, like a
 second notebook's kernel at work). Run it on an otherwise idle machine.
 
     python bench/bench_contention.py --steps 40
@@ -70,14 +70,18 @@ def main() -> None:
     args = p.parse_args()
     compute.flush_subnormals()
     step = optimiser_step("ts-nvae")
-    reference = None
     for threads in (1, 2, 0):
-        torch.set_num_threads(threads or 2)
-        step()  # warm up at this thread count
         for name, first, second in SETTINGS:
+            # The idle 1-thread step again just before each setting: this machine's speed drifts by a third
+            # within minutes, so a reference taken once at the start would move every ratio.
+            torch.set_num_threads(1)
+            step()
+            reference = float(np.mean(halves(step, args.steps // 2, False, False, 1)))
+            torch.set_num_threads(threads or 2)
+            step()  # warm up at this thread count
             first_ms, second_ms = halves(step, args.steps, first, second, threads)
-            reference = reference or first_ms  # the idle 1-thread step
             label = f"{threads}_threads" if threads else "chosen_threads"
+            print(f"step_{label}_{name}_reference: {reference:.0f} ms (the idle 1-thread step, just before)")
             for half, ms in (("first_half", first_ms), ("second_half", second_ms)):
                 print(f"step_{label}_{name}_{half}: {ms:.0f} ms ({ms / reference:.2f}x the idle 1-thread step)",
                       flush=True)

@@ -57,7 +57,7 @@ METHODS: tuple[Method, ...] = (
 # Beyond the paper: TS-NVAE with a 3-D latent (x, y, yaw) on the full-pose protocol (CellConfig.full_pose).
 # No row of Table I, so no paper figures.
 BEYOND_PAPER: tuple[Method, ...] = (
-    # The moved walks, the tactile decay and the wider camera head each cost the trials or the yaw here
+    # The moved walks, the tactile decay and Table I's camera each cost the trials or the yaw here
     # (docs/experiments.md#full-pose).
     Method("ts-nvae-pose", "TS-NVAE (x, y, yaw)", WORLD_MODEL, 0, 0, "", {"latent_dim": 3, "camera_warp": 0.0, **PAPER_CAMERA},
            {"tactile_weight_decay": 0.0}),
