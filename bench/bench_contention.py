@@ -72,8 +72,8 @@ def main() -> None:
     step = optimiser_step("ts-nvae")
     for threads in (1, 2, 0):
         for name, first, second in SETTINGS:
-            # The idle 1-thread step again just before each setting: this machine's speed drifts by a third
-            # within minutes, so a reference taken once at the start would move every ratio.
+            # The idle 1-thread step again just before each setting: a shared machine's speed drifts within
+            # minutes, so a reference taken once at the start would move every ratio (docs/experiments.md#thread-choice).
             torch.set_num_threads(1)
             step()
             reference = float(np.mean(halves(step, args.steps // 2, False, False, 1)))
