@@ -8,7 +8,10 @@ error of a ridge read-out of the tactile image's 8 x 8 block means (what the tac
 directly, and in the hand's frame turned by the yaw read (and by the true yaw). A diagnosis only.
 ``--grasps N ...`` renders N new training grasps (stratified as ``collect`` draws them) and 70 validation
 ones, and reads out from each N, from the tactile image and from the gel's noiseless depth (a perfect
-inversion of the shading): how far more grasps, or a better sensor model's inverse, would take it.
+inversion of the shading): how far more grasps, or a better sensor model's inverse, would take it. It
+also reads the grasp's own offsets and yaw (the hand's frame) from the block means and from
+CFIL+Template's match over the expert's prints at known yaws (``cfil.demonstrate``'s bank): how well
+a shift-equivariant reading, given labelled prints, finds what the block means do not.
 
     python record/pose_readout.py results [--grasps 30 100 300]
 
@@ -26,6 +29,8 @@ import torch
 import stratified_grasps  # record/ is the script's folder, first on the path
 from stratified_grasps import ridge
 from tsnvae_lite import data
+from tsnvae_lite.baselines import cfil
+from tsnvae_lite.baselines.tactile_pose import TemplateMatcher
 from tsnvae_lite.models.networks import PooledEncoder
 from tsnvae_lite.sim import Cell, CellConfig, GraspPose
 
@@ -52,27 +57,48 @@ def rms_mm(error: np.ndarray) -> str:
     return f"{x:.3f} / {y:.3f} mm X / Y"
 
 
-def rendered(cell: Cell, count: int, seed: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
+def rendered(cell: Cell, count: int, seed: int,
+             matcher: TemplateMatcher) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray]:
     """Block means of the tactile image and of the gel's depth (noiseless: what a perfect inversion of
-    the shading would give), and the insertion poses, of ``count`` new full-pose grasps from ``seed``."""
+    the shading would give), the insertion poses, the grasps (offsets and yaw) and ``matcher``'s read
+    of each image, of ``count`` new full-pose grasps from ``seed``."""
     config = cell.config
     grasps = GraspPose.stratified(np.random.default_rng(seed), config.grasp_offset, count, config.grasp_yaw)
     features = {"tactile image": stratified_grasps.block_means(cell, grasps, (seed,))}
-    depths, poses = [], []
-    for grasp in grasps:
-        cell.reset(grasp)
+    depths, poses, matched = [], [], []
+    for k, grasp in enumerate(grasps):
+        cell.reset(grasp, noise_seed=(seed, k))  # the same image as the block means'
+        matched.append(matcher.pose(cell.tactile_image()))
         depths.append(cell.gel_depth()[None, ..., None])
         poses.append(cell.insertion_position())
     features["gel depth"] = block_means_of(np.concatenate(depths))
-    return features, np.array(poses)
+    truth = np.array([[g.offset_x, g.offset_y, g.yaw] for g in grasps])
+    return features, np.array(poses), truth, np.array(matched)
+
+
+def read_grasps(count: int, sources: dict[str, tuple[np.ndarray, np.ndarray]], truth: np.ndarray,
+                truth_v: np.ndarray) -> None:
+    """Each source's ridge read-out of the offsets and the yaw, one axis at a time, validation RMS."""
+    for source, (train_x, val_x) in sources.items():
+        error = []
+        for axis in range(3):
+            mean, scale, weights = ridge(train_x, truth[:, axis:axis + 1])
+            read = (np.c_[(val_x - mean) / scale, np.ones(len(val_x))] @ weights)[:, 0]
+            error.append(np.sqrt(((read - truth_v[:, axis]) ** 2).mean()))
+        print(f"readout of the grasp from {count} rendered grasps' {source}: {error[0] * 1e3:.3f} / "
+              f"{error[1] * 1e3:.3f} mm offset X / Y, {np.degrees(error[2]):.2f} deg yaw", flush=True)
 
 
 def more_grasps(counts: list[int]) -> None:
     with Cell(CellConfig.full_pose()) as cell:
-        features_v, poses_v = rendered(cell, 70, 1)
+        expert = cfil.demonstrate(cell)
+        matcher = TemplateMatcher(expert.tactile, expert.background, bank=(expert.bank_yaws, expert.bank))
+        features_v, poses_v, truth_v, matched_v = rendered(cell, 70, 1, matcher)
         centre = poses_v[:, :2].mean(0)
         for count in counts:
-            features, poses = rendered(cell, count, 100 + count)
+            features, poses, truth, matched = rendered(cell, count, 100 + count, matcher)
+            read_grasps(count, {"block means": (features["tactile image"], features_v["tactile image"]),
+                                "yaw-bank template": (matched, matched_v)}, truth, truth_v)
             for source in features:
                 for what, target, truth in (("XY", poses[:, :2] - centre, poses_v[:, :2] - centre),
                                             ("yaw", poses[:, 2:], poses_v[:, 2:])):

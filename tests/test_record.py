@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import re
 import subprocess
 import sys
 
@@ -75,6 +76,23 @@ def test_pose_readout_turns_vectors_the_right_way(monkeypatch):
     images = np.random.default_rng(0).integers(0, 256, (2, 64, 64, 3), dtype=np.uint8)
     means = readout.block_means(images)
     assert means.shape == (2, 192) and means[0, 0] == pytest.approx(images[0, :8, :8, 0].mean() / 255)
+
+
+def test_pose_readout_reads_a_grasp_that_its_features_hold_and_not_one_they_do_not(monkeypatch, capsys):
+    import numpy as np
+
+    monkeypatch.syspath_prepend(str(paths.RECORD))
+    readout = _script("pose_readout")
+    rng = np.random.default_rng(0)
+    truth, truth_v = (np.c_[rng.uniform(-3e-3, 3e-3, (n, 2)), rng.uniform(-0.35, 0.35, n)] for n in (30, 70))
+    mix = rng.normal(size=(3, 5))
+    readout.read_grasps(30, {"linear": (truth @ mix, truth_v @ mix),
+                             "noise": (rng.normal(size=(30, 5)), rng.normal(size=(70, 5)))}, truth, truth_v)
+    def errors(line: str) -> list[float]:  # offset X mm, offset Y mm, yaw deg
+        return [float(v) for v in re.findall(r"\d+\.\d+", line.split(": ")[1])]
+    linear, noise = (errors(line) for line in capsys.readouterr().out.splitlines())
+    assert max(linear) < 0.01, linear  # the ridge's least penalty leaves a few micrometres
+    assert min(noise[:2]) > 1.0 and noise[2] > 10, noise  # ~1.7 mm and ~12 deg: the grasps' own spread
 
 
 def test_tactile_readout_changes_the_phase_only_while_asked(monkeypatch):
