@@ -11,9 +11,12 @@ ones, and reads out from each N, from the tactile image and from the gel's noise
 inversion of the shading): how far more grasps, or a better sensor model's inverse, would take it. It
 also reads the grasp's own offsets and yaw (the hand's frame) from the block means and from
 CFIL+Template's match over the expert's prints at known yaws (``cfil.demonstrate``'s bank): how well
-a shift-equivariant reading, given labelled prints, finds what the block means do not.
+a shift-equivariant reading, given labelled prints, finds what the block means do not; and from the
+block means of the training prints moved along the gel by up to ``--shifts`` px, each with its Y offset
+moved as far (the scale from the plain template's match at ±1 mm): how far such moved copies stand in for
+more grasps.
 
-    python record/pose_readout.py results [--grasps 30 100 300]
+    python record/pose_readout.py results [--grasps 30 100 300] [--shifts 2]
 
 Prints ``name: value unit`` lines.
 """
@@ -26,8 +29,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-import stratified_grasps  # record/ is the script's folder, first on the path
-from stratified_grasps import ridge
+from stratified_grasps import ridge  # record/ is the script's folder, first on the path
 from tsnvae_lite import data
 from tsnvae_lite.baselines import cfil
 from tsnvae_lite.baselines.tactile_pose import TemplateMatcher
@@ -57,29 +59,44 @@ def rms_mm(error: np.ndarray) -> str:
     return f"{x:.3f} / {y:.3f} mm X / Y"
 
 
-def rendered(cell: Cell, count: int, seed: int,
-             matcher: TemplateMatcher) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray]:
-    """Block means of the tactile image and of the gel's depth (noiseless: what a perfect inversion of
-    the shading would give), the insertion poses, the grasps (offsets and yaw) and ``matcher``'s read
-    of each image, of ``count`` new full-pose grasps from ``seed``."""
+def rendered(cell: Cell, count: int, seed: int, matcher: TemplateMatcher) -> dict[str, np.ndarray]:
+    """Of ``count`` new full-pose grasps from ``seed``: their tactile images and the gel's depth (noiseless:
+    what a perfect inversion of the shading would give), the insertion poses, the grasps (offsets and yaw)
+    and ``matcher``'s read of each image."""
     config = cell.config
     grasps = GraspPose.stratified(np.random.default_rng(seed), config.grasp_offset, count, config.grasp_yaw)
-    features = {"tactile image": stratified_grasps.block_means(cell, grasps, (seed,))}
-    depths, poses, matched = [], [], []
+    images, depths, poses = [], [], []
     for k, grasp in enumerate(grasps):
-        cell.reset(grasp, noise_seed=(seed, k))  # the same image as the block means'
-        matched.append(matcher.pose(cell.tactile_image()))
+        cell.reset(grasp, noise_seed=(seed, k))  # the sensor's noise, new for every image
+        images.append(cell.tactile_image())
         depths.append(cell.gel_depth()[None, ..., None])
         poses.append(cell.insertion_position())
-    features["gel depth"] = block_means_of(np.concatenate(depths))
-    truth = np.array([[g.offset_x, g.offset_y, g.yaw] for g in grasps])
-    return features, np.array(poses), truth, np.array(matched)
+    return {"tactile image": np.array(images), "gel depth": block_means_of(np.concatenate(depths)),
+            "poses": np.array(poses), "grasps": np.array([[g.offset_x, g.offset_y, g.yaw] for g in grasps]),
+            "matched": np.array([matcher.pose(image) for image in images])}
 
 
-def read_grasps(count: int, sources: dict[str, tuple[np.ndarray, np.ndarray]], truth: np.ndarray,
-                truth_v: np.ndarray) -> None:
-    """Each source's ridge read-out of the offsets and the yaw, one axis at a time, validation RMS."""
-    for source, (train_x, val_x) in sources.items():
+def moved_prints(images: np.ndarray, background: np.ndarray, grasps: np.ndarray, shifts_px: range,
+                 m_per_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each print moved along the gel's columns by each shift (the image less the no-contact frame moved,
+    the no-contact frame where it leaves), its grasp's Y offset moved by as much: more training grasps."""
+    prints = images.astype(float) - background
+    moved_images, moved_grasps = [], []
+    for shift in shifts_px:
+        moved = np.roll(prints, shift, axis=2)
+        if shift > 0:
+            moved[:, :, :shift] = 0
+        elif shift < 0:
+            moved[:, :, shift:] = 0
+        moved_images.append((moved + background).clip(0, 255))
+        moved_grasps.append(grasps + [0.0, shift * m_per_px, 0.0])
+    return np.concatenate(moved_images), np.concatenate(moved_grasps)
+
+
+def read_grasps(count: int, sources: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]], truth_v: np.ndarray) -> None:
+    """Each source's (training features, their grasps, validation features) ridge read-out of the offsets
+    and the yaw, one axis at a time: validation RMS."""
+    for source, (train_x, truth, val_x) in sources.items():
         error = []
         for axis in range(3):
             mean, scale, weights = ridge(train_x, truth[:, axis:axis + 1])
@@ -89,22 +106,39 @@ def read_grasps(count: int, sources: dict[str, tuple[np.ndarray, np.ndarray]], t
               f"{error[1] * 1e3:.3f} mm offset X / Y, {np.degrees(error[2]):.2f} deg yaw", flush=True)
 
 
-def more_grasps(counts: list[int]) -> None:
+def column_scale(cell: Cell, matcher: TemplateMatcher) -> float:
+    """m of the grasp's Y offset per column the print moves, from the plain template's match at ±1 mm."""
+    columns = []
+    for offset in (-1e-3, 1e-3):
+        cell.reset(GraspPose(0.0, offset))
+        columns.append(matcher.match(cell.tactile_image())[1])
+    return 2e-3 / (columns[1] - columns[0])
+
+
+def more_grasps(counts: list[int], shifts_px: int) -> None:
     with Cell(CellConfig.full_pose()) as cell:
         expert = cfil.demonstrate(cell)
         matcher = TemplateMatcher(expert.tactile, expert.background, bank=(expert.bank_yaws, expert.bank))
-        features_v, poses_v, truth_v, matched_v = rendered(cell, 70, 1, matcher)
-        centre = poses_v[:, :2].mean(0)
+        m_per_px = column_scale(cell, TemplateMatcher(expert.tactile, expert.background))
+        print(f"the print moves one column for {m_per_px * 1e3:.3f} mm of the grasp's Y offset")
+        val = rendered(cell, 70, 1, matcher)
+        val_means = block_means(val["tactile image"])
+        centre = val["poses"][:, :2].mean(0)
         for count in counts:
-            features, poses, truth, matched = rendered(cell, count, 100 + count, matcher)
-            read_grasps(count, {"block means": (features["tactile image"], features_v["tactile image"]),
-                                "yaw-bank template": (matched, matched_v)}, truth, truth_v)
-            for source in features:
-                for what, target, truth in (("XY", poses[:, :2] - centre, poses_v[:, :2] - centre),
-                                            ("yaw", poses[:, 2:], poses_v[:, 2:])):
-                    mean, scale, weights = ridge(features[source], target)
-                    x = np.c_[(features_v[source] - mean) / scale, np.ones(len(poses_v))]
-                    error = x @ weights - truth
+            train = rendered(cell, count, 100 + count, matcher)
+            means = block_means(train["tactile image"])
+            moved = moved_prints(train["tactile image"], expert.background, train["grasps"],
+                                 range(-shifts_px, shifts_px + 1), m_per_px)
+            read_grasps(count, {"block means": (means, train["grasps"], val_means),
+                                f"block means, the prints moved up to {shifts_px} px": (block_means(moved[0]), moved[1],
+                                                                                       val_means),
+                                "yaw-bank template": (train["matched"], train["grasps"], val["matched"])}, val["grasps"])
+            for source, features, features_v in (("tactile image", means, val_means),
+                                                 ("gel depth", train["gel depth"], val["gel depth"])):
+                for what, target, truth in (("XY", train["poses"][:, :2] - centre, val["poses"][:, :2] - centre),
+                                            ("yaw", train["poses"][:, 2:], val["poses"][:, 2:])):
+                    mean, scale, weights = ridge(features, target)
+                    error = np.c_[(features_v - mean) / scale, np.ones(len(truth))] @ weights - truth
                     shown = rms_mm(error) if what == "XY" else f"{np.degrees(np.sqrt((error ** 2).mean())):.2f} deg"
                     print(f"readout from {count} rendered grasps' {source}, {what}: {shown}", flush=True)
 
@@ -113,6 +147,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("results", help="a finished `reproduce --pose` output folder")
     p.add_argument("--grasps", type=int, nargs="*", default=[], help="also read out from this many rendered grasps")
+    p.add_argument("--shifts", type=int, default=2, help="px: move the rendered training prints by up to this")
     args = p.parse_args()
     folder = Path(args.results) / "pose" / "data"
     training, validation = data.load(folder / "train.npz"), data.load(folder / "val.npz")
@@ -135,7 +170,7 @@ def main() -> None:
     print(f"readout XY direct: {rms_mm(read(xy_t) - xy_v)}")
     print(f"readout XY in the hand's frame, turned by the yaw read: {rms_mm(turn(yaw, hand) - xy_v)}")
     print(f"readout XY in the hand's frame, turned by the true yaw: {rms_mm(turn(yaw_v, hand) - xy_v)}")
-    more_grasps(args.grasps)
+    more_grasps(args.grasps, args.shifts)
 
 
 if __name__ == "__main__":

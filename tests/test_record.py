@@ -86,13 +86,32 @@ def test_pose_readout_reads_a_grasp_that_its_features_hold_and_not_one_they_do_n
     rng = np.random.default_rng(0)
     truth, truth_v = (np.c_[rng.uniform(-3e-3, 3e-3, (n, 2)), rng.uniform(-0.35, 0.35, n)] for n in (30, 70))
     mix = rng.normal(size=(3, 5))
-    readout.read_grasps(30, {"linear": (truth @ mix, truth_v @ mix),
-                             "noise": (rng.normal(size=(30, 5)), rng.normal(size=(70, 5)))}, truth, truth_v)
+    readout.read_grasps(30, {"linear": (truth @ mix, truth, truth_v @ mix),
+                             "noise": (rng.normal(size=(30, 5)), truth, rng.normal(size=(70, 5)))}, truth_v)
     def errors(line: str) -> list[float]:  # offset X mm, offset Y mm, yaw deg
         return [float(v) for v in re.findall(r"\d+\.\d+", line.split(": ")[1])]
     linear, noise = (errors(line) for line in capsys.readouterr().out.splitlines())
     assert max(linear) < 0.01, linear  # the ridge's least penalty leaves a few micrometres
     assert min(noise[:2]) > 1.0 and noise[2] > 10, noise  # ~1.7 mm and ~12 deg: the grasps' own spread
+
+
+def test_pose_readout_moves_a_print_along_the_gel_with_its_offset(monkeypatch):
+    import numpy as np
+
+    monkeypatch.syspath_prepend(str(paths.RECORD))
+    readout = _script("pose_readout")
+    background = np.full((64, 64, 3), 100.0)
+    image = background.copy()
+    image[20:30, 10:14] = 200  # a print, columns 10 to 13
+    images, grasps = readout.moved_prints(image[None], background, np.array([[1e-3, 2e-3, 0.1]]), range(-2, 3), 3e-4)
+    assert images.shape == (5, 64, 64, 3) and np.allclose(grasps[:, 1], 2e-3 + 3e-4 * np.arange(-2, 3))
+    assert np.allclose(grasps[:, [0, 2]], [1e-3, 0.1])  # only the offset along the gel moves
+    for moved, shift in zip(images, range(-2, 3)):
+        columns = np.flatnonzero((moved != 100).any(axis=(0, 2)))
+        assert columns.tolist() == list(range(10 + shift, 14 + shift))
+    edge = image.copy()
+    edge[:, 63] = 200  # what leaves the image does not come back at the other side
+    assert (readout.moved_prints(edge[None], background, np.zeros((1, 3)), range(1, 2), 1e-4)[0][0, :, 0] == 100).all()
 
 
 def test_tactile_readout_changes_the_phase_only_while_asked(monkeypatch):
