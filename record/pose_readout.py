@@ -127,11 +127,11 @@ def more_grasps(counts: list[int], shifts_px: int) -> None:
         for count in counts:
             train = rendered(cell, count, 100 + count, matcher)
             means = block_means(train["tactile image"])
-            moved = moved_prints(train["tactile image"], expert.background, train["grasps"],
-                                 range(-shifts_px, shifts_px + 1), m_per_px)
+            moved_images, moved_grasps = moved_prints(train["tactile image"], expert.background, train["grasps"],
+                                                      range(-shifts_px, shifts_px + 1), m_per_px)
             read_grasps(count, {"block means": (means, train["grasps"], val_means),
-                                f"block means, the prints moved up to {shifts_px} px": (block_means(moved[0]), moved[1],
-                                                                                       val_means),
+                                f"block means, the prints moved up to {shifts_px} px": (block_means(moved_images),
+                                                                                       moved_grasps, val_means),
                                 "yaw-bank template": (train["matched"], train["grasps"], val["matched"])}, val["grasps"])
             for source, features, features_v in (("tactile image", means, val_means),
                                                  ("gel depth", train["gel depth"], val["gel depth"])):
