@@ -321,6 +321,26 @@ def test_the_full_pose_insertion_turns_the_grasp_offset_with_its_yaw():
     assert torch.equal(mean[:, 2], raw[:, 2]) and torch.equal(std, raw_std)
 
 
+def test_the_full_pose_camera_turns_its_view_of_the_plane_with_its_yaw():
+    """q(x|I) with ``rigid_camera``: X, Y = o + R(θ) v, θ the latent yaw, v the head's X and Y, o the origin's."""
+    model = models.build("ts-nvae-pose", rigid_camera=True)
+    images = torch.rand(4, 3, 64, 64, generator=torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        model.latent_origin.copy_(torch.tensor([0.4, -0.1, 0.5]))
+        raw, raw_std = model.camera_posterior(model.camera_encoder(model.camera_view(images)))
+        mean, std = model.camera_posterior_of(images)
+    turn = (raw[:, 2] + 0.5).numpy() * model.config.axis_units[2]
+    expected = np.stack([0.4 + np.cos(turn) * raw[:, 0].numpy() - np.sin(turn) * raw[:, 1].numpy(),
+                         -0.1 + np.sin(turn) * raw[:, 0].numpy() + np.cos(turn) * raw[:, 1].numpy()], 1)
+    np.testing.assert_allclose(mean[:, :2].numpy(), expected, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(mean[:, 2].numpy(), raw[:, 2].numpy() + 0.5, rtol=1e-6)
+    assert torch.equal(std, raw_std)
+    plain = models.build("ts-nvae", rigid_camera=True)  # no yaw, nothing to turn
+    with torch.no_grad():
+        assert torch.equal(plain.camera_posterior_of(images)[0],
+                           plain.camera_posterior(plain.camera_encoder(plain.camera_view(images)))[0])
+
+
 def test_ts_nvae_pose_trains_on_full_pose_data_and_reports_each_axis(tmp_path):
     from tsnvae_lite import data
     from tsnvae_lite.sim import CellConfig

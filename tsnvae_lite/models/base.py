@@ -14,7 +14,7 @@ from torch import nn
 
 from tsnvae_lite.models.config import ModelConfig
 from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
-from tsnvae_lite.models.networks import ConvDecoder, ConvEncoder, GaussianHead, KeypointEncoder, in_chunks
+from tsnvae_lite.models.networks import ConvDecoder, ConvEncoder, GaussianHead, KeypointEncoder, in_chunks, turned
 from tsnvae_lite.models.tactile import TactileBranch
 
 
@@ -216,7 +216,12 @@ class WorldModel(nn.Module):
         lead = images.shape[:-3]
         images = self.camera_view(images)
         mean, std = self.camera_posterior(self.camera_encoder(images.reshape(-1, *images.shape[-3:])))
-        return (mean + self.latent_origin).reshape(*lead, -1), std.reshape(*lead, -1)
+        mean = mean + self.latent_origin
+        if self.config.latent_dim == 3 and self.config.rigid_camera:
+            # The camera turns with the tool: the view's plane moves in the camera's frame, the TCP's in the world's
+            mean = torch.cat([self.latent_origin[:2] + turned(mean[:, :2] - self.latent_origin[:2],
+                                                              mean[:, 2] * self.config.axis_units[2]), mean[:, 2:]], -1)
+        return mean.reshape(*lead, -1), std.reshape(*lead, -1)
 
     def camera_nll(self, images: torch.Tensor, latents: torch.Tensor) -> torch.Tensor:
         """−log p(I|x) for images (..., 3, S, S) decoded from latents (..., D): one value an image (nats)."""

@@ -35,6 +35,7 @@ class ModelConfig:
     sigma_theta: float = 3.2e-3  # σ_θ, rad (D = 3): transition yaw uncertainty, σ_x over the UR5e's 31.5 mm flange radius
     sigma_theta_g: float = math.radians(10)  # σ_θg, rad (D = 3): grasp yaw variation, θ_g = ±20 deg = ±2 σ_θg
     rigid_insertion: bool = False  # kit (D = 3): p(x_g|z)'s X and Y turn with its yaw, a rigid grasp (models/tactile.py)
+    rigid_camera: bool = False  # kit (D = 3): q(x|I)'s X and Y turn with its yaw, the camera with the tool (models/base.py)
     standard_normal_kl: bool = False  # NVAE's extra KL(q(x|I) ‖ N(0, 1)), σ = 1 m, on every frame
     z_dim: int = 8  # kit: dimensions of the tactile latent z (the paper does not say)
     hidden: int = 16  # units in each of the 2 hidden LeakyReLU layers of every MLP (paper)

@@ -150,6 +150,12 @@ class GaussianHead(nn.Module):
         return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
 
 
+def turned(xy: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
+    """R(yaw) xy: plane vectors (..., 2) turned by angles (...,) in radians."""
+    cos, sin = torch.cos(yaw), torch.sin(yaw)
+    return torch.stack([cos * xy[..., 0] - sin * xy[..., 1], sin * xy[..., 0] + cos * xy[..., 1]], -1)
+
+
 def in_chunks(encode: Callable[[np.ndarray], torch.Tensor], images: np.ndarray, chunk: int = 256) -> torch.Tensor:
     """``encode`` applied to (..., S, S, C) images ``chunk`` at a time, without gradients: (N, F), N images in all."""
     images = np.asarray(images)

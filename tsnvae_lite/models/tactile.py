@@ -16,7 +16,7 @@ from torch import nn
 
 from tsnvae_lite.models.config import ModelConfig
 from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
-from tsnvae_lite.models.networks import ConvDecoder, GaussianHead, PooledEncoder
+from tsnvae_lite.models.networks import ConvDecoder, GaussianHead, PooledEncoder, turned
 
 # −log p(I|x) of images (B, 3, S, S) decoded from latents (B, D): the camera decoder's likelihood
 CameraNLL = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
@@ -64,11 +64,8 @@ class TactileBranch(nn.Module):
         mean, std = self.insertion(z)
         if self.pivot is None:
             return mean, std
-        turn = mean[..., 2] * self.yaw_unit
-        cos, sin = torch.cos(turn), torch.sin(turn)
-        x = self.pivot[0] + cos * mean[..., 0] - sin * mean[..., 1]
-        y = self.pivot[1] + sin * mean[..., 0] + cos * mean[..., 1]
-        return torch.stack([x, y, mean[..., 2]], -1), std
+        xy = self.pivot + turned(mean[..., :2], mean[..., 2] * self.yaw_unit)
+        return torch.cat([xy, mean[..., 2:]], -1), std
 
     def insertion_mean(self, tactile: torch.Tensor) -> torch.Tensor:
         """E[p(x_g|z)] at z = E[q(z|I_z)], internal units (N, D)."""
