@@ -12,7 +12,7 @@ from tests.conftest import QUICK, synthetic_dataset
 from tsnvae_lite import models, train
 from tsnvae_lite.models import DataShapeError
 from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
-from tsnvae_lite.models.networks import ConvEncoder, GaussianHead, KeypointEncoder
+from tsnvae_lite.models.networks import ConvEncoder, GaussianHead, KeypointEncoder, PooledEncoder
 from tsnvae_lite.models.transition import (acceleration_from_velocity, finite_velocity, newtonian_transition_mean,
                                            transition_mean)
 from tsnvae_lite.models.tactile import additional_kl
@@ -339,6 +339,21 @@ def test_the_full_pose_camera_turns_its_view_of_the_plane_with_its_yaw():
     with torch.no_grad():
         assert torch.equal(plain.camera_posterior_of(images)[0],
                            plain.camera_posterior(plain.camera_encoder(plain.camera_view(images)))[0])
+
+
+def test_tactile_keypoints_sit_beside_the_block_means():
+    """``tactile_keypoints``: the branch reads the standardised block means and K keypoints (2K features)."""
+    branch = models.build("ts-nvae-pose", tactile_channels=3, tactile_keypoints=4).tactile_branch
+    images = torch.rand(5, 3, 64, 64, generator=torch.Generator().manual_seed(1))
+    branch.encoder.fit(images)
+    with torch.no_grad():
+        features = branch.encoder(images)
+    assert features.shape == (5, 192 + 8) and branch.posterior.mlp.net[0].in_features == 200
+    np.testing.assert_allclose(features[:, :192].mean(0).numpy(), 0.0, atol=1e-5)  # the block means, standardised
+    assert features[:, 192:].abs().max() <= 32.0  # keypoints in [-1, 1], a unit about a pixel
+    assert isinstance(models.build("ts-nvae-pose").tactile_branch.encoder, PooledEncoder)
+    with pytest.raises(ValueError, match="tactile_keypoints=-1"):
+        models.variant("ts-nvae-pose", tactile_keypoints=-1)
 
 
 def test_ts_nvae_pose_trains_on_full_pose_data_and_reports_each_axis(tmp_path):

@@ -35,6 +35,7 @@ class ModelConfig:
     sigma_theta: float = 3.2e-3  # σ_θ, rad (D = 3): transition yaw uncertainty, σ_x over the UR5e's 31.5 mm flange radius
     sigma_theta_g: float = math.radians(10)  # σ_θg, rad (D = 3): grasp yaw variation, θ_g = ±20 deg = ±2 σ_θg
     rigid_insertion: bool = False  # kit (D = 3): p(x_g|z)'s X and Y turn with its yaw, a rigid grasp (models/tactile.py)
+    tactile_keypoints: int = 0  # kit: K keypoints beside the tactile block means; 0 = none (networks.PooledKeypointEncoder)
     rigid_camera: bool = False  # kit (D = 3): q(x|I)'s X and Y turn with its yaw, the camera with the tool (models/base.py)
     standard_normal_kl: bool = False  # NVAE's extra KL(q(x|I) ‖ N(0, 1)), σ = 1 m, on every frame
     z_dim: int = 8  # kit: dimensions of the tactile latent z (the paper does not say)
@@ -85,6 +86,9 @@ class ModelConfig:
                              f"for {self.camera_size} px images.")
         if self.keypoint_padding not in KEYPOINT_PADDINGS:
             raise ValueError(f"keypoint_padding={self.keypoint_padding!r}: use one of {KEYPOINT_PADDINGS}.")
+        if self.tactile_keypoints < 0:
+            raise ValueError(f"tactile_keypoints={self.tactile_keypoints!r}: 0 (the block means alone) or a positive "
+                             f"number of keypoints.")
         if self.keypoints < 1:
             raise ValueError(f"keypoints={self.keypoints!r}: give at least 1 keypoint map (the kit's 16).")
         if self.tactile_channels not in (1, 3):

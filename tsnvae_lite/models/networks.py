@@ -106,6 +106,24 @@ class PooledEncoder(nn.Module):
         return (self.net(image) - self.mean) / self.scale
 
 
+class PooledKeypointEncoder(nn.Module):
+    """Image (B, C, S, S) -> :class:`PooledEncoder`'s block means and a :class:`KeypointEncoder`'s 2K keypoints
+    (scaled so a move of a pixel is about one training spread): where the print lies, beside its colours."""
+
+    def __init__(self, in_channels: int, image_size: int = 64, keypoints: int = 8):
+        super().__init__()
+        self.pooled = PooledEncoder(in_channels, image_size)
+        self.keypoints = KeypointEncoder(in_channels, image_size, keypoints, dilations=(1, 2), padding="replicate")
+        self.features = self.pooled.features + self.keypoints.features
+        self.keypoint_scale = image_size / 2
+
+    def fit(self, images: torch.Tensor) -> None:
+        self.pooled.fit(images)
+
+    def forward(self, image: torch.Tensor) -> torch.Tensor:
+        return torch.cat([self.pooled(image), self.keypoints(image) * self.keypoint_scale], -1)
+
+
 class MLP(nn.Module):
     """The paper's fully connected network: ``layers`` hidden layers of ``hidden`` LeakyReLU units, linear out."""
 

@@ -16,7 +16,7 @@ from torch import nn
 
 from tsnvae_lite.models.config import ModelConfig
 from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
-from tsnvae_lite.models.networks import ConvDecoder, GaussianHead, PooledEncoder, turned
+from tsnvae_lite.models.networks import ConvDecoder, GaussianHead, PooledEncoder, PooledKeypointEncoder, turned
 
 # −log p(I|x) of images (B, 3, S, S) decoded from latents (B, D): the camera decoder's likelihood
 CameraNLL = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
@@ -42,7 +42,9 @@ class TactileBranch(nn.Module):
         super().__init__()
         self.config = config
         c = config.tactile_channels
-        self.encoder = PooledEncoder(c, config.tactile_size)  # the paper's "simple CNN" (docs/experiments.md#tactile-encoder)
+        # the paper's "simple CNN" (docs/experiments.md#tactile-encoder)
+        self.encoder = (PooledKeypointEncoder(c, config.tactile_size, config.tactile_keypoints)
+                        if config.tactile_keypoints else PooledEncoder(c, config.tactile_size))
         self.posterior = GaussianHead(self.encoder.features, config.z_dim, config.hidden,
                                       linear_skip=config.linear_skip)  # q(z|I_z)
         self.decoder = ConvDecoder(config.z_dim, c, config.tactile_size)  # p(I_z|z)
