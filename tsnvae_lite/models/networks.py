@@ -108,7 +108,7 @@ class PooledEncoder(nn.Module):
 
 class PooledKeypointEncoder(nn.Module):
     """Image (B, C, S, S) -> :class:`PooledEncoder`'s block means and a :class:`KeypointEncoder`'s 2K keypoints
-    (scaled so a move of a pixel is about one training spread): where the print lies, beside its colours."""
+    (scaled to about one unit a pixel, the block means' order): where the print lies, beside its colours."""
 
     def __init__(self, in_channels: int, image_size: int = 64, keypoints: int = 8):
         super().__init__()
