@@ -5,7 +5,9 @@ For each data seed k it collects full-pose training (30 episodes, seed 2k) and v
 seed 2k + 1) data, trains ts-nvae-pose with Table I's budget (``record/ablation.py``'s data and budget
 options) and its own training settings (``methods``), and prints r, slope and the insertion-position error
 of each axis (X and Y in mm, the yaw in deg). ``--set`` changes ``ModelConfig`` or ``TrainConfig`` fields as
-in ``record/ablation.py``. Runs are kept in ``--out`` and picked up when run again.
+in ``record/ablation.py``. Runs are kept in ``--out`` and picked up when run again. It also prints r over
+the validation frames within the trials' start range of their episode's insertion pose (±10 mm, ±0.17 rad):
+where the walks go farther, the socket can leave the camera's view.
 
     python record/full_pose.py --data-seeds 0 1 --threads 1
     python record/full_pose.py --set model.hidden=64 --data-seeds 0 1 --threads 1
@@ -19,7 +21,8 @@ from dataclasses import replace
 from pathlib import Path
 
 import ablation  # record/ is the script's folder, first on the path
-from tsnvae_lite import methods, models, train
+from tsnvae_lite import latent_metrics, methods, models, train
+from tsnvae_lite.insertion_trials import TrialConfig
 from tsnvae_lite.sim.config import FULL_POSE
 
 
@@ -44,6 +47,11 @@ def main() -> None:
                              progress=False)
         r, slope, axes = result["r"], result["slope"], result["xg_error_axes"]
         print(f"{name} data {seed} r: {r[0]:.4f} / {r[1]:.4f} / {r[2]:.4f} X / Y / yaw")
+        trials = TrialConfig()
+        near, share = latent_metrics.evaluate(train.load_model(run), val_data).r_near_insertion(
+            trials.start_range, trials.start_yaw_range)
+        print(f"{name} data {seed} r near the insertion pose ({share:.0%} of the frames): {near[0]:.4f} / "
+              f"{near[1]:.4f} / {near[2]:.4f} X / Y / yaw")
         print(f"{name} data {seed} slope: {slope[0]:.3f} / {slope[1]:.3f} / {slope[2]:.3f} X / Y / yaw")
         print(f"{name} data {seed} xg_error: {result['xg_error_mm']:.3f} mm XY, {axes[0]:.3f} / {axes[1]:.3f} mm X / Y, "
               f"{axes[2]:.3f} deg yaw")

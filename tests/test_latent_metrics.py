@@ -37,3 +37,18 @@ def test_goal_split_separates_the_camera_from_the_tactile_branch():
     split = evaluation.goal_split_mm()
     assert np.allclose(split["goal_reading"], [0.4 / np.sqrt(2), 0.0])
     assert np.allclose(split["xg_vs_reading"], [0.0, 1.0 / np.sqrt(2)])  # the camera's 0.4 mm is shared, so not here
+
+
+def test_r_near_the_insertion_pose_leaves_out_the_far_frames():
+    rng = np.random.default_rng(0)
+    position = np.stack([rng.uniform(-0.02, 0.02, (8, 10)), rng.uniform(-0.02, 0.02, (8, 10)),
+                         rng.uniform(-0.3, 0.3, (8, 10))], -1)
+    near = (np.abs(position[..., :2]) <= 0.01).all(-1) & (np.abs(position[..., 2]) <= 0.17)
+    latent = position + np.where(near, 0.0, 0.005)[..., None] * rng.standard_normal(position.shape)  # far: read badly
+    evaluation = latent_metrics.Evaluation(latent, position, np.zeros((8, 3)), None, [0.0] * 3, [1.0] * 3, [0.0] * 3)
+    r, share = evaluation.r_near_insertion(0.01, 0.17)
+    assert near.sum() >= 3 and share == near.mean() and np.allclose(r, 1.0)
+    assert latent_metrics.fit_axes(latent, position)[0][0] < 0.99  # over every frame the far ones count
+    assert evaluation.r_near_insertion(0.01)[1] > share  # without a yaw range the far yaws count as near
+    with pytest.raises(ValueError, match="widen the range"):
+        evaluation.r_near_insertion(1e-6)

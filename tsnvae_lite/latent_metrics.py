@@ -12,6 +12,7 @@ The true positions (the data file's ``eval_`` keys) are used here and only here;
   latent = slope · true + intercept, and compared with the true insertion position there. That is
   the positioning error a perfect controller in this latent space would make. In full pose (x, y,
   yaw) millimetre figures are of X and Y; ``xg_error_axes`` gives each axis (mm, mm, deg).
+- ``r_near_insertion``: r over the frames near their episode's insertion pose, where the controller works.
 """
 
 from __future__ import annotations
@@ -60,6 +61,19 @@ class Evaluation:
     def position_rmse_mm(self) -> float:
         """RMS distance of the encoder's reading, through the fitted lines, from the true positions (mm, X and Y)."""
         return float(np.sqrt(np.mean(np.sum(((self.reading - self.position)[..., :2]) ** 2, axis=-1))) * 1e3)
+
+    def r_near_insertion(self, xy_range: float, yaw_range: float | None = None) -> tuple[list[float], float]:
+        """r per axis over the frames within ± ``xy_range`` (m) in X and Y, and in full pose ± ``yaw_range``
+        (rad) in yaw, of their episode's insertion pose, and the share of frames that are. The controller
+        works there; far out, the socket can leave the camera's view."""
+        off = np.abs(self.position - self.insertion_true[:, None])
+        near = (off[..., :2] <= xy_range).all(-1)
+        if off.shape[-1] == 3 and yaw_range is not None:
+            near &= off[..., 2] <= yaw_range
+        if near.sum() < 3:
+            raise ValueError(f"{int(near.sum())} frames lie within ±{xy_range} m of their insertion pose: widen the "
+                             f"range or give more validation episodes.")
+        return fit_axes(self.latent[near], self.position[near])[0], float(near.mean())
 
     def goal_split_mm(self) -> dict[str, list[float]] | None:
         """The insertion-position error split in two, RMS per axis (mm), or None without a tactile branch.
