@@ -43,3 +43,22 @@ def test_check_outputs_compares_resolved_paths_and_kinds(tmp_path):
     with pytest.raises(files.OutputError, match="--force"):
         files.check_outputs([(data_file, "npz")])
     files.check_outputs([(data_file, "npz")], force=True)
+
+
+def test_processes_filling_one_folder_take_turns(tmp_path):
+    import subprocess
+    import sys
+    import time
+
+    folder = tmp_path / "run"
+    holder = subprocess.Popen([sys.executable, "-c", (
+        "import pathlib, sys, time\nfrom tsnvae_lite import files\nfolder = pathlib.Path(sys.argv[1])\n"
+        "with files.one_at_a_time(folder):\n    folder.mkdir()\n    time.sleep(1)\n    (folder / 'done').write_text('')\n"),
+        str(folder)])
+    deadline = time.monotonic() + 60
+    while not folder.is_dir():
+        assert holder.poll() is None and time.monotonic() < deadline
+        time.sleep(0.01)
+    with files.one_at_a_time(folder):  # waits for the holder to finish its work
+        assert (folder / "done").is_file()
+    assert holder.wait(timeout=60) == 0

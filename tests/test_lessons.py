@@ -72,3 +72,32 @@ def test_the_lessons_train_the_papers_objective_without_the_kits_regularisers():
             assert models.variant(variant, **settings).camera_warp == 0.0, (lesson, label)  # Table I's ts-nvae: 0.006
         assert lessons.train_config(lessons.budget(lesson)).tactile_weight_decay == 0.0, lesson
     assert models.variant("ts-nvae").camera_warp > 0
+
+
+def test_the_lessons_data_are_collected_once_and_again_when_the_collecting_code_changes(monkeypatch, tmp_path):
+    import numpy as np
+
+    from tsnvae_lite import data, paths
+
+    monkeypatch.setattr(paths, "LESSON_RUNS", tmp_path)
+    collected, collect = [], data.collect
+    monkeypatch.setattr(data, "collect", lambda config, **kw: collected.append(config) or collect(config, **kw))
+    first = lessons.datasets(2, 1)
+    again = lessons.datasets(2, 1)
+    assert [(c.episodes, c.seed) for c in collected] == [(2, 0), (1, 1)]  # the second call reads the files
+    assert all(np.array_equal(a.camera, b.camera) and np.array_equal(a.action, b.action) for a, b in zip(first, again))
+    pose = lessons.datasets(2, 1, full_pose=True)
+    assert len(collected) == 4 and pose[0].action.shape[-1] == 3  # the full pose keeps its own files
+    monkeypatch.setattr(lessons, "source_digest", lambda *sources: "changed")  # as if the simulator were edited
+    lessons.datasets(2, 1)
+    assert len(collected) == 6
+
+
+def test_a_source_digest_changes_with_any_file_but_bytecode(tmp_path):
+    (tmp_path / "sim").mkdir()
+    (tmp_path / "sim" / "gelsight.py").write_text("SHADING = 1\n")
+    digest = lessons.source_digest(tmp_path)
+    (tmp_path / "sim" / "gelsight.cpython-311.pyc").write_bytes(b"bytecode")
+    assert lessons.source_digest(tmp_path) == digest
+    (tmp_path / "sim" / "gelsight.py").write_text("SHADING = 2\n")
+    assert lessons.source_digest(tmp_path) != digest

@@ -246,11 +246,11 @@ def test_stale_temporary_files_of_a_killed_run_are_removed(kit, tmp_path):
 def test_ctrl_c_saves_a_checkpoint_and_the_same_command_resumes(kit, tmp_path):
     run, log = tmp_path / "run", tmp_path / "stderr.txt"
     command = [sys.executable, "-m", "tsnvae_lite", "train", "--data", str(kit["data"]), "--out", str(run),
-               "--steps", "400", "--batch", "2", "--tactile-phase-steps", "0", "--threads", "1"]
+               "--steps", "120", "--batch", "2", "--tactile-phase-steps", "0", "--threads", "1"]
     with log.open("w") as stderr:
         process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=stderr, cwd=ROOT, text=True)
         deadline = time.monotonic() + 240
-        while max(map(int, re.findall(r"\| *(\d+)/400", log.read_text())), default=0) < 5:
+        while max(map(int, re.findall(r"\| *(\d+)/120", log.read_text())), default=0) < 5:
             assert process.poll() is None and time.monotonic() < deadline, log.read_text()
             time.sleep(0.2)
         process.send_signal(signal.SIGINT)
@@ -259,8 +259,8 @@ def test_ctrl_c_saves_a_checkpoint_and_the_same_command_resumes(kit, tmp_path):
     assert process.returncode == 130, said
     assert "Traceback" not in said and "interrupted" in said and "resume" in said
     step = torch.load(run / "checkpoint.pt", weights_only=True)["step"]
-    assert 5 <= step < 400, said
+    assert 5 <= step < 120, said
     done = subprocess.run(command, capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert done.returncode == 0, done.stderr
-    assert f"{step}/400" in done.stderr  # the progress bar starts where the interrupted run stopped
-    assert torch.load(run / "checkpoint.pt", weights_only=True)["step"] == 400
+    assert f"{step}/120" in done.stderr  # the progress bar starts where the interrupted run stopped
+    assert torch.load(run / "checkpoint.pt", weights_only=True)["step"] == 120

@@ -179,7 +179,8 @@ def test_train_command_trains_resumes_and_measures(tmp_path, capsys):
     data.save(synthetic_dataset(), tmp_path / "train.npz")
     data.save(synthetic_dataset(4, 5, seed=1), tmp_path / "val.npz")
     args = ["train", "--variant", "ts-nvae", "--data", str(tmp_path / "train.npz"), "--val", str(tmp_path / "val.npz"),
-            "--out", str(tmp_path / "run"), "--batch", "2", "--threads", "1", "--device", "cpu", "--quiet"]
+            "--out", str(tmp_path / "run"), "--batch", "2", "--threads", "1", "--device", "cpu", "--quiet",
+            "--tactile-phase-steps", "2"]
     assert cli.main(args + ["--steps", "2"]) == 0
     assert cli.main(args + ["--steps", "3"]) == 0  # resumes at step 2
     assert json.loads((tmp_path / "run" / train.METRICS).read_text())["steps"] == 3

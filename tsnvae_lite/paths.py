@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]  # the repository: tsnvae_lite/, assets/, notebooks/, ...
+LIBRARY = ROOT / "tsnvae_lite"  # this package
 ASSETS = ROOT / "assets"  # MuJoCo scene files
 SOLUTIONS = ROOT / "solutions"  # the complete notebooks, the single source
 NOTEBOOKS = ROOT / "notebooks"  # the student notebooks generated from them

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tsnvae_lite import limits, methods, paths, runmode
+from tsnvae_lite import files, limits, methods, paths, runmode
 from tsnvae_lite.teaching import answer_key
 
 SIGMA_SWEEP = (1.0, 1e-2, 1e-4)  # σ_x, m: lesson 04's sweep, from NewtonianVAE's 1 to the paper's 1e-4
@@ -71,15 +71,28 @@ def table() -> str:
 
 
 def datasets(train_episodes: int = 30, val_episodes: int = 70, full_pose: bool = False):
-    """The lessons' training (seed 0) and validation (seed 1) episodes, collected afresh (seconds); ``full_pose``:
-    on the full-pose protocol (``CellConfig.full_pose()``)."""
-    from tsnvae_lite import data
-    from tsnvae_lite.sim import CellConfig
+    """The lessons' training (seed 0) and validation (seed 1) episodes; ``full_pose``: on the full-pose protocol
+    (``CellConfig.full_pose()``). Collected once (seconds) into runs/lessons/data/, in a folder named by the
+    code that collects them, then read from there by every lesson."""
+    from tsnvae_lite.experiments import reproduce
     from tsnvae_lite.sim.config import FULL_POSE
 
-    cell = FULL_POSE if full_pose else {}
-    return tuple(data.collect(CellConfig(episodes=episodes, seed=seed, **cell), progress=False)
-                 for episodes, seed in ((train_episodes, 0), (val_episodes, 1)))
+    digest = source_digest(paths.LIBRARY / "data.py", paths.LIBRARY / "sim")  # a changed sensor, arm or walk collects again
+    folder = paths.LESSON_RUNS / "data" / f"{'pose-' if full_pose else ''}{train_episodes}-{val_episodes}-{digest}"
+    with files.one_at_a_time(folder):
+        return reproduce.datasets(folder, train_episodes, val_episodes, seed=0, progress=False,
+                                  cell_settings=FULL_POSE if full_pose else None)
+
+
+def source_digest(*sources: Path) -> str:
+    """sha1 of the files in ``sources`` (files, or folders read whole), bytecode aside: what a kept result
+    was computed by, so that changed code never serves it."""
+    digest = hashlib.sha1()
+    for source in sources:
+        for path in sorted(source.rglob("*")) if source.is_dir() else [source]:
+            if path.is_file() and path.suffix != ".pyc":
+                digest.update(path.read_bytes())
+    return digest.hexdigest()[:8]
 
 
 def lesson_datasets(lesson: str):
@@ -157,9 +170,10 @@ def train_cfil(datasets, cell=None, progress: bool = True) -> dict[str, Path]:
     folders = {variant: paths.LESSON_RUNS / f"{variant}{pose}-{key.hexdigest()[:8]}" for variant in cfil.VARIANTS}
     for variant, folder in folders.items():
         metrics = folder / cfil.METRICS
-        if not metrics.exists() or "stale" in json.loads(metrics.read_text()):  # else trained with these settings
-            cfil.train(variant, datasets[0], folder, seconds=3600, validation=datasets[1], config=config, cell=cell,
-                       progress=progress)
+        with files.one_at_a_time(folder):
+            if not metrics.exists() or "stale" in json.loads(metrics.read_text()):  # else trained with these settings
+                cfil.train(variant, datasets[0], folder, seconds=3600, validation=datasets[1], config=config,
+                           cell=cell, progress=progress)
     return folders
 
 
@@ -226,15 +240,15 @@ def measure_key(progress: bool = True, only: tuple[str, ...] = (), another_machi
 
 def table_one(out: Path, run: bool = False) -> tuple[str, Path] | None:
     """Lesson 06's Table I: (markdown, error figure) of the finished ``reproduce`` in ``out``, or, with
-    ``run``, of one run now (about 20 minutes on a 2-core CPU; seconds in test mode, in a temporary folder).
-    None, with what to do printed, when there is none and ``run`` is off."""
-    import tempfile
-
+    ``run``, of one run now (about 20 minutes on a 2-core CPU). In test mode, a short run, kept in runs/lessons/
+    for this code's version (seconds; the next test-mode run only reads it). None, with what to do printed, when
+    there is none and ``run`` is off."""
     from tsnvae_lite.experiments import reproduce
 
     if runmode.is_test_mode():
-        out = Path(tempfile.mkdtemp())
-        return reproduce.run(out, reproduce.ReproduceConfig.fast(), progress=False), out / "errors.png"
+        out = paths.LESSON_RUNS / f"table1-test-{source_digest(paths.LIBRARY, paths.ASSETS)}"
+        with files.one_at_a_time(out):
+            return reproduce.run(out, reproduce.ReproduceConfig.fast(), progress=False), out / "errors.png"
     if run:
         return reproduce.run(out), out / "errors.png"
     if (out / "reproduce.json").is_file() and (out / "table1.md").is_file():
@@ -296,8 +310,9 @@ def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True):
     train_data, val_data = datasets
     out = run_folder(config, train_data, budget, seed)
     settings = train_config(budget, seed)
-    if not (out / train.METRICS).is_file():
-        warn_if_cores_busy()
-    result = train.train(config, settings, train_data, out, val_data, progress=progress)
+    with files.one_at_a_time(out):  # another notebook training this run: wait for it, then pick its run up
+        if not (out / train.METRICS).is_file():
+            warn_if_cores_busy()
+        result = train.train(config, settings, train_data, out, val_data, progress=progress)
     model = train.load_model(out)
     return model, latent_metrics.evaluate(model, val_data), result
