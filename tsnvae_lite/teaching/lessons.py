@@ -241,7 +241,7 @@ def measure_key(progress: bool = True, only: tuple[str, ...] = (), another_machi
 def table_one(out: Path, run: bool = False) -> tuple[str, Path] | None:
     """Lesson 06's Table I: (markdown, error figure) of the finished ``reproduce`` in ``out``, or, with
     ``run``, of one run now (about 20 minutes on a 2-core CPU). In test mode, a short run, kept in runs/lessons/
-    for this code's version (seconds; the next test-mode run only reads it). None, with what to do printed, when
+    for this code's version (seconds; the next test-mode run picks it up). None, with what to do printed, when
     there is none and ``run`` is off."""
     from tsnvae_lite.experiments import reproduce
 
