@@ -45,7 +45,7 @@ def test_check_outputs_compares_resolved_paths_and_kinds(tmp_path):
     files.check_outputs([(data_file, "npz")], force=True)
 
 
-def test_processes_filling_one_folder_take_turns(tmp_path):
+def test_processes_filling_one_folder_take_turns(tmp_path, capsys):
     import subprocess
     import sys
     import time
@@ -62,3 +62,4 @@ def test_processes_filling_one_folder_take_turns(tmp_path):
     with files.one_at_a_time(folder):  # waits for the holder to finish its work
         assert (folder / "done").is_file()
     assert holder.wait(timeout=60) == 0
+    assert f"{folder}: another process is making it" in capsys.readouterr().out  # the wait is said, not silent
