@@ -22,6 +22,7 @@ import threading
 import time
 from pathlib import Path
 from types import SimpleNamespace
+from urllib.parse import urlsplit
 
 import numpy as np
 import pytest
@@ -237,14 +238,17 @@ def test_lesson_02_runs_and_its_sliders_move_the_plot(lab, page, shots):
     assert plot.get_attribute("src") != before, "moving the x slider did not redraw the tactile image"
 
 
-def test_the_proxy_path_asks_for_jupyters_login(lab):
+def test_the_proxy_path_asks_for_jupyters_login_and_the_views_secret(lab):
     window = start_server()
     try:
-        port = int(re.search(r":(\d+)/", window.web_url).group(1))
-        status, body = _get(lab.port, f"/proxy/{port}/static/")
+        parts = urlsplit(window.web_url)
+        view = f"/proxy/{parts.port}{parts.path}"  # /proxy/<port>/<secret>/static/
+        status, body = _get(lab.port, view)
         assert status in (302, 403) and "MeshCat" not in body, (status, body[:300])
-        status, body = _get(lab.port, f"/proxy/{port}/static/", lab.token)
+        status, body = _get(lab.port, view, lab.token)
         assert status == 200 and "MeshCat.Viewer" in body, (status, body[:300])
+        status, body = _get(lab.port, f"/proxy/{parts.port}/static/", lab.token)  # logged in, without the secret
+        assert status == 404 and "MeshCat" not in body, (status, body[:300])
         assert jupyter.has_proxy({"url": f"http://127.0.0.1:{lab.port}/", "base_url": "/"})
     finally:
         stop_server(window)

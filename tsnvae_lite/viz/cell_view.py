@@ -3,9 +3,10 @@
 ``CellView(model, data)`` mirrors every visual geom, draws the wrist camera's and the gel camera's
 viewing pyramids, and frames the robot, the hub and the plug. ``html()`` is a self-contained page
 (no server: it works in exported notebooks, in CI and on remote kernels); ``live=True`` also starts
-a meshcat server on 127.0.0.1 and ``show()`` embeds it (through the Jupyter server in JupyterLab,
-see ``viz.jupyter``). ``animate`` turns a sequence of states into
-a meshcat animation, with a translucent "ghost" plug where a model believes the plug is.
+a meshcat server on 127.0.0.1 that answers only at the view's secret URL (``viz.server``), and
+``show()`` embeds it (through the Jupyter server in JupyterLab, see ``viz.jupyter``). ``animate``
+turns a sequence of states into a meshcat animation, with a translucent "ghost" plug where a model
+believes the plug is.
 """
 
 from __future__ import annotations

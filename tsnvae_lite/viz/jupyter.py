@@ -68,7 +68,8 @@ def has_proxy(server: dict, timeout: float = 5.0) -> bool:
 
 def browser_url(local_url: str) -> str:
     """The address a browser loads a local server's page by: through the Jupyter server's proxy when one
-    started this kernel (a path on the Jupyter page's own origin), else ``local_url`` itself."""
+    started this kernel (a path on the Jupyter page's own origin), else ``local_url`` itself. The path,
+    with a live view's secret in it, is kept."""
     server = kernel_server()
     if server is None:
         return local_url

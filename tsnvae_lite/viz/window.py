@@ -4,7 +4,8 @@ meshcat 0.3.2's own server listens on every network interface, its ``static_html
 server, and ``wait()`` / ``get_image()`` block forever without a browser. So the kit sends every
 command to a :class:`Recorder`, which keeps the scene tree itself (static HTML with no server at
 all) and forwards to a live server only when one was asked for: :func:`start_server` runs
-meshcat's bridge bound to 127.0.0.1 (see ``tsnvae_lite.viz.server``) and kills it when Python exits.
+meshcat's bridge bound to 127.0.0.1, for this user and this view only (see ``tsnvae_lite.viz.server``),
+and stops it when Python exits.
 """
 
 from __future__ import annotations
@@ -120,7 +121,11 @@ for (const b64 of [{scene}]) {{
 
 
 def start_server() -> "meshcat.visualizer.ViewerWindow":
-    """Start meshcat's bridge on 127.0.0.1 in a child process; it is killed when Python exits."""
+    """Start meshcat's bridge on 127.0.0.1 in a child process; it is stopped when Python exits.
+
+    The child makes the view's secret and its private ZeroMQ socket and tells them over its stdout,
+    a pipe only this process reads; its ``web_url`` carries the secret.
+    """
     from meshcat.visualizer import ViewerWindow
 
     process = subprocess.Popen([sys.executable, "-u", "-m", "tsnvae_lite.viz.server"], stdout=subprocess.PIPE,
@@ -140,10 +145,15 @@ def start_server() -> "meshcat.visualizer.ViewerWindow":
     return window
 
 
-def _stop(process: subprocess.Popen) -> None:
+def _stop(process: subprocess.Popen, grace_s: float = 10.0) -> None:
+    """SIGTERM first, so the server removes its socket's folder; SIGKILL if it does not stop."""
     if process.poll() is None:
-        process.kill()
-        process.wait()
+        process.terminate()
+        try:
+            process.wait(timeout=grace_s)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
 
 
 def stop_server(window: "meshcat.visualizer.ViewerWindow") -> None:
