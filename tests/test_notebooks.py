@@ -152,3 +152,18 @@ def test_no_code_cell_is_over_15_lines(path):
             for lines in [[line for line in cell.source.splitlines() if not line.strip().startswith("### ")]]
             if len(lines) > 15]
     assert not long, f"{path.name}: (cell, lines) {long}"
+
+
+def test_a_chained_check_given_the_reference_scores_nothing_under_nbgrader(monkeypatch):
+    # an unsolved exercise's check hands the cells after it the reference; checking that again is no answer
+    from tsnvae_lite.teaching import exercises
+
+    def transition_mean(x, u, dt):
+        raise NotImplementedError
+
+    monkeypatch.setenv(exercises.GRADING, "autograde")
+    namespace = {"transition_mean": transition_mean, "check": exercises.check}
+    with pytest.raises(exercises.ExerciseFailed, match="not done"):
+        exec("transition_mean = check(transition_mean)", namespace)
+    with pytest.raises(exercises.ExerciseFailed, match=r"\[not yours\]"):
+        exec("transition_mean = check(transition_mean)", namespace)

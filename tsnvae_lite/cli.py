@@ -89,7 +89,7 @@ def _grade(args: argparse.Namespace) -> int:
 
     folder = Path(args.submissions)
     found = grading.submissions(folder) if folder.is_dir() else []
-    feedback = [(str(Path(args.csv).parent / "feedback" / f"{student}.md"), "md") for student, _ in found]
+    feedback = [(str(grading.feedback_path(Path(args.csv), student)), "md") for student, _ in found]
     _check_outputs([(args.csv, "csv")] + feedback, [str(path) for _, path in found])
     results = grading.grade(folder, args.csv, timeout_s=args.timeout or grading.TIMEOUT_S, progress=not args.quiet)
     print(f"graded {len(results)} notebooks; wrote {args.csv} and {Path(args.csv).parent / 'feedback'}/")

@@ -31,6 +31,8 @@ class Exercise:
     make_inputs: InputMaker  # seeded generator -> keyword arguments
     probe: Callable[[Callable[..., Any], dict], Any] | None = None  # what to compare: (function, inputs) -> value;
     #                                                                 None: the function's return value
+    assess: Callable[[dict, Any], Any] | None = None  # the probe's value (trained weights) -> what is compared: run
+    #                                                   by the grader, never beside the student's code
     function: str = ""  # the notebook function it checks, when not ``name`` (a second check of one function)
     expected: Any = None  # the probe's value for a right answer, when known without the reference (an outcome)
     planted: bool = False  # a debugging exercise: students get a function with a planted bug, not a solution cell
@@ -42,6 +44,10 @@ class Exercise:
     @property
     def function_name(self) -> str:
         return self.function or self.name
+
+    def measure(self, inputs: dict, value: Any) -> Any:
+        """What is compared with the expected value: the probe's value, or what :attr:`assess` makes of it."""
+        return value if self.assess is None else self.assess(inputs, value)
 
     def reference_function(self) -> Callable[..., Any]:
         module, _, attr = self.reference.partition(":")
@@ -452,11 +458,18 @@ def _data_seed(rng: np.random.Generator) -> dict:
     return {"seed": int(rng.integers(0, 1000))}
 
 
-def _trained_latent(function: Callable[..., Any], kwargs: dict) -> bool:
-    """Train the small model with ``function`` as L_x; True when its latent meets the bars (else AssertionError)."""
+def _trained_weights(function: Callable[..., Any], kwargs: dict) -> dict:
+    """Train the small model with ``function`` as L_x; its weights."""
     from tsnvae_lite.teaching import small_model
 
-    figures = small_model.train_latent(function, kwargs["seed"])
+    return small_model.train_weights(function, kwargs["seed"])
+
+
+def _latent_meets_bars(kwargs: dict, weights: dict) -> bool:
+    """True when the latent of the model with ``weights`` meets the bars (else AssertionError with the figures)."""
+    from tsnvae_lite.teaching import small_model
+
+    figures = small_model.measure(weights, kwargs["seed"])
     if not small_model.meets_bars(figures):
         raise AssertionError(small_model.judged(figures))
     print(f"({small_model.judged(figures)})")
@@ -466,7 +479,7 @@ def _trained_latent(function: Callable[..., Any], kwargs: dict) -> bool:
 def _trains_a_latent(name: str, points: int, hint: str, **fields) -> Exercise:
     """An outcome-graded L_x exercise (lesson 04): the function trains the small model, and its latent is judged."""
     return Exercise(name=name, lesson="04_sigma_x_failure", points=points, reference="tsnvae_lite.models.tsnvae:lx",
-                    make_inputs=_data_seed, probe=_trained_latent, expected=True, cases=1, hint=hint, **fields)
+                    make_inputs=_data_seed, probe=_trained_weights, assess=_latent_meets_bars, expected=True, cases=1, hint=hint, **fields)
 
 
 TS_NVAE_LX_TRAINS = _trains_a_latent(

@@ -17,7 +17,7 @@ from __future__ import annotations
 import inspect
 import os
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Iterable, Iterator
 
 import numpy as np
 
@@ -112,35 +112,73 @@ def _compare(expected: Any, got: Any, exercise: Exercise) -> str | None:
     return None
 
 
-def evaluate(function: Callable[..., Any], name: str | None = None, seed: int = VISIBLE_SEED) -> Outcome:
-    """Check ``function`` against the reference of exercise ``name`` without printing."""
-    exercise = get(name or function.__name__)
-    reference = exercise.reference_function()
+@dataclass(frozen=True)
+class Answer:
+    """What a function gave on one case: its value (through the exercise's probe), or what it raised."""
+
+    value: Any = None
+    raised: str = ""  # "TypeError: message"; empty when it returned
+    not_done: bool = False  # it raised NotImplementedError: the exercise's stub, untouched
+
+
+def cases(exercise: Exercise, seed: int) -> Iterator[dict[str, Any]]:
+    """The exercise's seeded inputs, one dict of keyword arguments a case: the same on every machine and process."""
     rng = np.random.default_rng(seed)
-    call = exercise.probe or (lambda f, inputs: f(**inputs))
-    for case in range(exercise.cases):
-        kwargs = exercise.make_inputs(rng)
-        expected = exercise.expected if exercise.expected is not None else \
-            call(reference, {k: _fresh(v) for k, v in kwargs.items()})
-        args = ", ".join(f"{k}={_short(v)}" for k, v in kwargs.items()
-                         if not hasattr(v, "manual_seed") and not hasattr(v, "parameters"))
-        try:
-            got = call(function, {k: _fresh(v) for k, v in kwargs.items()})
-        except NotImplementedError:
+    for _ in range(exercise.cases):
+        yield exercise.make_inputs(rng)
+
+
+def answer(exercise: Exercise, function: Callable[..., Any], inputs: dict[str, Any]) -> Answer:
+    """Call ``function`` on one case (fresh copies of the inputs), catching what it raises."""
+    call = exercise.probe or (lambda f, kwargs: f(**kwargs))
+    try:
+        return Answer(call(function, {k: _fresh(v) for k, v in inputs.items()}))
+    except NotImplementedError:
+        return Answer(not_done=True)
+    except Exception as err:  # a student's bug: report it, keep the lesson going
+        return Answer(raised=f"{type(err).__name__}: {err}")
+
+
+def judge(exercise: Exercise, seed: int, answers: Iterable[Answer]) -> Outcome:
+    """Compare the answers to ``seed``'s cases with the reference, computed here; the first that differs fails.
+
+    The answers may come from another process (grading): nothing of the student's runs here.
+    """
+    reference = exercise.reference_function()
+    call = exercise.probe or (lambda f, kwargs: f(**kwargs))
+    for case, (inputs, got) in enumerate(zip(cases(exercise, seed), answers)):
+        if got.not_done:
             line = (f"[not done] {exercise.name}: not implemented yet. The rest of this notebook uses the "
                     f"library's reference, {exercise.reference}.")
             return Outcome(exercise.name, False, line, reference)
-        except Exception as err:  # a student's bug: report it, keep the lesson going
-            why = f"raised {type(err).__name__}: {err}"
-        else:
-            why = _compare(expected, got, exercise)
+        why = f"raised {got.raised}" if got.raised else None
+        if why is None:
+            expected = exercise.expected if exercise.expected is not None else \
+                exercise.measure(inputs, call(reference, {k: _fresh(v) for k, v in inputs.items()}))
+            try:
+                why = _compare(expected, exercise.measure(inputs, got.value), exercise)
+            except Exception as err:  # the measure refused the answer (an untrainable model, a foreign shape)
+                why = f"raised {type(err).__name__}: {err}"
         if why:
+            args = ", ".join(f"{k}={_short(v)}" for k, v in inputs.items()
+                             if not hasattr(v, "manual_seed") and not hasattr(v, "parameters"))
             hint = f" Hint: {exercise.hint}" if exercise.hint else ""
             line = (f"[wrong] {exercise.name}: case {case + 1} of {exercise.cases} ({args}): {why}.{hint} "
                     f"The rest of this notebook uses the reference, {exercise.reference}.")
             return Outcome(exercise.name, False, line, reference)
     line = f"[passed] {exercise.name}: matches the reference on {exercise.cases} seeded cases (seed {seed})."
-    return Outcome(exercise.name, True, line, function)
+    return Outcome(exercise.name, True, line, reference)
+
+
+def evaluate(function: Callable[..., Any], name: str | None = None, seed: int = VISIBLE_SEED) -> Outcome:
+    """Check ``function`` against the reference of exercise ``name`` without printing."""
+    exercise = get(name or function.__name__)
+    if function is exercise.reference_function():
+        line = (f"[not yours] {exercise.name}: this is the library's reference, {exercise.reference}, not a function "
+                f"of yours (its own check did not pass, so the notebook went on with the reference).")
+        return Outcome(exercise.name, False, line, function)
+    outcome = judge(exercise, seed, (answer(exercise, function, inputs) for inputs in cases(exercise, seed)))
+    return Outcome(outcome.name, outcome.passed, outcome.line, function if outcome.passed else outcome.function)
 
 
 def check(function: Callable[..., Any], name: str | None = None, seed: int = VISIBLE_SEED,
@@ -154,5 +192,5 @@ def check(function: Callable[..., Any], name: str | None = None, seed: int = VIS
     print(line)
     if not outcome.passed and os.environ.get(GRADING):
         inspect.currentframe().f_back.f_globals[get(outcome.name).function_name] = outcome.function  # the cells after run on
-        raise ExerciseFailed(line)
+        raise ExerciseFailed(line)  # and a later check given this reference fails too: no points for it
     return outcome.function

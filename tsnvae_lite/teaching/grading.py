@@ -1,33 +1,46 @@
-"""Grading without nbgrader: every exercise of every submitted notebook, run alone, scored from the catalogue.
+"""Grading without nbgrader: every exercise of every submitted notebook, run alone and fenced, scored here.
 
 ``python -m tsnvae_lite grade SUBMISSIONS/ --csv grades.csv`` reads each notebook in SUBMISSIONS
 (a notebook there is its file name's student; one in a folder, the folder's), finds its lesson and,
 for each of the lesson's exercises, the cell that defines the function. That cell's imports and
-definitions alone (never the lesson's other cells, so no training) run in a fresh subprocess with
-a time limit, and the function is checked on the student's cases and on held-out ones
-(:data:`~tsnvae_lite.teaching.catalogue.HIDDEN_SEED`): both pass, the exercise's points; else 0 and
-the reason. A broken submission scores 0 on what it breaks and grading goes on. It writes the CSV
-and ``feedback/<student>.md`` beside it, nothing else.
+definitions alone (never the lesson's other cells, so no training) run in a child process fenced by
+:mod:`~tsnvae_lite.teaching.sandbox`, which calls the function on the student's cases and on held-out
+ones (:data:`~tsnvae_lite.teaching.catalogue.HIDDEN_SEED`) and hands back only the values it returned
+(:mod:`~tsnvae_lite.teaching.submission`). This process never runs a line of the student's: it computes
+the reference itself and compares. Both seeds match, the exercise's points; else 0 and the reason.
+
+One submission never stops the class: whatever one notebook does or holds scores that notebook 0 with
+the reason, and the CSV is rewritten after each notebook, so an interrupted run keeps what it graded.
+It writes the CSV and ``feedback/<student>.md`` beside it, nothing else.
 """
 
 from __future__ import annotations
 
 import ast
+import contextlib
 import csv
 import io
 import json
-import subprocess
+import os
+import shutil
+import stat
 import sys
 import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from tsnvae_lite import files
+from tsnvae_lite.teaching import exercises, sandbox, submission
 from tsnvae_lite.teaching.catalogue import EXERCISES, HIDDEN_SEED, VISIBLE_SEED, Exercise
 
-TIMEOUT_S = 180.0  # s for one exercise's subprocess: imports, definitions and both checks (an outcome check trains twice)
-MARK = "@@tsnvae-lite-grade@@"  # prefixes the subprocess's answer among whatever the student's code prints
+TIMEOUT_S = 180.0  # s for one exercise's child: imports, definitions and both seeds (an outcome check trains twice)
+MAX_NOTEBOOK_BYTES = 200 << 20  # a submission larger than this is not read (outputs of 50 MB are fine)
 LESSONS = sorted({e.lesson for e in EXERCISES})
+SEEDS = (VISIBLE_SEED, HIDDEN_SEED)
 
 
 @dataclass
@@ -60,20 +73,38 @@ class Graded:
 
 
 def submissions(folder: Path) -> list[tuple[str, Path]]:
-    """(student, notebook) pairs: a notebook in ``folder`` is its stem's, one anywhere in a subfolder the subfolder's."""
+    """(student, notebook) pairs: a notebook in ``folder`` is its stem's, one anywhere in a subfolder the subfolder's.
+
+    Symbolic links are listed, not followed (:func:`grade_notebook` refuses them).
+    """
     found = []
     for entry in sorted(folder.iterdir()):
-        if entry.is_file() and entry.suffix == ".ipynb":
+        if entry.is_symlink():
+            found.append((entry.stem if entry.suffix == ".ipynb" else entry.name, entry))
+        elif entry.is_file() and entry.suffix == ".ipynb":
             found.append((entry.stem, entry))
         elif entry.is_dir():
-            found += [(entry.name, nb) for nb in sorted(entry.rglob("*.ipynb")) if ".ipynb_checkpoints" not in nb.parts]
+            for top, folders, names in os.walk(entry):  # never into a linked folder
+                folders[:] = sorted(f for f in folders if f != ".ipynb_checkpoints")
+                linked = [f for f in folders if (Path(top) / f).is_symlink()]
+                found += [(entry.name, Path(top) / f) for f in linked]
+                found += [(entry.name, Path(top) / n) for n in sorted(names) if n.endswith(".ipynb")]
     return found
+
+
+def _mapping(value: Any) -> dict:
+    return value if isinstance(value, dict) else {}
+
+
+def _source(cell: dict) -> str:
+    source = cell.get("source", "")
+    return "".join(s for s in source if isinstance(s, str)) if isinstance(source, list) else \
+        source if isinstance(source, str) else ""
 
 
 def _lesson_of(notebook: dict, path: Path) -> str | None:
     """The lesson a notebook says it is, or is named after, or whose exercise functions it defines most of."""
-    meta = notebook.get("metadata")
-    generated = meta.get("tsnvae_lite", {}).get("generated_from", "") if isinstance(meta, dict) else ""
+    generated = _mapping(_mapping(notebook.get("metadata")).get("tsnvae_lite")).get("generated_from", "")
     for stem in (Path(str(generated)).stem, path.stem):
         if stem in LESSONS:
             return stem
@@ -83,21 +114,21 @@ def _lesson_of(notebook: dict, path: Path) -> str | None:
     return best if defined[best] else None
 
 
-def _source(cell: dict) -> str:
-    source = cell.get("source", "")
-    return "".join(source) if isinstance(source, list) else str(source)
+def _grade_id(cell: dict) -> Any:
+    return _mapping(_mapping(cell.get("metadata")).get("nbgrader")).get("grade_id")
 
 
-def _exercise_code(cells: list[dict], exercise: Exercise) -> tuple[str | None, str]:
+def _exercise_code(cells: list, exercise: Exercise) -> tuple[str | None, str]:
     """The code to run for ``exercise``: the imports and definitions of the cell that defines it; or (None, why)."""
     code_cells = [c for c in cells if isinstance(c, dict) and c.get("cell_type") == "code"]
-    tagged = [c for c in code_cells if c.get("metadata", {}).get("nbgrader", {}).get("grade_id") == exercise.function_name]
+    tagged = [c for c in code_cells if _grade_id(c) == exercise.function_name]
     for cell in tagged + code_cells:
         try:
             tree = ast.parse(_source(cell))
-        except SyntaxError as err:
+        except (SyntaxError, ValueError, RecursionError, MemoryError) as err:  # ValueError: a NUL byte
             if cell in tagged:
-                return None, f"a syntax error in its cell, line {err.lineno}: {err.msg}"
+                where = f", line {err.lineno}: {err.msg}" if isinstance(err, SyntaxError) else f" ({type(err).__name__})"
+                return None, f"a syntax error in its cell{where}"
             continue
         if any(isinstance(n, ast.FunctionDef) and n.name == exercise.function_name for n in tree.body):
             kept = [n for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom, ast.FunctionDef, ast.ClassDef))]
@@ -105,61 +136,111 @@ def _exercise_code(cells: list[dict], exercise: Exercise) -> tuple[str | None, s
     return None, f"no function named {exercise.function_name}: its cell was deleted, or the function renamed"
 
 
-def _run(code: str, exercise: Exercise, timeout_s: float) -> tuple[bool, str]:
-    """Define and check the function in a fresh interpreter, in an empty temporary folder."""
-    request = json.dumps({"code": code, "name": exercise.name, "function": exercise.function_name})
-    with tempfile.TemporaryDirectory() as empty:
+def _read_regular(path: Path, limit: int) -> bytes:
+    """The bytes of a regular file, never through a link, at most ``limit`` of them (else ValueError)."""
+    fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+    with os.fdopen(fd, "rb") as handle:
+        info = os.fstat(handle.fileno())
+        if not stat.S_ISREG(info.st_mode):
+            raise ValueError("not a regular file")
+        if info.st_size > limit:
+            raise ValueError(f"{info.st_size >> 20} MB, over the {limit >> 20} MB the grader reads")
+        return handle.read(limit + 1)[:limit]
+
+
+def _answers(folder: Path) -> dict:
+    """The child's report, its arrays loaded without pickle, each member's declared size checked before it is read."""
+    report = json.loads(_read_regular(folder / submission.ANSWERS, submission.MAX_ANSWER_BYTES))
+    raw = _read_regular(folder / submission.ARRAYS, submission.MAX_ANSWER_BYTES)
+    with zipfile.ZipFile(io.BytesIO(raw)) as archive:
+        if sum(info.file_size for info in archive.infolist()) > submission.MAX_ANSWER_BYTES:
+            raise ValueError("its arrays inflate past what the grader reads")
+        for info in archive.infolist():  # the header's shape and dtype, before anything is allocated
+            with archive.open(info) as member:
+                version = np.lib.format.read_magic(member)
+                if version not in ((1, 0), (2, 0)):
+                    raise ValueError(f"{info.filename} is in .npy format {version}, which the child never writes")
+                read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else \
+                    np.lib.format.read_array_header_2_0
+                shape, _, dtype = read_header(member)
+                if dtype.hasobject or int(np.prod(shape, dtype=np.int64)) * dtype.itemsize > submission.MAX_ANSWER_BYTES:
+                    raise ValueError(f"{info.filename} declares {shape} of {dtype}")
+    with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
+        arrays = {key: npz[key] for key in npz.files}
+    return {"defined": str(report.get("defined", "")), "answers": _mapping(report.get("answers")), "arrays": arrays}
+
+
+def _judged(report: dict, exercise: Exercise) -> tuple[bool, str]:
+    """The verdict on the child's answers, seed by seed, against the reference computed here."""
+    if report["defined"]:
+        return False, report["defined"]
+    line = ""
+    for seed in SEEDS:
+        given = report["answers"].get(str(seed))
+        if not isinstance(given, list) or len(given) != exercise.cases:
+            return False, "its answers are incomplete (the grader's files in its folder were changed)"
+        answers = [exercises.Answer(submission.decode(_mapping(a).get("value"), report["arrays"]),
+                                    str(_mapping(a).get("raised", ""))[:500], bool(_mapping(a).get("not_done")))
+                   for a in given]
+        with contextlib.redirect_stdout(io.StringIO()):  # a measure may print its figures for the student
+            outcome = exercises.judge(exercise, seed, answers)
+        if not outcome.passed:
+            return False, outcome.line.split(" The rest of this notebook")[0]
+        line = line or outcome.line
+    return True, line.replace("cases (seed", "cases and on held-out ones (seed")
+
+
+def _run(code: str, exercise: Exercise, timeout_s: float, hidden: tuple[Path, ...]) -> tuple[bool, str]:
+    """Run the student's definitions and function in a fenced child; judge what it hands back here."""
+    request = {"code": code, "name": exercise.name, "seeds": list(SEEDS)}
+    work = Path(tempfile.mkdtemp(prefix="tsnvae-lite-grade-"))
+    try:
+        box = work / "box"
+        box.mkdir()
+        (box / "request.json").write_text(json.dumps(request))
+        os.chmod(box / "request.json", 0o644)  # the child may run as another user
+        ran = sandbox.run([sys.executable, "-m", "tsnvae_lite.teaching.submission", "request.json"],
+                          box, timeout_s, hidden)
+        if ran.timed_out or ran.returncode != 0:
+            return False, ran.why(timeout_s, sandbox.Limits())
         try:
-            done = subprocess.run([sys.executable, "-c", "from tsnvae_lite.teaching import grading; grading.answer()"],
-                                  input=request, capture_output=True, text=True, timeout=timeout_s, cwd=empty)
-        except subprocess.TimeoutExpired:
-            return False, f"did not finish in {timeout_s:g} s (an endless loop?)"
-    answers = [line[len(MARK):] for line in done.stdout.splitlines() if line.startswith(MARK)]
-    if not answers:
-        last = (done.stderr.strip().splitlines() or ["no output"])[-1]
-        return False, f"its code stopped the interpreter ({last[:200]})"
-    result = json.loads(answers[-1])
-    return result["passed"], result["outcome"]
+            report = _answers(box)
+        except (OSError, ValueError, zipfile.BadZipFile, json.JSONDecodeError, EOFError) as err:
+            return False, f"its answers could not be read back ({type(err).__name__}: {str(err)[:200]})"
+        return _judged(report, exercise)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
 
 
-def answer() -> None:
-    """The subprocess's side of :func:`_run`: read the request on stdin, print the outcome after :data:`MARK`."""
-    from tsnvae_lite.teaching import exercises
-
-    request = json.loads(sys.stdin.read())
-    namespace: dict = {"__name__": "__submission__"}
+def grade_notebook(student: str, path: Path, timeout_s: float = TIMEOUT_S, hidden: tuple[Path, ...] = ()) -> Graded:
+    """Score one submitted notebook; one that cannot be read, or is no lesson, scores nothing, with the reason."""
     try:
-        exec(compile(request["code"], "<submission>", "exec"), namespace)  # noqa: S102 (the point of grading)
-        outcome = exercises.evaluate(namespace[request["function"]], request["name"], VISIBLE_SEED)
-        line = outcome.line
-        if outcome.passed:
-            hidden = exercises.evaluate(namespace[request["function"]], request["name"], HIDDEN_SEED)
-            line = line.replace("cases (seed", "cases and on held-out ones (seed") if hidden.passed else hidden.line
-            outcome = hidden
-        result = {"passed": outcome.passed, "outcome": line.split(" The rest of this notebook")[0]}
-    except Exception as err:  # the student's code: any failure is an outcome
-        result = {"passed": False, "outcome": f"its cell raised {type(err).__name__}: {err}"}
-    print(MARK + json.dumps(result), flush=True)
-
-
-def grade_notebook(student: str, path: Path, timeout_s: float = TIMEOUT_S) -> Graded:
-    """Score one submitted notebook; a notebook that cannot be read or is no lesson scores nothing, with the reason."""
-    try:
-        notebook = json.loads(path.read_text())
-        cells = notebook["cells"]
-        if not isinstance(cells, list):
-            raise TypeError("cells is not a list")
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as err:
-        return Graded(student, path, None, problem=f"not a readable notebook ({type(err).__name__})")
+        notebook = json.loads(_read_regular(path, MAX_NOTEBOOK_BYTES))
+        if not isinstance(notebook, dict) or not isinstance(notebook.get("cells"), list):
+            raise TypeError("no list of cells")
+    except OSError as err:
+        why = "a symbolic link, not followed: submit the notebook itself" if path.is_symlink() else err.strerror
+        return Graded(student, path, None, problem=f"not a readable notebook ({why})")
+    except (ValueError, UnicodeDecodeError, TypeError, RecursionError) as err:
+        return Graded(student, path, None, problem=f"not a readable notebook ({type(err).__name__}: {str(err)[:120]})")
     lesson = _lesson_of(notebook, path)
     if lesson is None:
         return Graded(student, path, None, problem="not one of the kit's lessons with exercises")
     graded = Graded(student, path, lesson)
     for exercise in (e for e in EXERCISES if e.lesson == lesson):
-        code, why = _exercise_code(cells, exercise)
-        passed, why = _run(code, exercise, timeout_s) if code is not None else (False, why)
+        try:
+            code, why = _exercise_code(notebook["cells"], exercise)
+            passed, why = _run(code, exercise, timeout_s, hidden) if code is not None else (False, why)
+        except Exception as err:  # noqa: BLE001 — whatever this notebook holds, the class goes on
+            passed, why = False, f"could not be graded ({type(err).__name__}: {str(err)[:200]})"
         graded.scores.append(Score(exercise.name, exercise.points, exercise.points if passed else 0, why))
     return graded
+
+
+def _cell(value: Any) -> Any:
+    """A CSV cell a spreadsheet shows as text: one starting = + - @ (a formula) or a control character is quoted."""
+    text = str(value)
+    return "'" + text if text[:1] in ("=", "+", "-", "@", "\t", "\r", "\n") else value
 
 
 def _table(results: list[Graded]) -> str:
@@ -171,8 +252,8 @@ def _table(results: list[Graded]) -> str:
                     + ["total", "out_of", "problem"])
     for g in results:
         earned = {s.exercise: s.earned for s in g.scores}
-        writer.writerow([g.student, g.notebook.name, g.lesson or ""] + [earned.get(e.name, "") for e in columns]
-                        + [g.total, g.out_of, g.problem])
+        writer.writerow([_cell(g.student), _cell(g.notebook.name), g.lesson or ""]
+                        + [earned.get(e.name, "") for e in columns] + [g.total, g.out_of, _cell(g.problem)])
     return buffer.getvalue()
 
 
@@ -186,6 +267,12 @@ def _feedback(student: str, results: list[Graded]) -> str:
     return "\n".join(lines)
 
 
+def feedback_path(csv_path: Path, student: str) -> Path:
+    """Where a student's feedback goes: a file name of its own even for a name with a slash or a leading dot."""
+    name = "".join(c if c not in "/\0" else "_" for c in student).lstrip(".") or "_"
+    return csv_path.parent / "feedback" / f"{name[:200]}.md"
+
+
 def grade(folder: str | Path, csv_path: str | Path, timeout_s: float = TIMEOUT_S,
           progress: bool = True) -> list[Graded]:
     """Grade every notebook in ``folder``; write ``csv_path`` and ``feedback/<student>.md`` beside it."""
@@ -195,13 +282,19 @@ def grade(folder: str | Path, csv_path: str | Path, timeout_s: float = TIMEOUT_S
     found = submissions(folder)
     if not found:
         raise ValueError(f"{folder}: no .ipynb notebook in it or in its subfolders.")
-    results = []
+    hidden = (folder.resolve(), csv_path.resolve().parent)  # no child reads the class's work or the grades
+    if progress:
+        print(f"each exercise runs fenced: {sandbox.isolation()}", flush=True)
+    results: list[Graded] = []
     for student, path in found:
-        results.append(grade_notebook(student, path, timeout_s))
+        try:
+            results.append(grade_notebook(student, path, timeout_s, hidden))
+        except KeyboardInterrupt:
+            raise KeyboardInterrupt(f"{csv_path} holds the {len(results)} notebooks graded before; "
+                                    f"run the command again for all") from None
+        files.write_text(csv_path, _table(results))  # after each notebook: an interrupted run keeps what it graded
+        files.write_text(feedback_path(csv_path, student),
+                         _feedback(student, [g for g in results if g.student == student]))
         if progress:
             print(f"{student}: {path.name}: {results[-1].total} of {results[-1].out_of} points", flush=True)
-    files.write_text(csv_path, _table(results))
-    for student in dict.fromkeys(g.student for g in results):
-        files.write_text(csv_path.parent / "feedback" / f"{student}.md",
-                         _feedback(student, [g for g in results if g.student == student]))
     return results

@@ -25,13 +25,13 @@ LEARNING_RATE = 1e-3  # Adam's step size: a few steps must move the latent a lon
 EPISODES = (6, 10)  # training and held-out episodes (these encoded whole)
 
 
-@functools.lru_cache(maxsize=2)
-def episodes(seed: int):
-    """Training (data seed ``seed``) and held-out (``seed + 1``) episodes, collected once a process."""
+@functools.lru_cache(maxsize=4)
+def episodes(seed: int, count: int):
+    """``count`` episodes of data seed ``seed``, collected once a process."""
     from tsnvae_lite import data
     from tsnvae_lite.sim import CellConfig
 
-    return tuple(data.collect(CellConfig(episodes=n, seed=seed + i), progress=False) for i, n in enumerate(EPISODES))
+    return data.collect(CellConfig(episodes=count, seed=seed), progress=False)
 
 
 def model_config(**overrides: object) -> ModelConfig:
@@ -43,12 +43,12 @@ def model_config(**overrides: object) -> ModelConfig:
                           camera_warp=0.0, **{**methods.PAPER_CAMERA, **overrides})
 
 
-def train_latent(lx: Callable, seed: int = 0) -> dict[str, list[float]]:
-    """Train the small model for :data:`STEPS` steps with ``lx(model, batch, generator)`` (a dict of terms to
-    sum) as its loss; returns the held-out latent's r and slope per axis."""
-    from tsnvae_lite import compute, latent_metrics, models, train
+def train_weights(lx: Callable, seed: int = 0) -> dict[str, torch.Tensor]:
+    """Train the small model for :data:`STEPS` steps on data seed ``seed`` with ``lx(model, batch, generator)`` (a
+    dict of terms to sum) as its loss; returns its weights (what a grader measures, away from the student's code)."""
+    from tsnvae_lite import compute, models, train
 
-    train_data, held_out = episodes(seed)
+    train_data = episodes(seed, EPISODES[0])
     # One thread, flushing subnormals (a wrong loss can drive the updates there, which is slow): as the record
     # measured the bars, and no waiting on a core that another notebook keeps busy.
     with compute.threads_for(1):
@@ -65,9 +65,26 @@ def train_latent(lx: Callable, seed: int = 0) -> dict[str, list[float]]:
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
+    return {name: value.detach().clone() for name, value in model.state_dict().items()}
+
+
+def measure(weights: dict[str, torch.Tensor], seed: int = 0) -> dict[str, list[float]]:
+    """The latent of the small model with ``weights`` on the held-out episodes (data seed ``seed + 1``): r and
+    slope per axis. Weights of another shape are refused by the model (a RuntimeError naming them)."""
+    from tsnvae_lite import compute, latent_metrics, models
+
+    held_out = episodes(seed + 1, EPISODES[1])
+    with compute.threads_for(1):
+        model = models.build(model_config())
+        model.load_state_dict({name: torch.as_tensor(value) for name, value in weights.items()})
         model.eval()
         r, slope, _ = latent_metrics.fit_axes(model.encode(held_out.camera), held_out.eval_position)
     return {"r": [round(v, 3) for v in r], "slope": [round(v, 3) for v in slope]}
+
+
+def train_latent(lx: Callable, seed: int = 0) -> dict[str, list[float]]:
+    """Train with ``lx`` (:func:`train_weights`) and measure the held-out latent (:func:`measure`)."""
+    return measure(train_weights(lx, seed), seed)
 
 
 def meets_bars(figures: dict[str, list[float]]) -> bool:
