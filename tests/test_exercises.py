@@ -134,3 +134,24 @@ def test_every_unsolved_exercise_fails_its_check(exercise):
 
     assert not evaluate(unsolved, exercise.name).passed
 
+
+
+CODE = re.compile(r"\w\(|[A-Za-z_]\.[A-Za-z_]|@|=|\bnp\b|\btorch\b|[A-Za-z_]\w*\s*[−+*/×]\s*[\w(]|\w\s+-\s+\w")
+
+
+def _expressions(function) -> set[str]:
+    """Every operation and call in ``function``'s source, unparsed without spaces."""
+    import ast
+    import inspect
+    import textwrap
+
+    tree = ast.parse(textwrap.dedent(inspect.getsource(function)))
+    return {ast.unparse(node).replace(" ", "") for node in ast.walk(tree) if isinstance(node, (ast.BinOp, ast.Call))}
+
+
+@pytest.mark.parametrize("exercise", [e for e in exercises.EXERCISES if e.hint], ids=lambda e: e.name)
+def test_a_hint_points_to_the_concept_never_to_the_code(exercise):
+    assert not CODE.search(exercise.hint), f"code in the hint: {CODE.search(exercise.hint).group()!r}"
+    hint = exercise.hint.replace(" ", "")
+    shown = {e for e in _expressions(exercise.reference_function()) if len(e) >= 5 and e in hint}
+    assert not shown, shown

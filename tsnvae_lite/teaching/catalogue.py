@@ -88,7 +88,9 @@ SURFACE_NORMALS = Exercise(
     points=2,
     reference="tsnvae_lite.sim.gelsight:surface_normals",
     make_inputs=_height_map,
-    hint="np.gradient over axes (-2, -1) returns the slope along rows (y) first, then along columns (x), each with its own pixel size.",
+    hint="a normal stands perpendicular to the surface, leaning against its slope along x and along y, each "
+         "slope in metres of height per metre of gel (mind each axis's pixel size, and which axis numpy's "
+         "derivative gives first); it has unit length.",
 )
 
 
@@ -116,7 +118,9 @@ SHADE = Exercise(
     points=3,
     reference="tsnvae_lite.sim.gelsight:shade",
     make_inputs=_normals_and_leds,
-    hint="normals @ light_dirs.T gives n.l for every light at once; clip n.l and r.v at zero before the power.",
+    hint="Phong's model: each light adds a diffuse term from the angle between the normal and the light, and a "
+         "specular term from the angle between the reflected light and the view; a light behind the surface "
+         "adds neither.",
 )
 
 
@@ -155,7 +159,8 @@ GAUSSIAN_KL = Exercise(
     points=2,
     reference="tsnvae_lite.models.distributions:gaussian_kl",
     make_inputs=_two_gaussians,
-    hint="KL = log(std_p / std_q) + (std_q² + (mean_q − mean_p)²) / (2 std_p²) − 1/2, element by element, with torch.log.",
+    hint="derive it from the definition, the expectation under q of the log of the ratio of the two densities; "
+         "it is zero for two equal Gaussians, never negative, and is taken element by element, nothing summed.",
 )
 
 
@@ -179,7 +184,8 @@ NEWTONIAN_TRANSITION_MEAN = Exercise(
     points=2,
     reference="tsnvae_lite.models.transition:newtonian_transition_mean",
     make_inputs=_newtonian_state,
-    hint="first the new velocity v + dt (a x + b v + c u), then the position moves by dt times the *new* velocity; return both.",
+    hint="semi-implicit Euler: the velocity is updated first, from the acceleration the three matrices give, "
+         "and the position then moves with the updated velocity, not the old one; return both.",
 )
 
 
@@ -195,7 +201,9 @@ ADDITIONAL_KL = Exercise(
     points=2,
     reference="tsnvae_lite.models.tactile:additional_kl",
     make_inputs=_goal_gaussians,
-    hint="two KLs to N(0, sigma_g²), one of q and one of p, added, then summed over the last axis (.sum(-1)).",
+    hint="eq:additional_kl has two terms, one for the posterior and one for the prior, each a KL to the same "
+         "zero-mean Gaussian of std sigma_g (in metres); every latent dimension contributes, so a sample gives "
+         "one value.",
 )
 
 
@@ -214,7 +222,8 @@ P_CONTROL = Exercise(
     points=1,
     reference="tsnvae_lite.control:p_control",
     make_inputs=_goal_and_latent,
-    hint="u_t = α (x_g − x_t): the gain times the way still to go, goal minus now.",
+    hint="the command points from where the plug is towards the goal and grows with the distance still to go; "
+         "α is in 1/s, so the command is a velocity.",
 )
 
 
@@ -315,7 +324,8 @@ COMPENSATED_GOAL = Exercise(
     points=3,
     reference="tsnvae_lite.baselines.compensation:compensated_goal",
     make_inputs=_compensation_frames,
-    hint="first bTo = bTg_cf @ gTm @ mTo_expert (eq:calc_bTo), then bTg = bTo @ inv(mTo_current) @ inv(gTm); "
+    hint="follow eq:calc_bTo, then eq:calc_bTg: first place the socket in the base frame from the "
+         "demonstration, then ask where the gripper must go so that the plug, held as it is now, lands on it; "
          "the order of the products matters.",
 )
 
@@ -334,8 +344,8 @@ DH_FORWARD = Exercise(
     points=3,
     reference="tsnvae_lite.sim.arm:dh_forward",
     make_inputs=_joint_angles,
-    hint="one 4x4 transform a joint, multiplied in order from the base; each is a rotation about z by the joint "
-         "angle, then the offsets d along z and a along x, then the twist alpha about x (arm.DH_D, DH_A, DH_ALPHA).",
+    hint="one 4x4 transform a joint, chained from the base in the Denavit–Hartenberg convention: the joint's "
+         "rotation about z, the offsets along z and along x from the arm's table, then the twist about x.",
 )
 
 
@@ -502,8 +512,8 @@ POSE_ERROR = Exercise(
     points=2,
     reference="tsnvae_lite.control:pose_error",
     make_inputs=_poses_across_the_wrap,
-    hint="subtract, then bring the yaw's difference (the last value) into [-π, π): (d + π) mod 2π − π; "
-         "X and Y are lengths and are not wrapped.",
+    hint="the difference of two poses; only the yaw is an angle, and an angle's difference goes the short way "
+         "round, into [-π, π); X and Y are lengths and are not wrapped.",
 )
 
 
@@ -518,8 +528,8 @@ TURNED_POSE = Exercise(
     points=3,
     reference="tsnvae_lite.baselines.tactile_pose:turned_pose",
     make_inputs=_nominal_and_pose,
-    hint="turn about the plug's own z: multiply the rotation by Rz(yaw) on the right (R @ Rz), not on the left; "
-         "then set the translation's first two entries to the pose's (x_m, y_m) in metres, keeping its third.",
+    hint="the plug turns about its own z axis, not the base's: think on which side of the product a turn in "
+         "the body's frame goes; then the translation's x and y come from the pose (metres), its height stays.",
 )
 
 
