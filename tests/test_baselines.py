@@ -118,6 +118,12 @@ def test_template_compensation_matches_the_simulator(trained, cell):
     assert abs(goal[1] - exact.bottleneck[1, 3]) > 0.0012  # it did compensate
 
 
+def test_a_demonstration_does_not_depend_on_what_the_cell_sensed_before(cell):
+    cell.tactile_image()  # the sensor's noise runs on from here
+    used, new = cfil.demonstrate(cell), cfil.demonstrate(cell_config=TINY_DATA)
+    assert np.array_equal(used.tactile, new.tactile) and np.array_equal(used.bottleneck, new.bottleneck)
+
+
 def test_sensor_axis_is_world_y():
     # x_m (image columns) is world +Y in the hand: the true in-plane pose follows offset_y one to one.
     poses = tp.plug_in_sensor([[0.0, 0.0], [0.0, 0.002], [0.002, 0.0]])

@@ -8,7 +8,7 @@ import pytest
 
 import tsnvae_lite  # noqa: F401
 from tsnvae_lite import data
-from tsnvae_lite.sim import CellConfig
+from tsnvae_lite.sim import Cell, CellConfig
 
 SMALL = CellConfig(episodes=2, steps=3, seed=7)
 
@@ -24,7 +24,9 @@ def saved(small, tmp_path):
 
 
 def test_same_seed_same_arrays(small):
-    again = data.collect(SMALL, progress=False)
+    with Cell(SMALL) as cell:  # a cell that sensed before collects what a new one does
+        cell.tactile_image()
+        again = data.collect(SMALL, progress=False, cell=cell)
     for key, value in small.arrays().items():
         np.testing.assert_array_equal(value, getattr(again, key), err_msg=key)
     other = data.collect(CellConfig(episodes=2, steps=3, seed=8), progress=False)

@@ -66,6 +66,32 @@ def test_a_trial_does_not_depend_on_what_the_cell_did_before(cell):
     assert np.array_equal(first.seen, second.seen)
 
 
+def test_a_method_tried_after_others_on_the_same_cell_does_as_on_a_new_cell(tiny):
+    """Lesson 06's order on one cell: ts-nvae's trials, a CFIL baseline recorded and tried, then ts-nvae again."""
+    from tsnvae_lite.sim import Cell
+
+    dataset, folder = tiny
+    train.train(models.variant("ts-nvae"), QUICK1, dataset, folder / "ts-nvae-first", progress=False)
+    world_model = methods.load("ts-nvae", folder / "ts-nvae-first")
+    trials = insertion_trials.TrialConfig(trials=2, seed=3, control=SHORT)
+
+    def cfil_trials(cell, name):  # cfil-template: its goal reads the expert's print, recorded on this cell
+        cfil.train("cfil-template", dataset, folder / name, seed=0, progress=False,
+                   config=cfil.CFILConfig(coarse_steps=3), cell=cell)
+        return insertion_trials.run_trials(cfil.load(folder / name), trials, cell, progress=False, keep_paths=True)
+
+    with Cell() as cell:
+        cfil_alone = cfil_trials(cell, "cfil-alone")
+    with Cell() as cell:
+        world_model_alone = insertion_trials.run_trials(world_model, trials, cell, progress=False, keep_paths=True)
+        cfil_after = cfil_trials(cell, "cfil-after")
+        world_model_after = insertion_trials.run_trials(world_model, trials, cell, progress=False, keep_paths=True)
+    for alone, after in ((cfil_alone, cfil_after), (world_model_alone, world_model_after)):
+        for one, other in zip(alone["trials"], after["trials"], strict=True):
+            assert np.array_equal(one["error_xy_mm"], other["error_xy_mm"]) and one["error_mm"] == other["error_mm"]
+            assert np.array_equal(one["tcp_m"], other["tcp_m"]) and one["goal_m"] == other["goal_m"]
+
+
 def test_a_blind_estimator_fails_by_the_grasp_offset(cell):
     class Blind(Oracle):  # goes to the insertion position of a perfect grasp, whatever the real one
         def goal(self, tactile_image):

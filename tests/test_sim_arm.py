@@ -82,6 +82,18 @@ def test_workspace_box_refuses_and_does_not_move(cell):
     assert not cell.would_stay_inside([0.01, 0.0], 5.0)
 
 
+def test_a_reset_starts_afresh_whatever_was_simulated_before(cell):
+    grasp, start = GraspPose(0.001, -0.002), cell.insertion_position(GraspPose(0.001, -0.002)) + 0.003
+    cell.reset(grasp, start)
+    pose = cell.data.qpos.copy()
+    cell.data.qvel[:] = 0.1  # a student's push and physics steps: velocities, time, another pose
+    mujoco.mj_step(cell.model, cell.data, nstep=20)
+    assert cell.data.time > 0 and not np.array_equal(cell.data.qpos, pose)
+    cell.reset(grasp, start)
+    assert cell.data.time == 0 and not cell.data.qvel.any()
+    assert np.array_equal(cell.data.qpos, pose)
+
+
 def test_insertion_position_puts_the_tip_over_the_socket(cell):
     grasp = GraspPose(0.0025, -0.0015)
     cell.reset(grasp)

@@ -115,8 +115,10 @@ def collect(config: CellConfig = CellConfig(), progress: bool = True, cell=None)
 
     Every draw comes from one generator seeded with ``config.seed``: first the episodes' grasps (a
     Latin hypercube over ±3 mm, :meth:`GraspPose.stratified`), then the actions, episode by episode,
-    so the same seed gives the same arrays. An action whose end point would leave the workspace box
-    is drawn again (the real arm's safety plane would refuse it).
+    so the same seed gives the same arrays; the tactile noise is the sensor's, reseeded with
+    ``config.seed`` at the first episode, so a ``cell`` used before collects the same. An action
+    whose end point would leave the workspace box is drawn again (the real arm's safety plane would
+    refuse it).
     """
     from tqdm.auto import tqdm
 
@@ -140,7 +142,8 @@ def collect(config: CellConfig = CellConfig(), progress: bool = True, cell=None)
     redraws = 0
     bar = tqdm(total=n * h, desc="collect", unit="step", disable=not progress)
     for e, held in enumerate(GraspPose.stratified(rng, config.grasp_offset, n, config.grasp_yaw)):
-        cell.reset(held)  # at the insertion position: the plug just pulled out of the socket
+        # at the insertion position: the plug just pulled out of the socket
+        cell.reset(held, noise_seed=config.seed if e == 0 else None)
         grasp[e], insertion[e] = held.as_array(with_yaw=pose), cell.insertion_position()
         tactile.append(cell.tactile_image())
         camera[e, 0], position[e, 0] = cell.camera_image(), cell.tcp_pose()

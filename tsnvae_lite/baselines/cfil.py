@@ -147,6 +147,8 @@ def demonstrate(cell=None, cell_config=None, yaw_step_deg: float = tp.TemplateCo
     The bottleneck is read from the arm (its forward kinematics at the end of the demonstration), as
     CFIL does, not from the socket's position. In the full-pose cell the expert also presses the
     plug turned by known yaws, ``yaw_step_deg`` apart over ±θ_g (a jig), for template matching.
+    Each tactile reading's noise is seeded afresh, the expert's with the cell's seed (the draw a new
+    cell makes first), so a demonstration on a cell that sensed before is the same as on a new one.
     """
     from tsnvae_lite.sim import Cell, CellConfig, GraspPose
 
@@ -154,7 +156,7 @@ def demonstrate(cell=None, cell_config=None, yaw_step_deg: float = tp.TemplateCo
     cell = cell or Cell(cell_config or CellConfig())
     try:
         grasp = GraspPose(0.0, 0.0)
-        cell.reset(grasp, cell.insertion_position(grasp))
+        cell.reset(grasp, cell.insertion_position(grasp), noise_seed=cell.config.seed)
         bottleneck = np.eye(4)
         bottleneck[:3, :3], bottleneck[:3, 3] = cell.tcp_rotation(), cell.tcp_position()
         demonstration = Demonstration(bottleneck, cell.tactile_image(), cell.sensor.background())

@@ -141,9 +141,11 @@ class Cell:
         """Grasp the plug with ``grasp`` and put the arm at ``start_xy`` (TCP, m) at the hover height.
 
         The default start is the insertion position for this grasp: the paper's episodes start
-        with the plug just pulled out of the socket. ``noise_seed`` reseeds the tactile sensor's
-        noise, so that what follows does not depend on the images taken before (an evaluation
-        trial); without it the noise runs on (a data collection, seeded once).
+        with the plug just pulled out of the socket. The MuJoCo data start afresh (time, velocities,
+        the solver's warm start) and the arm reaches from its home seed, so the pose depends on
+        nothing simulated before. ``noise_seed`` reseeds the tactile sensor's noise, so that what
+        follows does not depend on the images taken before either (an evaluation trial); without it
+        the noise runs on (a data collection's later episodes).
         """
         if noise_seed is not None:
             self.sensor.rng = np.random.default_rng(noise_seed)
@@ -161,6 +163,7 @@ class Cell:
             self._check_yaw(float(start[2]), "the start yaw")
             rotation = rotation_z(float(start[2])) @ TOOL_ROTATION
         target = np.array([start[0], start[1], self.socket_position[2] + self.config.hover_height])
+        mujoco.mj_resetData(self.model, self.data)  # no time, velocity or warm start left by a student's mj_step
         error = self._controller.reach(target, rotation)
         if error > 1e-5:
             raise RuntimeError(f"the arm could not reach {target} m (residual {error:.2e}); keep the start inside the workspace.")
