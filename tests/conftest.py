@@ -83,3 +83,22 @@ def fast_results(tmp_path_factory):
     done = run_kit("reproduce", "--fast", "--out", str(out), "--threads", "1", "--quiet")
     assert done.returncode == 0, done.stderr[-2000:]
     return out
+
+
+def full_disk(monkeypatch: pytest.MonkeyPatch, room: int) -> None:
+    """Make every file opened from a descriptor (atomic_open's temporary files) refuse, as a full disk does
+    (ENOSPC), to grow past ``room`` bytes."""
+    import errno
+    import io
+
+    class Full(io.FileIO):
+        def write(self, b) -> int:
+            if self.tell() + len(memoryview(b)) > room:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            return super().write(b)
+
+    def fdopen(fd: int, mode: str = "r", *args, **kwargs):
+        raw = io.BufferedWriter(Full(fd, "w"))
+        return raw if "b" in mode else io.TextIOWrapper(raw)
+
+    monkeypatch.setattr(os, "fdopen", fdopen)

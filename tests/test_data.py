@@ -174,8 +174,53 @@ def test_foreign_npz(tmp_path):
 def test_pickled_object_is_refused(tmp_path):
     path = tmp_path / "pickled.npz"
     np.savez(path, meta=np.array([{"a": 1}], dtype=object))
-    with pytest.raises(data.DatasetError):
+    with pytest.raises(data.DatasetError, match=r"pickled.npz: 'meta.npy' declares shape \(1,\) of object: Python "
+                                                r"objects, which only pickle can load.*Fix: write it again"):
         data.load(path)
+
+
+def test_running_out_of_memory_while_loading_is_one_line(saved, monkeypatch):
+    def exhausted(self, key):
+        raise MemoryError
+
+    monkeypatch.setattr(np.lib.npyio.NpzFile, "__getitem__", exhausted)
+    with pytest.raises(data.DatasetError) as refused:
+        data.load(saved)
+    assert str(refused.value) == (f"{saved}: its arrays do not fit in the memory available now. Fix: close other "
+                                  f"programs, or load it on a machine with more memory.")
+
+
+def test_a_disk_that_fails_to_read_names_the_path_and_errno(saved, monkeypatch):
+    import errno
+    import os
+
+    def failing(file, *args, **kwargs):
+        raise OSError(errno.EIO, os.strerror(errno.EIO), os.fspath(file))
+
+    monkeypatch.setattr(zipfile, "ZipFile", failing)
+    with pytest.raises(data.DatasetError) as refused:
+        data.load(saved)
+    assert str(refused.value) == f"{saved}: not read: Input/output error (EIO, errno 5); check that disk and the " \
+                                 f"file's permissions."
+
+
+def test_a_full_disk_keeps_the_old_file_and_says_so_in_one_line(small, saved, monkeypatch):
+    from tests.conftest import full_disk
+    from tsnvae_lite import files
+
+    before = saved.read_bytes()
+    full_disk(monkeypatch, room=4096)
+    with pytest.raises(files.OutputError, match=f"^{saved}: not written: No space left on device "
+                                                f"\\(ENOSPC, errno 28\\); free space on that disk"):
+        data.save(small, saved)
+    monkeypatch.undo()
+    assert saved.read_bytes() == before and [p.name for p in saved.parent.iterdir()] == [saved.name]
+
+
+def test_a_name_too_long_to_read_is_one_line(tmp_path):
+    with pytest.raises(data.DatasetError, match=r"aaaaaaaaaaaaaaaa\.\.\.\(4004 bytes\): not read: File name too long "
+                                                r"\(ENAMETOOLONG, errno 36\); shorten it"):
+        data.load(tmp_path / ("a" * 4000 + ".npz"))
 
 
 def test_wrong_version(saved):

@@ -63,3 +63,38 @@ def test_processes_filling_one_folder_take_turns(tmp_path, capsys):
         assert (folder / "done").is_file()
     assert holder.wait(timeout=60) == 0
     assert f"{folder}: another process is making it" in capsys.readouterr().out  # the wait is said, not silent
+
+
+def test_a_full_disk_is_one_line_naming_the_path_and_errno_and_the_old_file_survives(tmp_path, monkeypatch):
+    from tests.conftest import full_disk
+
+    target = files.write_text(tmp_path / "metrics.json", "old\n")
+    full_disk(monkeypatch, room=100)
+    with pytest.raises(files.OutputError) as refused:
+        files.write_text(target, "new " * 1000)
+    said = str(refused.value)
+    assert said == (f"{target}: not written: No space left on device (ENOSPC, errno 28); free space on that disk, "
+                    f"or give a path on another; a file there before is as it was")
+    assert target.read_text() == "old\n" and [p.name for p in tmp_path.iterdir()] == ["metrics.json"]
+
+
+def test_a_name_too_long_for_the_file_system_is_one_short_line(tmp_path):
+    long = tmp_path / ("a" * 4000) / "rows.json"
+    with pytest.raises(files.OutputError) as written:
+        files.write_text(long, "x")
+    with pytest.raises(files.OutputError) as checked:
+        files.check_outputs([(long, "json")])
+    for said in (str(written.value), str(checked.value)):
+        assert f"{tmp_path}/aaaaaaaaaaaaaaaa...(4000 bytes)/rows.json: " in said and len(said) < 400, said
+        assert "File name too long (ENAMETOOLONG, errno 36)" in said
+        assert "; shorten it: each folder or file name at most 255 bytes" in said
+    files.check_outputs([(tmp_path / "out.json", "json")], [long])  # an input it cannot look up is not the output
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_name_near_the_longest_is_written_though_its_temporary_file_has_a_longer_one(tmp_path):
+    target = files.write_text(tmp_path / ("b" * 250 + ".json"), "{}")
+    assert target.read_text() == "{}" and [p.name for p in tmp_path.iterdir()] == [target.name]
+    stale = tmp_path / f".{target.name[:files.TEMP_NAME]}.999999999.x.tmp"  # a dead process's
+    stale.write_text("")
+    assert files.remove_stale_temps(target) == [stale]

@@ -63,7 +63,7 @@ def test_no_module_of_the_library_imports_itself_through_others():
 
 # The pipeline's layers, bottom up: a module imports only its own layer and those below.
 LAYERS = (
-    ("tsnvae_lite", "paths", "files", "gl", "runmode", "limits", "methods", "settings", "compute", "control", "latent_metrics"),
+    ("tsnvae_lite", "paths", "files", "archives", "gl", "runmode", "limits", "methods", "settings", "compute", "control", "latent_metrics"),
     ("sim", "data", "checkpoints", "models"),  # the cell and its sensors, the data protocol, the world models
     ("train", "baselines"),  # training the world models; the CFIL baselines
     ("insertion_trials",),  # Experiment 2, over any method

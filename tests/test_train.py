@@ -212,6 +212,19 @@ def test_train_command_reports_bad_data_clearly(tmp_path, capsys):
     assert "collect" in capsys.readouterr().err
 
 
+def test_train_command_says_a_refusal_of_the_system_in_one_line(tmp_path, capsys, monkeypatch):
+    import errno
+    import os
+
+    def failing(path):
+        raise OSError(errno.EIO, os.strerror(errno.EIO), str(path))
+
+    monkeypatch.setattr(data, "load", failing)  # an OSError that no reader turned into its own words
+    assert cli.main(["train", "--data", str(tmp_path / "d.npz"), "--out", str(tmp_path / "run")]) == 2
+    assert capsys.readouterr().err == (f"error: {tmp_path / 'd.npz'}: refused: Input/output error (EIO, errno 5); "
+                                       f"check that path and its disk.\n")
+
+
 def test_history_rows_follow_their_columns(tmp_path):
     train.train(models.variant("nvae-tactile"), train.TrainConfig(steps=10, **QUICK), synthetic_dataset(), tmp_path,
                 progress=False)
@@ -249,3 +262,67 @@ def test_camera_warp_trains_with_the_data_cells_view_and_keeps_it(tmp_path):
     with Cell(dataset.cell_config()) as cell:
         assert np.array_equal(model.camera_motion.numpy(), cell.camera_motion())
     assert 0 < model.camera_keep.mean() < 1
+
+
+def test_a_checkpoint_the_disk_refuses_keeps_the_old_one_and_says_why_in_one_line(tmp_path, monkeypatch):
+    import subprocess
+    import sys
+
+    from tests.conftest import full_disk
+    from tsnvae_lite import checkpoints, files
+    from tsnvae_lite.paths import ROOT
+
+    path = checkpoints.write(tmp_path / "checkpoint.pt", {"format": "old", "w": torch.zeros(4)})
+    before = path.read_bytes()
+    with monkeypatch.context() as patch:
+        full_disk(patch, room=1000)
+        with pytest.raises(files.OutputError, match=f"^{path}: not written: No space left on device "
+                                                    f"\\(ENOSPC, errno 28\\)"):
+            checkpoints.write(path, {"format": "new", "w": torch.zeros(10_000)})
+    # A real refusal: a file-size limit (`ulimit -f`), which torch's own writer would report as a RuntimeError.
+    script = ("import resource, signal, sys, torch\nfrom tsnvae_lite import checkpoints\n"
+              "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
+              "resource.setrlimit(resource.RLIMIT_FSIZE, (8192, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))\n"
+              "try:\n    checkpoints.write(sys.argv[1], {'format': 'new', 'w': torch.zeros(10_000)})\n"
+              "except ValueError as err:\n    print(err)\n")
+    done = subprocess.run([sys.executable, "-c", script, str(path)], capture_output=True, text=True, cwd=ROOT,
+                          timeout=120)
+    assert done.returncode == 0 and done.stdout.startswith(f"{path}: not written: File too large (EFBIG, errno 27); "
+                                                           f"the file would pass the largest size"), done.stderr
+    assert path.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == ["checkpoint.pt"]
+
+
+def test_a_checkpoint_path_too_long_to_read_is_one_line(tmp_path):
+    from tsnvae_lite import checkpoints
+
+    with pytest.raises(checkpoints.CheckpointError, match=r"\.\.\.\(4000 bytes\): not read: File name too long "
+                                                          r"\(ENAMETOOLONG, errno 36\); shorten it"):
+        train.load_model(tmp_path / ("a" * 4000), device="cpu")
+
+
+def test_a_checkpoint_too_big_to_load_or_unreadable_is_one_line(tmp_path, monkeypatch):
+    import errno
+    import os
+
+    from tsnvae_lite import archives, checkpoints
+
+    path = checkpoints.write(tmp_path / "checkpoint.pt", {"format": "f", "format_version": 1, "w": torch.zeros(4)})
+    assert checkpoints.read(path, "f", 1, "train one")["w"].shape == (4,)
+    with monkeypatch.context() as patch:
+        patch.setattr(archives, "available_memory", lambda: 100)  # fewer bytes free than the file inflates to
+        with pytest.raises(checkpoints.CheckpointError, match=f"^{path}: its members declare .* more than half of "
+                                                              f"the 100 bytes of memory available now; close other"):
+            checkpoints.read(path, "f", 1, "train one")
+
+    def failing(error: BaseException):
+        def load(*args, **kwargs):
+            raise error
+        return load
+
+    monkeypatch.setattr(torch, "load", failing(MemoryError()))
+    with pytest.raises(checkpoints.CheckpointError, match=f"^{path}: does not fit in the memory available now; close"):
+        checkpoints.read(path, "f", 1, "train one")
+    monkeypatch.setattr(torch, "load", failing(OSError(errno.EIO, os.strerror(errno.EIO), str(path))))
+    with pytest.raises(checkpoints.CheckpointError) as refused:
+        checkpoints.read(path, "f", 1, "train one")
+    assert str(refused.value) == f"{path}: not read: Input/output error (EIO, errno 5); train one."

@@ -1,12 +1,14 @@
 """Checkpoints: written atomically, read without pickle, one policy for a file that is not what it should be.
 
 A checkpoint is a dict of tensors, numbers and strings with a ``format`` and a ``format_version``,
-so it loads with ``torch.load(weights_only=True)``. World models (:mod:`tsnvae_lite.train`) and the
+so it loads with ``torch.load(weights_only=True)``, once its zip directory shows it fits in memory
+(:mod:`tsnvae_lite.archives`). World models (:mod:`tsnvae_lite.train`) and the
 CFIL baselines (:mod:`tsnvae_lite.baselines.cfil`) each have their own format.
 """
 
 from __future__ import annotations
 
+import io
 import os
 import pickle
 import zipfile
@@ -14,7 +16,7 @@ from pathlib import Path
 
 import torch
 
-from tsnvae_lite import files
+from tsnvae_lite import archives, files
 
 CHECKPOINT = "checkpoint.pt"  # the file's name inside a run folder
 METRICS = "metrics.json"  # the run's figures on validation data, beside its checkpoint
@@ -27,15 +29,26 @@ class CheckpointError(ValueError):
 def locate(path: str | os.PathLike) -> Path:
     """A run folder's checkpoint, or ``path`` itself if it is a file."""
     path = Path(path)
-    return path / CHECKPOINT if path.is_dir() else path
+    try:
+        return path / CHECKPOINT if path.is_dir() else path
+    except OSError:  # the system refuses to look (e.g. a name too long): its reader says so, with the errno
+        return path
 
 
 def _load(path: Path, device: torch.device | str, fix: str) -> object:
+    """The contents of the checkpoint at ``path``, once its zip directory shows they fit in memory."""
     try:
+        archives.check_memory(archives.inflated_size(path), "its members")  # not a zip: torch.save never wrote it
         return torch.load(path, map_location=device, weights_only=True)
-    except (RuntimeError, EOFError, OSError, pickle.UnpicklingError, zipfile.BadZipFile, ValueError) as err:
+    except archives.ArchiveError as err:
+        raise CheckpointError(f"{path}: {err}; {err.fix}.") from None
+    except MemoryError:
+        raise CheckpointError(f"{path}: does not fit in the memory available now; {archives.MEMORY_FIX}.") from None
+    except (RuntimeError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, ValueError) as err:
         raise CheckpointError(f"{path}: not a readable checkpoint ({type(err).__name__}); it is damaged or not "
                               f"the kit's: {fix}.") from None
+    except OSError as err:
+        raise CheckpointError(files.describe(err, path, "not read", fix) + ".") from None
 
 
 def method_of(folder: str | os.PathLike) -> str | None:
@@ -75,8 +88,10 @@ def mark_stale(folder: str | os.PathLike, reason: str) -> None:
 
 def write(path: str | os.PathLike, state: dict) -> Path:
     """Save ``state`` to ``path`` atomically: a temporary file in the same folder, then a rename."""
+    buffer = io.BytesIO()
+    torch.save(state, buffer)  # in memory: torch's writer would bury the disk's refusal in a RuntimeError
     with files.atomic_open(path) as handle:
-        torch.save(state, handle)
+        handle.write(buffer.getbuffer())
     return Path(path)
 
 
@@ -88,7 +103,11 @@ def read(path: str | os.PathLike, format: str, version: int, fix: str,
     file, or another version, is a :class:`CheckpointError` (FileNotFoundError for a missing one).
     """
     path = locate(path)
-    if not path.is_file():
+    try:
+        found = path.is_file()
+    except OSError as err:  # e.g. a name too long: the system refuses to look
+        raise CheckpointError(files.describe(err, path, "not read", fix) + ".") from None
+    if not found:
         raise FileNotFoundError(f"{path}: no checkpoint there; {fix}.")
     state = _load(path, device, fix)
     found = state.get("format") if isinstance(state, dict) else type(state).__name__

@@ -514,6 +514,12 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError) as err:  # bad input: one line that names it and the fix
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except OSError as err:  # the system refused a path that no check had named: still one line, with the errno
+        from tsnvae_lite import files
+
+        print(f"error: {files.describe(err, err.filename or 'a file', 'refused', 'check that path and its disk')}.",
+              file=sys.stderr)
+        return 2
     except KeyboardInterrupt as err:  # training says where it saved; every other output is written whole or not at all
         print(f"\ninterrupted: {err or 'nothing half-written was kept; run the same command again'}", file=sys.stderr)
         return INTERRUPTED

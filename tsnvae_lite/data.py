@@ -6,8 +6,9 @@ and the tactile image I_z there, then random-walk above the hub with actions uni
 ±0.01 m/s in X and Y at 2 Hz for 20 steps. The paper collected 30 such episodes (600 transitions).
 TS-NVAE trains on the camera, tactile and action arrays only; the ``eval_`` arrays are the
 simulator's ground truth, for scoring a latent space or a controller afterwards (:class:`Dataset`
-lists the keys). Files load with ``np.load(allow_pickle=False)`` and are written atomically. The
-full-pose protocol (``CellConfig.full_pose()``) adds a yaw to the grasp, the actions and the positions.
+lists the keys). Files load with ``np.load(allow_pickle=False)`` once their headers pass the protocol, and
+are written atomically. The full-pose protocol (``CellConfig.full_pose()``) adds a yaw to the grasp, the
+actions and the positions.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tsnvae_lite import files, settings
+from tsnvae_lite import archives, files, settings
 from tsnvae_lite.sim.config import CellConfig
 
 FORMAT = "tsnvae-lite/dataset"
@@ -34,6 +35,7 @@ DTYPES = {"camera": np.uint8, "action": np.float32, "eval_position": np.float64,
           "eval_insertion_position": np.float64, "eval_grasp": np.float64}
 MAX_REDRAWS = 1000
 MEMORY_SHARE = 0.5  # of the machine's memory, at most, for one collection's arrays
+META_BYTES = 2 ** 20  # the metadata's JSON at most: it holds settings and versions, some kilobytes
 
 
 class DatasetError(ValueError):
@@ -187,45 +189,63 @@ def save(dataset: Dataset, path: str | os.PathLike) -> Path:
     return Path(path)
 
 
-def _fail(path: Path, problem: str) -> DatasetError:
-    return DatasetError(
-        f"{path}: {problem}. Fix: write it again with `python -m tsnvae_lite collect --out {path} --force` "
-        f"(format {FORMAT} version {FORMAT_VERSION}).")
+def _fail(path: Path, problem: str, fix: str | None = None) -> DatasetError:
+    fix = fix or (f"write it again with `python -m tsnvae_lite collect --out {path} --force` "
+                  f"(format {FORMAT} version {FORMAT_VERSION})")
+    return DatasetError(f"{path}: {problem}. Fix: {fix}.")
 
 
 def load(path: str | os.PathLike) -> Dataset:
-    """Read and check a data file: format and version, keys, shapes and dtypes. Raises :class:`DatasetError`."""
+    """Read and check a data file: format and version, keys, shapes and dtypes. Raises :class:`DatasetError`.
+
+    The arrays' headers are judged against the protocol and the memory available before any array is
+    inflated (:mod:`tsnvae_lite.archives`), so a crafted file costs no more than its headers."""
     path = Path(path)
-    if not path.is_file():
-        raise DatasetError(f"{path}: no such file. Fix: make it with `python -m tsnvae_lite collect --out {path}`.")
     try:
+        if not path.is_file():
+            raise DatasetError(f"{path}: no such file. Fix: make it with `python -m tsnvae_lite collect --out {path}`.")
+        members = archives.npy_members(path)
         with np.load(path, allow_pickle=False) as npz:
-            arrays = {key: npz[key] for key in npz.files}
-    except ValueError as err:  # numpy's advice for pickled data is to load it unsafely: never here
-        problem = ("no zip archive inside; numpy would read it as a pickle, which the kit never loads"
-                   if "pickle" in str(err) else f"{err}")
-        raise _fail(path, f"not a readable .npz file, truncated or corrupt ({problem})") from None
-    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, KeyError, NotImplementedError) as err:
-        raise _fail(path, f"not a readable .npz file, truncated or corrupt ({type(err).__name__})") from None
-    broken = sorted(k for k, v in arrays.items() if not isinstance(v, np.ndarray))
-    if broken:
-        raise _fail(path, f"entries {', '.join(broken)} are not .npy arrays (corrupt or foreign)")
-    if "meta" not in arrays:
-        raise _fail(path, f"not a tsnvae-lite data file (no 'meta' entry; it holds {sorted(arrays)})")
+            meta = _meta(path, members, npz)
+            missing = [k for k in TRAINING_KEYS + EVAL_KEYS if k not in members]
+            if missing:
+                raise _fail(path, f"missing {', '.join(missing)}")
+            _check_arrays(path, members)
+            archives.check_memory(sum(members[k].nbytes for k in TRAINING_KEYS + EVAL_KEYS), "its arrays")
+            arrays = {k: npz[k] for k in TRAINING_KEYS + EVAL_KEYS}
+    except DatasetError:
+        raise
+    except archives.ArchiveError as err:
+        raise _fail(path, str(err), err.fix) from None
+    except MemoryError:
+        raise _fail(path, "its arrays do not fit in the memory available now", archives.MEMORY_FIX) from None
+    except (zipfile.BadZipFile, zlib.error, EOFError, KeyError, NotImplementedError, ValueError) as err:
+        raise _fail(path, f"not a readable .npz file, truncated or corrupt ({type(err).__name__}: {err})") from None
+    except OSError as err:
+        raise DatasetError(files.describe(err, path, "not read", "check that disk and the file's permissions")
+                           + ".") from None
+    _check_values(path, arrays, meta)
+    return Dataset(**arrays, meta=meta)
+
+
+def _meta(path: Path, members: dict[str, archives.Member], npz) -> dict:
+    """The data file's metadata, checked to be this kit's format and version before its arrays are judged."""
+    if "meta" not in members:
+        raise _fail(path, f"not a tsnvae-lite data file (no 'meta' entry; it holds {sorted(members)})")
+    declared = members["meta"]
+    if declared.shape != () or declared.dtype.kind != "U" or declared.nbytes > META_BYTES:
+        raise _fail(path, f"'meta.npy' declares shape {declared.shape} of {declared.dtype}, and the metadata is "
+                          f"a 0-d str of at most {archives.size(META_BYTES)}")
+    text = str(npz["meta"][()])
     try:
-        meta = json.loads(str(arrays.pop("meta")[()]))
-    except (json.JSONDecodeError, TypeError, IndexError, ValueError) as err:
-        raise _fail(path, f"its metadata is not JSON ({err})") from err
+        meta = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise _fail(path, f"its metadata is not JSON ({err})") from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise _fail(path, f"not a tsnvae-lite data file (format {meta.get('format') if isinstance(meta, dict) else meta!r})")
     if meta.get("format_version") != FORMAT_VERSION:
         raise _fail(path, f"format version {meta.get('format_version')!r}, this kit reads version {FORMAT_VERSION}")
-    missing = [k for k in TRAINING_KEYS + EVAL_KEYS if k not in arrays]
-    if missing:
-        raise _fail(path, f"missing {', '.join(missing)}")
-    _check_arrays(path, arrays)
-    _check_values(path, arrays, meta)
-    return Dataset(**{k: arrays[k] for k in TRAINING_KEYS + EVAL_KEYS}, meta=meta)
+    return meta
 
 
 def same_protocol(dataset: Dataset, config: CellConfig) -> bool:
@@ -275,7 +295,8 @@ def _check_values(path: Path, a: dict[str, np.ndarray], meta: dict) -> None:
             raise _fail(path, f"'{key}' reaches {largest:.4g} {unit}, beyond ±{limit:.4g} {unit} ({what})")
 
 
-def _check_arrays(path: Path, a: dict[str, np.ndarray]) -> None:
+def _check_arrays(path: Path, a: dict[str, archives.Member]) -> None:
+    """The arrays' dtypes and shapes, as their headers declare them, against the protocol."""
     for key, dtype in DTYPES.items():
         if a[key].dtype != dtype:
             raise _fail(path, f"'{key}' has dtype {a[key].dtype}, expected {np.dtype(dtype)}")

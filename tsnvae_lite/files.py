@@ -1,27 +1,60 @@
 """Writing files so that nothing the user made is lost: checked outputs, a temporary file, then a rename.
 
 An interrupted write (Ctrl-C, a full disk, a killed kernel) leaves the old file as it was, never
-half a file; a killed process's temporary file is removed by the next write to the same target.
-:func:`check_outputs` runs before a command does any work: an output is never one of its inputs,
-can be written, and does not replace a file of another kind.
+half a file; a killed process's temporary file is removed by the next write to the same target. A
+write the system refuses (a full disk, a name too long, no permission) is an :class:`OutputError` of one
+line with the path, the errno and the remedy (:func:`describe`). :func:`check_outputs` runs before a
+command does any work: an output is never one of its inputs, can be written, and does not replace a
+file of another kind.
 """
 
 from __future__ import annotations
 
+import errno
+import glob
 import json
 import math
 import os
 import tempfile
 import zipfile
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import IO, Any, Iterable, Iterator
 
 KINDS = ("npz", "json", "html", "png", "md", "csv", "checkpoint", "run")  # what an output holds; run: a folder
+NAME_BYTES = 255  # the longest file or folder name that Linux's and macOS's file systems take
+TEMP_NAME = 48  # characters of the target's name in its temporary file's, so that both names fit NAME_BYTES
+OTHER_DISK = "free space on that disk, or give a path on another"
+REMEDIES = {errno.ENOSPC: OTHER_DISK, errno.EDQUOT: OTHER_DISK,
+            errno.EFBIG: "the file would pass the largest size this system allows a file (see `ulimit -f`) or that "
+                         "disk's file system takes; raise that limit, or give a path on another disk",
+            errno.ENAMETOOLONG: f"shorten it: each folder or file name at most {NAME_BYTES} bytes",
+            errno.EACCES: "give a path you may use, or change its permissions",
+            errno.EPERM: "give a path you may use, or change its permissions",
+            errno.EROFS: "that disk is read-only; give a path on a writable one"}
 
 
 class OutputError(ValueError):
     """An output that must not or cannot be written; the message names the path and the fix."""
+
+
+def shown(path: str | os.PathLike) -> str:
+    """``path`` for a message: a name longer than any file system takes is cut to its start and its length."""
+    parts = Path(path).parts
+    if all(len(os.fsencode(part)) <= NAME_BYTES for part in parts):
+        return os.fspath(path)
+    return str(Path(*(part if len(os.fsencode(part)) <= NAME_BYTES
+                      else f"{part[:16]}...({len(os.fsencode(part))} bytes)" for part in parts)))
+
+
+def describe(err: OSError, path: str | os.PathLike, what: str, fix: str) -> str:
+    """One line for the system's refusal ``err`` with ``path``: the path and ``what`` befell it ("not written"),
+    the system's words and errno, and the remedy for that errno (``fix`` for one without a known remedy)."""
+    code = f"{errno.errorcode.get(err.errno, 'errno')}, errno {err.errno}" if err.errno else type(err).__name__
+    named = Path(os.fsdecode(err.filename)) if err.filename is not None else Path(path)
+    temporary = named.name.startswith(f".{Path(path).name[:TEMP_NAME]}.")  # atomic_open's, for ``path``
+    where = f" at {shown(named)}" if named != Path(path) and not temporary else ""
+    return f"{shown(path)}: {what}: {err.strerror or err} ({code}){where}; {REMEDIES.get(err.errno, fix)}"
 
 
 def _umask() -> int:
@@ -44,8 +77,9 @@ def remove_stale_temps(path: str | os.PathLike) -> list[Path]:
     """Remove the temporary files that killed processes left beside ``path``; returns them."""
     path = Path(path)
     removed = []
-    for tmp in path.parent.glob(f".{path.name}.*.tmp") if path.parent.is_dir() else ():
-        pid = tmp.name[len(path.name) + 2:].split(".", 1)[0]
+    stem = path.name[:TEMP_NAME]
+    for tmp in path.parent.glob(f".{glob.escape(stem)}.*.tmp") if path.parent.is_dir() else ():
+        pid = tmp.name[len(stem) + 2:].split(".", 1)[0]
         if not (pid.isdigit() and _alive(int(pid))):  # no pid in the name: an older kit's, also stale
             tmp.unlink(missing_ok=True)
             removed.append(tmp)
@@ -55,20 +89,26 @@ def remove_stale_temps(path: str | os.PathLike) -> list[Path]:
 @contextmanager
 def atomic_open(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
     """Open a temporary file in ``path``'s folder; on success it is synced to disk and replaces ``path``,
-    on error it is removed."""
+    on error it is removed. The system's refusal (OSError) is an :class:`OutputError` naming path and errno."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    remove_stale_temps(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent)
+    tmp = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_temps(path)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name[:TEMP_NAME]}.{os.getpid()}.", suffix=".tmp", dir=path.parent)
         with os.fdopen(fd, mode) as handle:
             yield handle
             handle.flush()
             os.fsync(handle.fileno())  # the data on disk before the name points at it
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; the result is as readable as any file
         os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+    except BaseException as err:
+        if tmp is not None:
+            with suppress(OSError):
+                os.unlink(tmp)
+        if isinstance(err, OSError):
+            raise OutputError(describe(err, path, "not written", "check that disk, then run the same command again")
+                              + "; a file there before is as it was") from None
         raise
 
 
@@ -203,23 +243,34 @@ def check_outputs(outputs: Iterable[tuple[str | os.PathLike, str]], inputs: Iter
             raise ValueError(f"kind={kind!r}: one of {KINDS}.")
         if not str(raw).strip():
             raise OutputError("an empty output path; give a file name.")
-        path = Path(raw).expanduser()
-        target = path.resolve()
-        for source in given:
-            if source.resolve() == target or (source.exists() and path.exists() and os.path.samefile(source, path)):
-                raise OutputError(f"{raw}: this output is also an input ({source}); writing it would destroy "
-                                  f"the input. Give another output path.")
-        if kind == "run":
-            if path.exists() and not path.is_dir():
-                raise OutputError(f"{raw}: a file, and a run needs a folder; give another --out.")
-            _writable_folder(path if path.is_dir() else path.parent, str(raw))
-            continue
-        if path.is_dir():
-            raise OutputError(f"{raw}: a folder; give a file name ({kind}).")
-        _writable_folder(path.parent, str(raw))
-        if path.exists():
-            if not _holds(path, kind):
-                raise OutputError(f"{raw}: exists and is not a {kind} file; it is not replaced. Give another path, "
-                                  f"or move that file away.")
-            if kind == "npz" and not force:
-                raise OutputError(f"{raw}: a data file exists there; add --force to replace it, or give another --out.")
+        try:
+            _check_output(raw, kind, given, force)
+        except OSError as err:  # the system refuses even to look (a name too long, a folder it may not enter)
+            raise OutputError(describe(err, raw, "not usable as an output", "give another path") + ".") from None
+
+
+def _check_output(raw: str | os.PathLike, kind: str, given: list[Path], force: bool) -> None:
+    path = Path(raw).expanduser()
+    target = path.resolve()
+    for source in given:
+        try:
+            same = source.resolve() == target or (source.exists() and path.exists() and os.path.samefile(source, path))
+        except OSError:  # an input the system cannot look up is not this output; its reader names the problem
+            same = False
+        if same:
+            raise OutputError(f"{raw}: this output is also an input ({source}); writing it would destroy "
+                              f"the input. Give another output path.")
+    if kind == "run":
+        if path.exists() and not path.is_dir():
+            raise OutputError(f"{raw}: a file, and a run needs a folder; give another --out.")
+        _writable_folder(path if path.is_dir() else path.parent, str(raw))
+        return
+    if path.is_dir():
+        raise OutputError(f"{raw}: a folder; give a file name ({kind}).")
+    _writable_folder(path.parent, str(raw))
+    if path.exists():
+        if not _holds(path, kind):
+            raise OutputError(f"{raw}: exists and is not a {kind} file; it is not replaced. Give another path, "
+                              f"or move that file away.")
+        if kind == "npz" and not force:
+            raise OutputError(f"{raw}: a data file exists there; add --force to replace it, or give another --out.")
