@@ -89,6 +89,11 @@ CRASHERS = {  # each must end in 0 with a reason, and the class graded on
     "writes_gigabytes": ("def transition_mean(x, u, dt):\n    chunk = bytes(1 << 20)\n    with open('big', 'wb') as f:\n"
                          "        for _ in range(5 << 10):\n            f.write(chunk)\n", "over the grader's limit"),
     "eats_memory": "def transition_mean(x, u, dt):\n    return bytearray(30 << 30)\n",
+    "answers_a_bomb": ("import atexit, zipfile\ndef _bomb():\n    header = \"{'descr': '|u1', 'fortran_order': False, "
+                       "'shape': (50000000000,), }\"\n    with zipfile.ZipFile('answers.npz', 'w') as z:\n"
+                       "        z.writestr('a0.npy', b'\\x93NUMPY\\x01\\x00' + bytes([118, 0]) + header.ljust(117).encode() + b'\\n')\n"
+                       "def _at_exit(f):\n    atexit.register(_bomb)\n    return f\n@_at_exit\ndef transition_mean(x, u, dt):\n" + RIGHT,
+                       "could not be read back"),
     "forks_without_end": ("import os, time\ndef transition_mean(x, u, dt):\n    made = 0\n    try:\n"
                           "        for _ in range(1000):\n            if os.fork() == 0:\n                time.sleep(600)\n"
                           "                os._exit(0)\n            made += 1\n    except OSError:\n        pass\n"

@@ -15,6 +15,7 @@ import os
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import IO
 
 import numpy as np
 
@@ -89,8 +90,8 @@ def _declared(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> Member:
     return member
 
 
-def npy_members(path: str | os.PathLike) -> dict[str, Member]:
-    """Each member of the .npz at ``path`` as its .npy header declares it, keyed as numpy keys them; nothing
+def npy_members(path: str | os.PathLike | IO[bytes]) -> dict[str, Member]:
+    """Each member of the .npz at ``path`` (or in a binary file object) as its .npy header declares it, keyed as numpy keys them; nothing
     else of the arrays is read. A member that is not an .npy array, holds Python objects, or declares more
     bytes than the archive holds for it is an :class:`ArchiveError`; a damaged zip raises what zipfile does."""
     with zipfile.ZipFile(path) as archive:
@@ -103,7 +104,7 @@ def npy_members(path: str | os.PathLike) -> dict[str, Member]:
     return members
 
 
-def inflated_size(path: str | os.PathLike) -> int:
+def inflated_size(path: str | os.PathLike | IO[bytes]) -> int:
     """The bytes the members of the zip at ``path`` inflate to, as its directory declares them (zipfile reads
     no more than that from a member)."""
     with zipfile.ZipFile(path) as archive:

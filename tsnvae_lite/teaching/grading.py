@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from tsnvae_lite import files
+from tsnvae_lite import archives, files
 from tsnvae_lite.teaching import exercises, sandbox, submission
 from tsnvae_lite.teaching.catalogue import EXERCISES, HIDDEN_SEED, VISIBLE_SEED, Exercise
 
@@ -151,21 +151,12 @@ def _read_regular(path: Path, limit: int) -> bytes:
 def _answers(folder: Path) -> dict:
     """The child's report, its arrays loaded without pickle, each member's declared size checked before it is read."""
     report = json.loads(_read_regular(folder / submission.ANSWERS, submission.MAX_ANSWER_BYTES))
-    raw = _read_regular(folder / submission.ARRAYS, submission.MAX_ANSWER_BYTES)
-    with zipfile.ZipFile(io.BytesIO(raw)) as archive:
-        if sum(info.file_size for info in archive.infolist()) > submission.MAX_ANSWER_BYTES:
-            raise ValueError("its arrays inflate past what the grader reads")
-        for info in archive.infolist():  # the header's shape and dtype, before anything is allocated
-            with archive.open(info) as member:
-                version = np.lib.format.read_magic(member)
-                if version not in ((1, 0), (2, 0)):
-                    raise ValueError(f"{info.filename} is in .npy format {version}, which the child never writes")
-                read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else \
-                    np.lib.format.read_array_header_2_0
-                shape, _, dtype = read_header(member)
-                if dtype.hasobject or int(np.prod(shape, dtype=np.int64)) * dtype.itemsize > submission.MAX_ANSWER_BYTES:
-                    raise ValueError(f"{info.filename} declares {shape} of {dtype}")
-    with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
+    raw = io.BytesIO(_read_regular(folder / submission.ARRAYS, submission.MAX_ANSWER_BYTES))
+    declared = sum(m.nbytes for m in archives.npy_members(raw).values())
+    if max(declared, archives.inflated_size(raw)) > submission.MAX_ANSWER_BYTES:
+        raise ValueError(f"its arrays declare {archives.size(declared)}, past what the grader reads")
+    raw.seek(0)
+    with np.load(raw, allow_pickle=False) as npz:
         arrays = {key: npz[key] for key in npz.files}
     return {"defined": str(report.get("defined", "")), "answers": _mapping(report.get("answers")), "arrays": arrays}
 
