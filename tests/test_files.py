@@ -45,7 +45,7 @@ def test_check_outputs_compares_resolved_paths_and_kinds(tmp_path):
     files.check_outputs([(data_file, "npz")], force=True)
 
 
-def test_processes_filling_one_folder_take_turns(tmp_path, capsys):
+def test_processes_filling_one_folder_take_turns_or_the_later_one_is_refused(tmp_path, capsys):
     import subprocess
     import sys
     import time
@@ -53,13 +53,73 @@ def test_processes_filling_one_folder_take_turns(tmp_path, capsys):
     folder = tmp_path / "run"
     holder = subprocess.Popen([sys.executable, "-c", (
         "import pathlib, sys, time\nfrom tsnvae_lite import files\nfolder = pathlib.Path(sys.argv[1])\n"
-        "with files.one_at_a_time(folder):\n    folder.mkdir()\n    time.sleep(1)\n    (folder / 'done').write_text('')\n"),
+        "with files.one_at_a_time(folder):\n    folder.mkdir()\n    time.sleep(2)\n    (folder / 'done').write_text('')\n"),
         str(folder)])
     deadline = time.monotonic() + 60
     while not folder.is_dir():
         assert holder.poll() is None and time.monotonic() < deadline
         time.sleep(0.01)
+    with pytest.raises(files.OutputError) as refused:  # one that must not queue is told at once who holds it
+        with files.one_at_a_time(folder, refusal="pass another --out"):
+            pass
+    assert str(refused.value).startswith(f"{folder}: process {holder.pid} (")
+    assert str(refused.value).endswith("; pass another --out.") and not (folder / "done").exists()
     with files.one_at_a_time(folder):  # waits for the holder to finish its work
         assert (folder / "done").is_file()
     assert holder.wait(timeout=60) == 0
-    assert f"{folder}: another process is making it" in capsys.readouterr().out  # the wait is said, not silent
+    said = capsys.readouterr().out
+    assert f"{folder}: process {holder.pid} (" in said and "waiting for it to finish" in said  # the wait is said
+
+
+def test_a_thread_taking_a_folder_it_holds_again_is_told_not_left_waiting_on_itself(tmp_path):
+    import threading
+
+    folder = tmp_path / "run"
+    (tmp_path / "alias").symlink_to(tmp_path)
+    said = []
+
+    def nest() -> None:
+        with files.one_at_a_time(folder):
+            try:
+                with files.one_at_a_time(tmp_path / "alias" / "run"):  # another spelling of the same folder
+                    pass
+            except RuntimeError as err:
+                said.append(str(err))
+            with files.one_at_a_time(folder / "runs" / "ts-nvae"):  # a folder inside it has its own lock
+                pass
+        with files.one_at_a_time(folder):  # free again once the block ends
+            said.append("done")
+
+    worker = threading.Thread(target=nest, daemon=True)  # a wait on itself would block it, not the test
+    worker.start()
+    worker.join(timeout=30)
+    assert len(said) == 2 and "holds it already" in said[0] and said[1] == "done", said
+
+
+def test_a_killed_holders_lock_is_taken_over_at_once_and_never_named(tmp_path, capsys):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    folder = tmp_path / "run"
+    take = ("import pathlib, sys, time\nfrom tsnvae_lite import files\n"
+            "with files.one_at_a_time(pathlib.Path(sys.argv[1]), refusal='pass another --out'):\n"
+            "    print('holding', flush=True)\n    time.sleep(60)\n")
+    killed = subprocess.Popen([sys.executable, "-c", take, str(folder)], stdout=subprocess.PIPE, text=True)
+    assert killed.stdout.readline() == "holding\n"
+    lock = tmp_path / ".run.lock"
+    left = lock.read_text()
+    assert left.startswith(f"process {killed.pid} (")  # what a killed holder leaves behind
+    killed.send_signal(signal.SIGKILL)
+    killed.wait(timeout=60)
+    with files.one_at_a_time(folder, refusal="pass another --out"):  # taken at once: no wait, not refused
+        assert lock.read_text().startswith(f"process {os.getpid()} (")
+        refused = subprocess.run([sys.executable, "-c", take, str(folder)], capture_output=True, text=True, timeout=60)
+        assert refused.returncode == 1 and f"OutputError: {folder}: process {os.getpid()} (" in refused.stderr
+        lock.write_text(left)  # the moment after a takeover, before the new holder has written its name
+        refused = subprocess.run([sys.executable, "-c", take, str(folder)], capture_output=True, text=True, timeout=60)
+        assert f"OutputError: {folder}: another process is writing it; pass another --out." in refused.stderr
+        assert str(killed.pid) not in refused.stderr
+    assert "waiting" not in capsys.readouterr().out

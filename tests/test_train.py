@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from tests.conftest import QUICK, synthetic_dataset
+from tests.conftest import QUICK, run_kit, synthetic_dataset
 from tsnvae_lite import cli, data, models, train
 
 def _params(model: torch.nn.Module) -> dict[str, torch.Tensor]:
@@ -185,6 +185,39 @@ def test_train_command_trains_resumes_and_measures(tmp_path, capsys):
     assert cli.main(args + ["--steps", "3"]) == 0  # resumes at step 2
     assert json.loads((tmp_path / "run" / train.METRICS).read_text())["steps"] == 3
     assert "insertion error" in capsys.readouterr().out
+
+
+def test_a_second_training_into_a_run_folder_in_use_is_refused_and_the_first_run_stands(tmp_path):
+    import re
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from tsnvae_lite.paths import ROOT
+
+    data.save(synthetic_dataset(), tmp_path / "train.npz")
+    run, log = tmp_path / "run", tmp_path / "first.txt"
+    args = [sys.executable, "-m", "tsnvae_lite", "train", "--data", str(tmp_path / "train.npz"), "--out", str(run),
+            "--batch", "2", "--threads", "1", "--device", "cpu", "--tactile-phase-steps", "0"]
+    with log.open("w") as stderr:
+        first = subprocess.Popen(args + ["--seed", "1", "--steps", "100000"], stdout=subprocess.PIPE, stderr=stderr,
+                                 cwd=ROOT, text=True)
+        deadline = time.monotonic() + 120
+        while max(map(int, re.findall(r"\| *(\d+)/100000", log.read_text())), default=0) < 1:  # it trains
+            assert first.poll() is None and time.monotonic() < deadline, log.read_text()
+            time.sleep(0.1)
+        second = run_kit(*args[3:], "--seed", "2", "--steps", "3", "--quiet")
+        first.send_signal(signal.SIGINT)  # the first stops after a step and saves it
+        first.wait(timeout=120)
+    assert second.returncode == 2 and "Traceback" not in second.stderr, second.stderr
+    said = second.stderr.strip()
+    assert said.startswith(f"error: {run}: process {first.pid} (python -m tsnvae_lite train ")  # the folder, the holder
+    assert said.endswith("wait for it to finish, or pass another --out.") and "\n" not in said
+    assert first.returncode == 130, log.read_text()
+    state = train.read_checkpoint(run)  # one run, whole: the first's
+    assert state["train_config"]["seed"] == 1 and state["step"] >= 1
+    assert sorted(p.name for p in run.iterdir()) == ["checkpoint.pt"]
 
 
 def test_each_variant_trains_with_its_own_tactile_decay_unless_told(tmp_path, monkeypatch):

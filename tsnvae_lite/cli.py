@@ -44,6 +44,14 @@ def _run_outputs(out: str) -> list[tuple[str, str]]:
     return [(out, "run"), (str(Path(out) / checkpoints.CHECKPOINT), "checkpoint"), (str(Path(out) / checkpoints.METRICS), "json")]
 
 
+def _training_into(out: str):
+    """Hold the run folder ``out`` for this training alone: a second training into it is refused at once, not
+    queued behind the first, since it would replace the first's checkpoint or resume from a half-made one."""
+    from tsnvae_lite import files
+
+    return files.one_at_a_time(out, refusal="wait for it to finish, or pass another --out")
+
+
 def _doctor(args: argparse.Namespace) -> int:
     from tsnvae_lite import doctor
 
@@ -241,8 +249,9 @@ def _train_cfil(args: argparse.Namespace) -> int:
     out = args.out or f"runs/{args.variant}"
     _check_outputs(_run_outputs(out), [args.data, args.val])
     compute.use_cpu(args.threads)
-    result = cfil.train(args.variant, data.load(args.data), out, seconds=args.minutes * 60 or 3600.0,
-                        seed=args.seed, progress=not args.quiet, validation=data.load(args.val) if args.val else None)
+    with _training_into(out):
+        result = cfil.train(args.variant, data.load(args.data), out, seconds=args.minutes * 60 or 3600.0,
+                            seed=args.seed, progress=not args.quiet, validation=data.load(args.val) if args.val else None)
     print(f"trained {args.variant} in {result['train_seconds']:.0f} s; checkpoint {Path(out) / cfil.CHECKPOINT}")
     if "goal_rmse_mm" in result:
         print(f"validation: goal error RMS X {result['goal_rmse_mm'][0]:.2f}, Y {result['goal_rmse_mm'][1]:.2f} mm; "
@@ -262,9 +271,10 @@ def _train(args: argparse.Namespace) -> int:
                                      device=args.device, **{**methods.get(args.variant).training, **chosen})
     out = args.out or f"runs/{args.variant}"
     _check_outputs(_run_outputs(out), [args.data, args.val])
-    dataset = data.load(args.data)
-    validation = data.load(args.val) if args.val else None
-    result = train.train(model_config, train_config, dataset, out, validation, progress=not args.quiet)
+    with _training_into(out):
+        dataset = data.load(args.data)
+        validation = data.load(args.val) if args.val else None
+        result = train.train(model_config, train_config, dataset, out, validation, progress=not args.quiet)
     print(f"trained {args.variant}: {result['steps']} steps in {result['train_seconds']:.0f} s on {result['device']}; "
           f"checkpoint {Path(out) / train.CHECKPOINT}")
     if validation is not None:
@@ -300,6 +310,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 def _pipeline(args: argparse.Namespace) -> int:
     """`reproduce` and `study`: a pipeline into --out that resumes, with --fast for CI; prints its tables."""
+    from tsnvae_lite import files
     from tsnvae_lite.experiments import pose, reproduce, study
 
     module, config = {"reproduce": (reproduce, reproduce.ReproduceConfig), "study": (study, study.StudyConfig)}[args.command]
@@ -307,7 +318,9 @@ def _pipeline(args: argparse.Namespace) -> int:
         module = pose
     sizes = {"config": config.fast()} if args.fast else {}
     _check_outputs([(args.out, "run")])
-    text = module.run(Path(args.out), threads=args.threads, progress=not args.quiet, **sizes)
+    # A second pipeline into OUT waits its turn, then resumes or reuses what the first made: both want its results.
+    with files.one_at_a_time(args.out):
+        text = module.run(Path(args.out), threads=args.threads, progress=not args.quiet, **sizes)
     print(text)
     return 0
 

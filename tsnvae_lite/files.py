@@ -72,23 +72,71 @@ def atomic_open(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
         raise
 
 
+_HELD: set[tuple[Path, int]] = set()  # (lock file, thread) this process holds: a second flock of one would wait forever
+
+
+def _this_process() -> str:
+    """This process in a few words, written in the lock it holds so that the one that comes next can name it."""
+    import shlex
+    import sys
+    import time
+
+    program = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else "python"
+    if program == "__main__.py":  # `python -m PACKAGE`
+        program = f"python -m {Path(sys.argv[0]).parent.name}"
+    command = " ".join([program, *map(shlex.quote, sys.argv[1:])])
+    command = command if len(command) <= 200 else command[:197] + "..."
+    return f"process {os.getpid()} ({command}, since {time.strftime('%H:%M')})"
+
+
+def _holder(lock: Path) -> str:
+    """Who holds ``lock``, as its holder wrote it; "another process" while the name there is of a dead one
+    (the holder has just taken over a killed process's lock and not yet written its own)."""
+    text = lock.read_text().strip()
+    pid = text.split(" ", 2)[1] if text.startswith("process ") else ""
+    return text if pid.isdigit() and _alive(int(pid)) else "another process"
+
+
 @contextmanager
-def one_at_a_time(folder: str | os.PathLike) -> Iterator[None]:
+def one_at_a_time(folder: str | os.PathLike, refusal: str | None = None) -> Iterator[None]:
     """Hold a lock named after ``folder`` (``.NAME.lock`` beside it) for the block: processes that would fill
-    the same folder take turns, and the later one finds the work done. The system drops it if its holder dies."""
+    the same folder take turns, and the later one finds the work done.
+
+    The lock is the system's (flock): it is dropped when its holder ends, however it ends (killed, a kernel
+    restarted), so a dead process's lock never blocks; the next one takes it at once. The holder writes its
+    pid and command into the lock file, so the one that comes next says whom it waits for. With ``refusal``
+    (the fix to tell), the next one is refused at once instead: an OutputError naming the folder, the holder
+    and the fix. The same thread taking the same folder again is a RuntimeError, not a wait on itself that
+    never ends.
+    """
     import fcntl
+    import threading
 
     folder = Path(folder)
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    with open(folder.parent / f".{folder.name}.lock", "a") as lock:
+    real = folder.resolve()  # two spellings of one folder share its lock
+    real.parent.mkdir(parents=True, exist_ok=True)
+    path = real.parent / f".{real.name}.lock"
+    mine = (path, threading.get_ident())
+    if mine in _HELD:
+        raise RuntimeError(f"{folder}: this thread holds it already; the step inside must not take it again.")
+    with open(path, "a") as lock:
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            print(f"{folder}: another process is making it; waiting for it to finish", flush=True)
+            holder = _holder(path)
+            if refusal is not None:
+                raise OutputError(f"{folder}: {holder} is writing it; {refusal}.") from None
+            print(f"{folder}: {holder} is making it; waiting for it to finish", flush=True)
             fcntl.flock(lock, fcntl.LOCK_EX)
+        _HELD.add(mine)
         try:
+            lock.truncate(0)
+            lock.write(_this_process())
+            lock.flush()
             yield
         finally:
+            _HELD.discard(mine)
+            lock.truncate(0)  # no holder named once it is free
             fcntl.flock(lock, fcntl.LOCK_UN)
 
 

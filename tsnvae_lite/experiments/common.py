@@ -1,5 +1,5 @@
 """What `reproduce` and `study` share: printing progress, training a method, cached insertion trials, and the
-time a resumed pipeline took."""
+time a pipeline took."""
 
 from __future__ import annotations
 
@@ -25,23 +25,24 @@ def train_method(method: str, folder: Path, train_data, val_data, seed: int, wor
     from tsnvae_lite import compute, models, train
     from tsnvae_lite.baselines import cfil
 
-    if methods.get(method).kind == methods.CFIL:
-        kept = folder / cfil.METRICS
-        measured = files.read_json(kept, f"delete {folder} to train it again") if kept.exists() else {}
-        if "stale" not in measured and measured:
-            say(f"[{tag}] {folder.name}: already trained", progress)
-            return measured
-        say(f"[{tag}] {folder.name}: {train_data.episodes} episodes, seed {seed}", progress)
-        compute.use_cpu(threads)
-        cfil_config = cfil.CFILConfig(coarse_steps=cfil_steps, tactile_steps=cfil_tactile_steps)
-        return cfil.train(method, train_data, folder, seconds=3600.0, seed=seed, progress=progress,
-                          validation=val_data, config=cfil_config)
-    cap = f", at most {minutes:g} min" if minutes else ""
-    say(f"[{tag}] {folder.name}: {train_data.episodes} episodes, seed {seed}, {world_model_steps} steps{cap}", progress)
-    train_config = train.TrainConfig(steps=world_model_steps, time_budget_s=60 * minutes,
-                                     tactile_phase_steps=tactile_phase_steps, seed=seed, threads=threads,
-                                     **methods.get(method).training)
-    return train.train(models.variant(method), train_config, train_data, folder, val_data, progress=progress)
+    with files.one_at_a_time(folder):  # a `train` command into this run folder: wait for it, then pick its run up
+        if methods.get(method).kind == methods.CFIL:
+            kept = folder / cfil.METRICS
+            measured = files.read_json(kept, f"delete {folder} to train it again") if kept.exists() else {}
+            if "stale" not in measured and measured:
+                say(f"[{tag}] {folder.name}: already trained", progress)
+                return measured
+            say(f"[{tag}] {folder.name}: {train_data.episodes} episodes, seed {seed}", progress)
+            compute.use_cpu(threads)
+            cfil_config = cfil.CFILConfig(coarse_steps=cfil_steps, tactile_steps=cfil_tactile_steps)
+            return cfil.train(method, train_data, folder, seconds=3600.0, seed=seed, progress=progress,
+                              validation=val_data, config=cfil_config)
+        cap = f", at most {minutes:g} min" if minutes else ""
+        say(f"[{tag}] {folder.name}: {train_data.episodes} episodes, seed {seed}, {world_model_steps} steps{cap}", progress)
+        train_config = train.TrainConfig(steps=world_model_steps, time_budget_s=60 * minutes,
+                                         tactile_phase_steps=tactile_phase_steps, seed=seed, threads=threads,
+                                         **methods.get(method).training)
+        return train.train(models.variant(method), train_config, train_data, folder, val_data, progress=progress)
 
 
 def cached_trials(method: str, run: Path, path: Path, trials: int, seed: int, goal_data: Path, cell,
@@ -62,11 +63,26 @@ def cached_trials(method: str, run: Path, path: Path, trials: int, seed: int, go
     return report
 
 
-def total_time(record: Path, config: dict, this_run: float) -> tuple[int, float]:
-    """(runs, seconds) of a pipeline whose last run took ``this_run`` s: summed over the runs that ``record``
-    (its JSON of an earlier run) lists for the same ``config``, since a resumed pipeline's time is all of them."""
+def timing(record: Path, config: dict, seconds: float) -> dict:
+    """What a pipeline's record keeps of its time: ``seconds``, this run's wall time from start to end, and
+    ``earlier_seconds``, each earlier run's, when ``record`` (the JSON an earlier run wrote) has the same
+    ``config``: this run resumed what they made. The command holds its folder for the whole run
+    (``files.one_at_a_time``), so no two runs overlap and no wait for the folder is in a run's time; each
+    figure is one run's, and none is a sum."""
+    earlier = []
     if record.is_file():
         before = files.read_json(record, "delete it; the run's stages are kept beside it")
-        if before.get("config") == json.loads(json.dumps(config)):
-            return before.get("runs", 1) + 1, before["seconds"] + this_run
-    return 1, this_run
+        # An older kit's record has no earlier_seconds, and its seconds summed runs that could overlap: not kept.
+        if before.get("config") == json.loads(json.dumps(config)) and "earlier_seconds" in before:
+            earlier = before["earlier_seconds"] + [before["seconds"]]
+    return {"seconds": round(seconds, 1), "earlier_seconds": earlier}
+
+
+def took(what: str, times: dict) -> str:
+    """The sentence that says how long the ``what`` (pipeline, study) took, from :func:`timing`'s figures."""
+    earlier = times["earlier_seconds"]
+    if not earlier:
+        return f"The whole {what} took {times['seconds'] / 60:.1f} min."
+    runs = f"{len(earlier)} earlier run" + ("s" if len(earlier) > 1 else "")
+    return (f"This run of the {what} took {times['seconds'] / 60:.1f} min, its own wall time; it resumed what {runs} "
+            f"into this folder had made, which took " + ", ".join(f"{s / 60:.1f}" for s in earlier) + " min.")

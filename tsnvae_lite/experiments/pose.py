@@ -19,15 +19,15 @@ from dataclasses import asdict
 from pathlib import Path
 
 from tsnvae_lite import files, methods
-from tsnvae_lite.experiments.common import cached_trials, total_time, train_method
+from tsnvae_lite.experiments.common import cached_trials, timing, took, train_method
 from tsnvae_lite.experiments.reproduce import ReproduceConfig, datasets, machine
 
 POSE_METHODS = ("ts-nvae-pose", *methods.CFIL_METHODS)  # every method that estimates (x, y, yaw)
 
 
-def table_markdown(summaries: dict[str, dict], seconds: float | None = None, runs: int = 1) -> str:
+def table_markdown(summaries: dict[str, dict], times: dict | None = None) -> str:
     """The full-pose table: successes, the XY positioning error and the yaw error of each method (and, given
-    ``seconds``, the pipeline's time)."""
+    ``times`` (common.timing), the pipeline's time)."""
     lines = ["| Method | success | XY error [mm] | yaw error [deg] | converged, time [s] |", "|---|---|---|---|---|"]
     for name in POSE_METHODS:
         s = summaries[name]
@@ -37,8 +37,7 @@ def table_markdown(summaries: dict[str, dict], seconds: float | None = None, run
                      f"{s['yaw_error_deg_mean']:.2f} ± {s['yaw_error_deg_std']:.2f} | {converged} |")
     lines += ["", "XY error: plug axis to socket axis when the controller stops; yaw error: the plug's turn against the "
                   "socket's, absolute; mean ± std over the trials. Success: contact physics of the descent."
-                  + ("" if seconds is None else f" The pipeline took {seconds / 60:.1f} min"
-                     + ("." if runs == 1 else f" over {runs} runs."))]
+                  + ("" if times is None else f" {took('pipeline', times)}")]
     return "\n".join(lines) + "\n"
 
 
@@ -62,13 +61,11 @@ def run(out: Path, config: ReproduceConfig = ReproduceConfig(), threads: int = 0
                                            progress)["summary"] for method in POSE_METHODS}
     finally:
         cell.close()
-    this_run = time.perf_counter() - started
-    runs, seconds = total_time(out / "pose.json", asdict(config), this_run)
+    times = timing(out / "pose.json", asdict(config), time.perf_counter() - started)
     files.write_json(out / "pose_table.json", summaries)
-    table = table_markdown(summaries, seconds, runs)
+    table = table_markdown(summaries, times)
     files.write_text(out / "pose_table.md", table)
-    files.write_json(out / "pose.json", {"config": asdict(config), "seconds": round(seconds, 1), "runs": runs,
-                                         "threads": threads, "last_run_seconds": round(this_run, 1)})
+    files.write_json(out / "pose.json", {"config": asdict(config), **times, "threads": threads})
     return table
 
 
@@ -85,5 +82,5 @@ def publish(results: Path, reference: Path) -> Path:
     table = (results / "pose" / "pose_table.md").read_text().strip()
     return files.write_text(reference, f"# The full-pose table (beyond the paper)\n\nMade by `python -m tsnvae_lite reproduce "
                             f"--pose --out {results.name}{threads}` (seed {record['config']['seed']}) on {machine()}, "
-                            f"{datetime.date.today().isoformat()}, in {record['seconds'] / 60:.1f} min; copied here by "
+                            f"{datetime.date.today().isoformat()}; copied here by "
                             f"`python -m tsnvae_lite reference {results.name}`.\n\n{table}\n")

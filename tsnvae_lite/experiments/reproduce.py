@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from tsnvae_lite import files, methods, settings
-from tsnvae_lite.experiments.common import cached_trials, say, total_time, train_method
+from tsnvae_lite.experiments.common import cached_trials, say, timing, took, train_method
 from tsnvae_lite.methods import MAIN_METHODS, NAMES, WORLD_MODELS
 
 
@@ -124,8 +124,8 @@ def alpha_sweep(out: Path, config: ReproduceConfig, cell, progress: bool) -> lis
     return rows
 
 
-def table_markdown(summaries: dict[str, dict], seconds: float, runs: int = 1) -> str:
-    """Table I with the paper's column beside ours."""
+def table_markdown(summaries: dict[str, dict], times: dict) -> str:
+    """Table I with the paper's column beside ours; ``times``: the pipeline's (common.timing)."""
     lines = ["| Method | paper: success | paper: accuracy [mm] | kit: success | kit: accuracy [mm] | kit: converged, time [s] |",
              "|---|---|---|---|---|---|"]
     for method in methods.METHODS:
@@ -136,8 +136,7 @@ def table_markdown(summaries: dict[str, dict], seconds: float, runs: int = 1) ->
                      f"{100 * s['successes'] / s['trials']:.0f}% ({s['successes']}/{s['trials']}) | "
                      f"{s['error_mm_mean']:.2f} ± {s['error_mm_std']:.2f} | {converged} |")
     lines += ["", f"Accuracy: the positioning error (plug axis to socket axis when the controller stops), mean ± std "
-                  f"over the trials. Success: contact physics of the descent. The whole pipeline took {seconds / 60:.1f} min"
-                  + ("." if runs == 1 else f", summed over the {runs} runs that built and resumed it.")]
+                  f"over the trials. Success: contact physics of the descent. {took('pipeline', times)}"]
     return "\n".join(lines) + "\n"
 
 
@@ -185,7 +184,8 @@ def figures(out: Path, reports: dict[str, dict], val_data, sweep: list[dict]) ->
 
 
 def run(out: Path, config: ReproduceConfig = ReproduceConfig(), threads: int = 0, progress: bool = True) -> str:
-    """The whole pipeline into ``out``; returns Table I as markdown (also in OUT/table1.md)."""
+    """The whole pipeline into ``out``; returns Table I as markdown (also in OUT/table1.md). The caller holds
+    ``out`` (``files.one_at_a_time``), so its time is its own, from here to the end."""
     from tsnvae_lite.sim import Cell
 
     started = time.perf_counter()
@@ -196,15 +196,12 @@ def run(out: Path, config: ReproduceConfig = ReproduceConfig(), threads: int = 0
     reports = {method: trials_of(method, out, config, cell, progress) for method in NAMES}
     sweep = alpha_sweep(out, config, cell, progress)
     figures(out, reports, val_data, sweep)
-    this_run = time.perf_counter() - started
-    runs, seconds = total_time(out / "reproduce.json", asdict(config), this_run)
+    times = timing(out / "reproduce.json", asdict(config), time.perf_counter() - started)
     summaries = {method: reports[method]["summary"] for method in NAMES}
     files.write_json(out / "table1.json", summaries)
-    table = table_markdown(summaries, seconds, runs)
+    table = table_markdown(summaries, times)
     files.write_text(out / "table1.md", table)
-    files.write_json(out / "reproduce.json", {"config": asdict(config), "seconds": round(seconds, 1), "runs": runs,
-                                              "threads": threads,
-                                              "last_run_seconds": round(this_run, 1), "training": training})
+    files.write_json(out / "reproduce.json", {"config": asdict(config), **times, "threads": threads, "training": training})
     return table
 
 
@@ -241,7 +238,7 @@ def publish(results: Path, reference: Path, readme: Path) -> Path:
     table = (results / "table1.md").read_text().strip()
     threads = f" --threads {record['threads']}" if record.get("threads") else ""
     text = (f"# Table I, reproduced\n\nMade by `python -m tsnvae_lite reproduce --out {results.name}{threads}` (seed {config.seed}) "
-            f"on {machine()}, {datetime.date.today().isoformat()}, in {record['seconds'] / 60:.1f} min; copied here by "
+            f"on {machine()}, {datetime.date.today().isoformat()}; copied here by "
             f"`python -m tsnvae_lite reference {results.name}`.\n\n{table}\n")
     files.write_text(reference, text)
     splice_readme(readme, table)

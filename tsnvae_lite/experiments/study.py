@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from tsnvae_lite import files, insertion_trials
-from tsnvae_lite.experiments.common import cached_trials, say, total_time, train_method
+from tsnvae_lite.experiments.common import cached_trials, say, timing, took, train_method
 from tsnvae_lite.experiments.reproduce import ReproduceConfig, datasets as collected, machine, saved_config
 from tsnvae_lite.methods import CFIL_METHODS, MAIN_METHODS
 
@@ -205,7 +205,8 @@ def efficiency_figure(efficiency: list[dict], path: Path) -> None:
 
 
 def run(out: Path, config: StudyConfig = StudyConfig(), threads: int = 0, progress: bool = True) -> str:
-    """The study on the `reproduce` folder ``out``; returns study.md's text."""
+    """The study on the `reproduce` folder ``out``; returns study.md's text. The caller holds ``out``
+    (``files.one_at_a_time``), so its time is its own, from here to the end."""
     from tsnvae_lite import data
     from tsnvae_lite.sim import Cell
 
@@ -233,13 +234,11 @@ def run(out: Path, config: StudyConfig = StudyConfig(), threads: int = 0, progre
     files.write_json(folder / "data_seeds.json", by_data_seed)
     files.write_json(folder / "error_sources.json", sources)
     efficiency_figure(efficiency, folder / "sample_efficiency.png")
-    runs, seconds = total_time(folder / "study.json", asdict(config), time.perf_counter() - started)
-    files.write_json(folder / "study.json", {"config": asdict(config), "seconds": round(seconds, 1), "runs": runs,
-                                             "threads": threads})
-    resumed = f" over {runs} runs" if runs > 1 else ""
+    times = timing(folder / "study.json", asdict(config), time.perf_counter() - started)
+    files.write_json(folder / "study.json", {"config": asdict(config), **times, "threads": threads})
     text = (f"# The study, beyond the paper\n\nMade by `python -m tsnvae_lite study --out {out.name}"
             f"{f' --threads {threads}' if threads else ''}` on the finished `{out.name}/` folder of Table I, on "
-            f"{machine()}, {datetime.date.today().isoformat()}, in {seconds / 60:.1f} min{resumed}. Every new world "
+            f"{machine()}, {datetime.date.today().isoformat()}. {took('study', times)} Every new world "
             f"model trains the {steps} steps that Table I's ts-nvae took, with the same tactile phase.\n\n"
             + tables(efficiency, seeds, by_data_seed, sources))
     files.write_text(folder / "study.md", text)
