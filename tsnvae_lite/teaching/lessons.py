@@ -250,7 +250,8 @@ def table_one(out: Path, run: bool = False) -> tuple[str, Path] | None:
         with files.one_at_a_time(out):
             return reproduce.run(out, reproduce.ReproduceConfig.fast(), progress=False), out / "errors.png"
     if run:
-        return reproduce.run(out), out / "errors.png"
+        with files.one_at_a_time(out):  # a `make reproduce` into the same folder: wait for it, then resume
+            return reproduce.run(out), out / "errors.png"
     if (out / "reproduce.json").is_file() and (out / "table1.md").is_file():
         return (out / "table1.md").read_text(), out / "errors.png"
     print(f"No finished reproduce run in {out}. In a terminal, run `make reproduce` (about 20 minutes on a 2-core "
