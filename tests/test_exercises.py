@@ -155,3 +155,30 @@ def test_a_hint_points_to_the_concept_never_to_the_code(exercise):
     hint = exercise.hint.replace(" ", "")
     shown = {e for e in _expressions(exercise.reference_function()) if len(e) >= 5 and e in hint}
     assert not shown, shown
+
+
+@pytest.mark.parametrize("exercise", exercises.EXERCISES, ids=lambda e: e.name)
+def test_the_solutions_pass_the_held_out_cases_and_every_edge_case(exercise):
+    outcome = evaluate(_solution_functions()[exercise.function_name], exercise.name, exercises.HIDDEN_SEED)
+    assert outcome.passed and len(outcome.edges) == len(exercise.edges), outcome.line
+    assert all(edge.endswith(": right") for edge in outcome.edges), outcome.edges
+
+
+def test_every_function_checked_exercise_has_named_edge_cases():
+    bare = [e.name for e in exercises.EXERCISES if e.assess is None and not e.edges]
+    assert not bare
+
+
+def test_an_answer_right_but_at_an_edge_fails_there_and_says_which(capsys):
+    def pose_error(x_goal, x_now):  # the yaw wrapped into (-π, π], not the kit's [-π, π)
+        error = np.asarray(x_goal, float) - np.asarray(x_now, float)
+        error[..., 2] = np.arctan2(np.sin(error[..., 2]), np.cos(error[..., 2]))
+        return error
+
+    assert evaluate(pose_error).passed  # the student's own check: random yaws never land on ±π
+    exercises.check(pose_error, hidden=True)
+    said = capsys.readouterr().out.splitlines()
+    assert said[0].startswith("[wrong] pose_error: the edge case yaws exactly half a turn apart, +π")
+    assert said[1:] == ["    yaws exactly half a turn apart, +π: wrong, expected [ 0.01     -0.01     -3.141593], "
+                        "got [ 0.01     -0.01      3.141593]", "    yaws exactly half a turn apart, −π: right",
+                        "    the same pose: right"], said

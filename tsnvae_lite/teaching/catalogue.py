@@ -9,7 +9,7 @@ here (:data:`QUESTIONS` for the answers a lecturer reads).
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable
 
 import numpy as np
@@ -18,6 +18,14 @@ InputMaker = Callable[[np.random.Generator], dict[str, Any]]
 
 
 VISIBLE_SEED, HIDDEN_SEED = 0, 20260  # the student's check draws its cases from the first; grading also from the second
+
+
+@dataclass(frozen=True)
+class Edge:
+    """A named case the held-out check always tries (an angle at ±π, a batch of one, float32 inputs)."""
+
+    name: str  # what the student reads in the feedback: "a batch of one"
+    make_inputs: InputMaker
 
 
 @dataclass(frozen=True)
@@ -37,6 +45,7 @@ class Exercise:
     expected: Any = None  # the probe's value for a right answer, when known without the reference (an outcome)
     planted: bool = False  # a debugging exercise: students get a function with a planted bug, not a solution cell
     cases: int = 20
+    edges: tuple[Edge, ...] = ()  # tried after the held-out seed's cases, each judged and reported on its own
     rtol: float = 1e-6
     atol: float = 1e-9
     hint: str = ""
@@ -52,6 +61,22 @@ class Exercise:
     def reference_function(self) -> Callable[..., Any]:
         module, _, attr = self.reference.partition(":")
         return getattr(importlib.import_module(module), attr)
+
+
+def _changed(make: InputMaker, change: Callable[[dict], dict]) -> InputMaker:
+    """The inputs ``make`` draws, then changed (an edge case built on the usual ones)."""
+    return lambda rng: {**(inputs := make(rng)), **change(inputs)}
+
+
+def _batch_of_one(inputs: dict) -> dict:
+    """Every array or tensor of the inputs cut to its first row."""
+    return {name: value[:1] for name, value in inputs.items() if getattr(value, "ndim", 0) >= 1}
+
+
+def _float32(inputs: dict) -> dict:
+    """Every float64 array or tensor of the inputs in single precision."""
+    return {name: value.astype(np.float32) if isinstance(value, np.ndarray) else value.float()
+            for name, value in inputs.items() if str(getattr(value, "dtype", "")) in ("float64", "torch.float64")}
 
 
 def _latent_and_velocity(rng: np.random.Generator) -> dict:
@@ -70,6 +95,9 @@ TRANSITION_MEAN = Exercise(
     reference="tsnvae_lite.models.transition:transition_mean",
     make_inputs=_latent_and_velocity,
     hint="the plug moves at velocity u for dt seconds.",
+    edges=(Edge("a batch of one", _changed(_latent_and_velocity, _batch_of_one)),
+           Edge("float32 inputs", _changed(_latent_and_velocity, _float32)),
+           Edge("standing still, u = 0", _changed(_latent_and_velocity, lambda i: {"u": 0 * i["u"]}))),
 )
 
 
@@ -91,6 +119,8 @@ SURFACE_NORMALS = Exercise(
     hint="a normal stands perpendicular to the surface, leaning against its slope along x and along y, each "
          "slope in metres of height per metre of gel (mind each axis's pixel size, and which axis numpy's "
          "derivative gives first); it has unit length.",
+    edges=(Edge("a flat gel", _changed(_height_map, lambda i: {"height_mm": 0 * i["height_mm"]})),
+           Edge("the smallest map, 2 x 2 pixels", _changed(_height_map, lambda i: {"height_mm": i["height_mm"][..., :2, :2]}))),
 )
 
 
@@ -121,6 +151,10 @@ SHADE = Exercise(
     hint="Phong's model: each light adds a diffuse term from the angle between the normal and the light, and a "
          "specular term from the angle between the reflected light and the view; a light behind the surface "
          "adds neither.",
+    edges=(Edge("a light grazing a flat gel", _changed(_normals_and_leds, lambda i: {
+               "normals": np.broadcast_to([0.0, 0.0, 1.0], i["normals"].shape).copy(),
+               "light_dirs": np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])})),
+           Edge("no specular term", _changed(_normals_and_leds, lambda i: {"specular": 0.0}))),
 )
 
 
@@ -141,6 +175,8 @@ INSERTION_POSITION = Exercise(
     reference="tsnvae_lite.sim.cell:insertion_position",
     make_inputs=_socket_tcp_and_tip,
     hint="move the TCP by the vector that carries the tip onto the socket; the tip moves with the TCP.",
+    edges=(Edge("a batch of one", _changed(_socket_tcp_and_tip, _batch_of_one)),
+           Edge("the tip on the TCP's axis", _changed(_socket_tcp_and_tip, lambda i: {"tip_xy": i["tcp_xy"].copy()}))),
 )
 
 
@@ -161,6 +197,10 @@ GAUSSIAN_KL = Exercise(
     make_inputs=_two_gaussians,
     hint="derive it from the definition, the expectation under q of the log of the ratio of the two densities; "
          "it is zero for two equal Gaussians, never negative, and is taken element by element, nothing summed.",
+    edges=(Edge("two equal Gaussians", _changed(_two_gaussians, lambda i: {"mean_p": i["mean_q"].clone(),
+                                                                           "std_p": i["std_q"].clone()})),
+           Edge("a std of 1e-4, like sigma_x", _changed(_two_gaussians, lambda i: {"std_q": 0 * i["std_q"] + 1e-4})),
+           Edge("float32 tensors", _changed(_two_gaussians, _float32))),
 )
 
 
@@ -186,6 +226,8 @@ NEWTONIAN_TRANSITION_MEAN = Exercise(
     make_inputs=_newtonian_state,
     hint="semi-implicit Euler: the velocity is updated first, from the acceleration the three matrices give, "
          "and the position then moves with the updated velocity, not the old one; return both.",
+    edges=(Edge("at rest with no action", _changed(_newtonian_state, lambda i: {"v": 0 * i["v"], "u": 0 * i["u"]})),
+           Edge("a batch of one", _changed(_newtonian_state, _batch_of_one))),
 )
 
 
@@ -204,6 +246,10 @@ ADDITIONAL_KL = Exercise(
     hint="eq:additional_kl has two terms, one for the posterior and one for the prior, each a KL to the same "
          "zero-mean Gaussian of std sigma_g (in metres); every latent dimension contributes, so a sample gives "
          "one value.",
+    edges=(Edge("both already the goal's Gaussian", _changed(_goal_gaussians, lambda i: {
+               "mean_q": 0 * i["mean_q"], "mean_p": 0 * i["mean_p"],
+               "std_q": 0 * i["std_q"] + i["sigma_g"], "std_p": 0 * i["std_p"] + i["sigma_g"]})),
+           Edge("a batch of one", _changed(_goal_gaussians, _batch_of_one))),
 )
 
 
@@ -224,6 +270,9 @@ P_CONTROL = Exercise(
     make_inputs=_goal_and_latent,
     hint="the command points from where the plug is towards the goal and grows with the distance still to go; "
          "α is in 1/s, so the command is a velocity.",
+    edges=(Edge("at the goal", _changed(_goal_and_latent, lambda i: {"x_now": i["x_goal"].copy()})),
+           Edge("one point, shape (2,)", _changed(_goal_and_latent, lambda i: {"x_goal": i["x_goal"].reshape(-1, 2)[0],
+                                                                             "x_now": i["x_now"].reshape(-1, 2)[0]}))),
 )
 
 
@@ -300,6 +349,8 @@ CONTROL_LOOP = Exercise(
     probe=_trajectory,
     hint="read x_g once; each step read x_t from a fresh image and test the stopping rule before commanding; "
          "cap the command's speed; seconds counts the commands sent, at the control period.",
+    edges=(Edge("starting where the latent goal is", _changed(_approach, lambda i: {"start": i["goal"] - i["offset"]})),
+           Edge("one step allowed", _changed(_approach, lambda i: {"config": replace(i["config"], max_steps=1)}))),
 )
 
 
@@ -315,6 +366,9 @@ INVERT = Exercise(
     make_inputs=_rigid_transform,
     hint="a rotation's inverse is its transpose, and the translation must be undone in the inverted frame; "
          "build the 4x4 from those two parts rather than calling a general matrix inverse.",
+    edges=(Edge("the identity", lambda rng: {"T": np.eye(4)}),
+           Edge("a pure translation", _changed(_rigid_transform, lambda i: {"T": np.block([[np.eye(3), i["T"][:3, 3:]],
+                                                                                         [np.zeros((1, 3)), np.ones((1, 1))]])}))),
 )
 
 
@@ -327,6 +381,8 @@ COMPENSATED_GOAL = Exercise(
     hint="follow eq:calc_bTo, then eq:calc_bTg: first place the socket in the base frame from the "
          "demonstration, then ask where the gripper must go so that the plug, held as it is now, lands on it; "
          "the order of the products matters.",
+    edges=(Edge("the plug held as the expert held it", _changed(_compensation_frames, lambda i: {"mTo_current": i["mTo_expert"].copy()})),
+           Edge("every frame the identity", lambda rng: {name: np.eye(4) for name in ("bTg_cf", "gTm", "mTo_expert", "mTo_current")})),
 )
 
 
@@ -346,6 +402,8 @@ DH_FORWARD = Exercise(
     make_inputs=_joint_angles,
     hint="one 4x4 transform a joint, chained from the base in the Denavit–Hartenberg convention: the joint's "
          "rotation about z, the offsets along z and along x from the arm's table, then the twist about x.",
+    edges=(Edge("every joint at zero", lambda rng: {"q": np.zeros(6)}),
+           Edge("joints at ±π", lambda rng: {"q": np.array([np.pi, -np.pi, np.pi, -np.pi, np.pi, -np.pi])})),
 )
 
 
@@ -379,6 +437,9 @@ RSAMPLE = Exercise(
     probe=_draw_and_gradients,
     hint="draw the noise from the generator with the mean's shape and dtype, then build the sample from it; "
          "the training needs the gradient with respect to both the mean and the std.",
+    edges=(Edge("a single value", _changed(_gaussian_with_noise, lambda i: {
+               "mean": i["mean"].detach().reshape(-1)[:1].requires_grad_(),
+               "std": i["std"].detach().reshape(-1)[:1].requires_grad_()})),),
 )
 
 
@@ -398,6 +459,9 @@ FIT_AXES = Exercise(
     make_inputs=_latent_and_truth,
     hint="flatten episodes and frames together; per axis, r and the least-squares line use the values minus "
          "their means; return three lists (r, slope, intercept) of plain floats, one value an axis.",
+    edges=(Edge("a latent exactly on a line", _changed(_latent_and_truth, lambda i: {"latent": i["position"] * [1.5, 0.5] + 0.2})),
+           Edge("a flipped axis", _changed(_latent_and_truth, lambda i: {"latent": i["position"] * [-1.0, 1.0] + 0.01})),
+           Edge("one episode", _changed(_latent_and_truth, _batch_of_one))),
 )
 
 
@@ -416,6 +480,8 @@ GAUSSIAN_LOG_LIKELIHOOD = Exercise(
     reference="tsnvae_lite.models.distributions:gaussian_log_likelihood",
     make_inputs=_images_and_means,
     hint="log of the normal density, element by element, nothing summed; std may be a number or a tensor.",
+    edges=(Edge("x at the mean", _changed(_images_and_means, lambda i: {"x": i["mean"].clone()})),
+           Edge("a std of 1e-4 as a plain number", _changed(_images_and_means, lambda i: {"std": 1e-4}))),
 )
 
 
@@ -430,6 +496,9 @@ LIMIT_SPEED = Exercise(
     reference="tsnvae_lite.control:limit_speed",
     make_inputs=_command_and_limit,
     hint="a command already slow enough is returned as it is; a faster one keeps its direction.",
+    edges=(Edge("a command of zero", _changed(_command_and_limit, lambda i: {"u": np.zeros(2)})),
+           Edge("exactly at the limit", _changed(_command_and_limit, lambda i: {"u": np.array([0.6, -0.8]) * i["max_speed"]})),
+           Edge("a tiny command, 1e-9 m/s", _changed(_command_and_limit, lambda i: {"u": np.array([1e-9, 0.0])}))),
 )
 
 
@@ -461,6 +530,8 @@ TS_NVAE_LX = Exercise(
     atol=1e-8,
     hint="draw from q first and from the prior second, both with the generator given; the image term decodes the "
          "prior's draw, and both terms sum over transitions (and dimensions) before the mean over sequences.",
+    edges=(Edge("one sequence", _changed(_model_and_batch, lambda i: {"batch": type(i["batch"])(
+               i["batch"].camera[:1], i["batch"].action[:1])})),),
 )
 
 
@@ -514,6 +585,11 @@ POSE_ERROR = Exercise(
     make_inputs=_poses_across_the_wrap,
     hint="the difference of two poses; only the yaw is an angle, and an angle's difference goes the short way "
          "round, into [-π, π); X and Y are lengths and are not wrapped.",
+    edges=(Edge("yaws exactly half a turn apart, +π", lambda rng: {"x_goal": np.array([0.01, 0.0, np.pi / 2]),
+                                                                        "x_now": np.array([0.0, 0.01, -np.pi / 2])}),
+           Edge("yaws exactly half a turn apart, −π", lambda rng: {"x_goal": np.array([0.0, 0.0, -np.pi / 2]),
+                                                                        "x_now": np.array([0.0, 0.0, np.pi / 2])}),
+           Edge("the same pose", _changed(_poses_across_the_wrap, lambda i: {"x_now": i["x_goal"].copy()}))),
 )
 
 
@@ -530,6 +606,8 @@ TURNED_POSE = Exercise(
     make_inputs=_nominal_and_pose,
     hint="the plug turns about its own z axis, not the base's: think on which side of the product a turn in "
          "the body's frame goes; then the translation's x and y come from the pose (metres), its height stays.",
+    edges=(Edge("no turn", _changed(_nominal_and_pose, lambda i: {"pose": i["pose"] * [1, 1, 0]})),
+           Edge("half a turn", _changed(_nominal_and_pose, lambda i: {"pose": i["pose"] * [1, 1, 0] + [0, 0, np.pi]}))),
 )
 
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import inspect
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Iterable, Iterator
 
 import numpy as np
@@ -53,6 +53,7 @@ class Outcome:
     passed: bool
     line: str
     function: Callable[..., Any] = field(repr=False)
+    edges: tuple[str, ...] = ()  # "a batch of one: right", one line a named edge case tried
 
 
 def _short(value: Any) -> str:
@@ -121,11 +122,23 @@ class Answer:
     not_done: bool = False  # it raised NotImplementedError: the exercise's stub, untouched
 
 
-def cases(exercise: Exercise, seed: int) -> Iterator[dict[str, Any]]:
-    """The exercise's seeded inputs, one dict of keyword arguments a case: the same on every machine and process."""
+@dataclass(frozen=True)
+class Case:
+    """One set of inputs to check on: "case 3 of 20" of a seed, or a named edge case."""
+
+    label: str
+    inputs: dict[str, Any]
+    edge: bool = False
+
+
+def cases(exercise: Exercise, seed: int) -> Iterator[Case]:
+    """The exercise's seeded cases, then, on the held-out seed, its named edge cases: the same on every machine
+    and in every process."""
     rng = np.random.default_rng(seed)
-    for _ in range(exercise.cases):
-        yield exercise.make_inputs(rng)
+    for index in range(exercise.cases):
+        yield Case(f"case {index + 1} of {exercise.cases}", exercise.make_inputs(rng))
+    for edge in exercise.edges if seed == HIDDEN_SEED else ():
+        yield Case(edge.name, edge.make_inputs(np.random.default_rng(seed)), edge=True)
 
 
 def answer(exercise: Exercise, function: Callable[..., Any], inputs: dict[str, Any]) -> Answer:
@@ -139,35 +152,50 @@ def answer(exercise: Exercise, function: Callable[..., Any], inputs: dict[str, A
         return Answer(raised=f"{type(err).__name__}: {err}")
 
 
+def _verdict(exercise: Exercise, case: Case, got: Answer) -> str | None:
+    """None when ``got`` is right for ``case``, else why not; the reference is computed here."""
+    if got.raised:
+        return f"raised {got.raised}"
+    call = exercise.probe or (lambda f, kwargs: f(**kwargs))
+    reference = exercise.reference_function()
+    expected = exercise.expected if exercise.expected is not None else \
+        exercise.measure(case.inputs, call(reference, {k: _fresh(v) for k, v in case.inputs.items()}))
+    try:
+        return _compare(expected, exercise.measure(case.inputs, got.value), exercise)
+    except Exception as err:  # the measure refused the answer (an untrainable model, a foreign shape)
+        return f"raised {type(err).__name__}: {err}"
+
+
 def judge(exercise: Exercise, seed: int, answers: Iterable[Answer]) -> Outcome:
-    """Compare the answers to ``seed``'s cases with the reference, computed here; the first that differs fails.
+    """Compare the answers to ``seed``'s cases with the reference, computed here: the seeded cases up to the
+    first that differs, then every edge case, each with its own line in :attr:`Outcome.edges`.
 
     The answers may come from another process (grading): nothing of the student's runs here.
     """
     reference = exercise.reference_function()
-    call = exercise.probe or (lambda f, kwargs: f(**kwargs))
-    for case, (inputs, got) in enumerate(zip(cases(exercise, seed), answers)):
+    wrong, edges = "", []
+    for case, got in zip(cases(exercise, seed), answers):
         if got.not_done:
             line = (f"[not done] {exercise.name}: not implemented yet. The rest of this notebook uses the "
                     f"library's reference, {exercise.reference}.")
             return Outcome(exercise.name, False, line, reference)
-        why = f"raised {got.raised}" if got.raised else None
-        if why is None:
-            expected = exercise.expected if exercise.expected is not None else \
-                exercise.measure(inputs, call(reference, {k: _fresh(v) for k, v in inputs.items()}))
-            try:
-                why = _compare(expected, exercise.measure(inputs, got.value), exercise)
-            except Exception as err:  # the measure refused the answer (an untrainable model, a foreign shape)
-                why = f"raised {type(err).__name__}: {err}"
-        if why:
-            args = ", ".join(f"{k}={_short(v)}" for k, v in inputs.items()
+        if wrong and not case.edge:
+            continue
+        why = _verdict(exercise, case, got)
+        if case.edge:
+            edges.append(f"{case.label}: {'right' if why is None else 'wrong, ' + why}")
+        if why and not wrong:
+            args = ", ".join(f"{k}={_short(v)}" for k, v in case.inputs.items()
                              if not hasattr(v, "manual_seed") and not hasattr(v, "parameters"))
-            hint = f" Hint: {exercise.hint}" if exercise.hint else ""
-            line = (f"[wrong] {exercise.name}: case {case + 1} of {exercise.cases} ({args}): {why}.{hint} "
-                    f"The rest of this notebook uses the reference, {exercise.reference}.")
-            return Outcome(exercise.name, False, line, reference)
-    line = f"[passed] {exercise.name}: matches the reference on {exercise.cases} seeded cases (seed {seed})."
-    return Outcome(exercise.name, True, line, reference)
+            wrong = f"{'the edge case ' if case.edge else ''}{case.label} ({args}): {why}"
+    if wrong:
+        hint = f" Hint: {exercise.hint}" if exercise.hint else ""
+        line = (f"[wrong] {exercise.name}: {wrong}.{hint} The rest of this notebook uses the reference, "
+                f"{exercise.reference}.")
+        return Outcome(exercise.name, False, line, reference, tuple(edges))
+    also = f" and {len(edges)} edge cases" if edges else ""
+    line = f"[passed] {exercise.name}: matches the reference on {exercise.cases} seeded cases (seed {seed}){also}."
+    return Outcome(exercise.name, True, line, reference, tuple(edges))
 
 
 def evaluate(function: Callable[..., Any], name: str | None = None, seed: int = VISIBLE_SEED) -> Outcome:
@@ -177,8 +205,8 @@ def evaluate(function: Callable[..., Any], name: str | None = None, seed: int = 
         line = (f"[not yours] {exercise.name}: this is the library's reference, {exercise.reference}, not a function "
                 f"of yours (its own check did not pass, so the notebook went on with the reference).")
         return Outcome(exercise.name, False, line, function)
-    outcome = judge(exercise, seed, (answer(exercise, function, inputs) for inputs in cases(exercise, seed)))
-    return Outcome(outcome.name, outcome.passed, outcome.line, function if outcome.passed else outcome.function)
+    outcome = judge(exercise, seed, (answer(exercise, function, case.inputs) for case in cases(exercise, seed)))
+    return replace(outcome, function=function if outcome.passed else outcome.function)
 
 
 def check(function: Callable[..., Any], name: str | None = None, seed: int = VISIBLE_SEED,
@@ -189,7 +217,7 @@ def check(function: Callable[..., Any], name: str | None = None, seed: int = VIS
     """
     outcome = evaluate(function, name, HIDDEN_SEED if hidden else seed)
     line = outcome.line.replace(f"(seed {HIDDEN_SEED})", "(held-out cases)") if hidden else outcome.line
-    print(line)
+    print("\n    ".join([line, *outcome.edges]))
     if not outcome.passed and os.environ.get(GRADING):
         inspect.currentframe().f_back.f_globals[get(outcome.name).function_name] = outcome.function  # the cells after run on
         raise ExerciseFailed(line)  # and a later check given this reference fails too: no points for it

@@ -168,7 +168,7 @@ def _judged(report: dict, exercise: Exercise) -> tuple[bool, str]:
     line = ""
     for seed in SEEDS:
         given = report["answers"].get(str(seed))
-        if not isinstance(given, list) or len(given) != exercise.cases:
+        if not isinstance(given, list) or len(given) != len(list(exercises.cases(exercise, seed))):
             return False, "its answers are incomplete (the grader's files in its folder were changed)"
         answers = [exercises.Answer(submission.decode(_mapping(a).get("value"), report["arrays"]),
                                     str(_mapping(a).get("raised", ""))[:500], bool(_mapping(a).get("not_done")))
@@ -176,9 +176,14 @@ def _judged(report: dict, exercise: Exercise) -> tuple[bool, str]:
         with contextlib.redirect_stdout(io.StringIO()):  # a measure may print its figures for the student
             outcome = exercises.judge(exercise, seed, answers)
         if not outcome.passed:
-            return False, outcome.line.split(" The rest of this notebook")[0]
+            return False, _listed(outcome.line.split(" The rest of this notebook")[0], outcome.edges)
         line = line or outcome.line
-    return True, line.replace("cases (seed", "cases and on held-out ones (seed")
+    return True, _listed(line.replace("cases (seed", "cases and on held-out ones (seed"), outcome.edges)
+
+
+def _listed(line: str, edges: tuple[str, ...]) -> str:
+    """The outcome, then a line for each edge case tried (feedback is markdown: a list under the exercise's line)."""
+    return "\n".join([line, *(f"  - {edge}" for edge in edges)])
 
 
 def _run(code: str, exercise: Exercise, timeout_s: float, hidden: tuple[Path, ...]) -> tuple[bool, str]:

@@ -107,7 +107,7 @@ def main(request_path: str) -> int:
         for seed in request["seeds"]:
             report["answers"][str(seed)] = [
                 {"value": encode(a.value, arrays), "raised": a.raised[:500], "not_done": a.not_done}
-                for a in (exercises.answer(exercise, function, inputs) for inputs in exercises.cases(exercise, seed))]
+                for a in (exercises.answer(exercise, function, case.inputs) for case in exercises.cases(exercise, seed))]
     with files.atomic_open(out / ARRAYS) as handle:
         np.savez(handle, **arrays)
     files.write_text(out / ANSWERS, json.dumps(report))
