@@ -179,6 +179,24 @@ def test_an_answer_right_but_at_an_edge_fails_there_and_says_which(capsys):
     exercises.check(pose_error, hidden=True)
     said = capsys.readouterr().out.splitlines()
     assert said[0].startswith("[wrong] pose_error: the edge case yaws exactly half a turn apart, +π")
-    assert said[1:] == ["    yaws exactly half a turn apart, +π: wrong, expected [ 0.01     -0.01     -3.141593], "
-                        "got [ 0.01     -0.01      3.141593]", "    yaws exactly half a turn apart, −π: right",
+    assert said[1:] == ["    yaws exactly half a turn apart, +π: wrong, expected [ 0.01 -0.01 -3.141593], "
+                        "got [ 0.01 -0.01 3.141593]", "    yaws exactly half a turn apart, −π: right",
                         "    the same pose: right"], said
+
+
+def test_a_right_draw_passes_however_it_draws_its_noise_and_a_wrong_one_fails():
+    import torch
+
+    def another_order(mean, std, generator=None):  # the noise drawn by another call: other numbers, as right
+        return mean + std * torch.empty(mean.shape, dtype=mean.dtype).normal_(generator=generator)
+
+    def uniform(mean, std, generator=None):
+        return mean + std * torch.rand(mean.shape, generator=generator, dtype=mean.dtype)
+
+    def unseeded(mean, std, generator=None):
+        return mean + std * torch.randn(mean.shape, dtype=mean.dtype)
+
+    for seed in (exercises.VISIBLE_SEED, exercises.HIDDEN_SEED):
+        assert evaluate(another_order, "rsample", seed).passed
+    assert "its noise has mean 0: it does not" in evaluate(uniform, "rsample").line
+    assert "the same generator state gives the same draw: it does not" in evaluate(unseeded, "rsample").line

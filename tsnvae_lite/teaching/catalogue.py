@@ -410,22 +410,45 @@ DH_FORWARD = Exercise(
 def _gaussian_with_noise(rng: np.random.Generator) -> dict:
     import torch
 
-    shape = tuple(int(n) for n in rng.integers(1, 5, size=int(rng.integers(1, 3))))
+    shape = tuple(int(n) for n in rng.integers(16, 48, size=int(rng.integers(1, 3))))  # enough draws to test
     return {"mean": torch.tensor(rng.normal(0, 1, shape), requires_grad=True),
             "std": torch.tensor(rng.uniform(0.1, 2.0, shape), requires_grad=True),
             "generator": torch.Generator().manual_seed(int(rng.integers(2 ** 31)))}
 
 
-def _draw_and_gradients(function: Callable[..., Any], kwargs: dict) -> dict:
-    """The draw, and the gradients of its sum with respect to the mean and the std (None where none flows)."""
+def _draws_and_gradients(function: Callable[..., Any], kwargs: dict) -> dict:
+    """The draw, the gradients of its sum (None where none flows), and two more draws: from the same generator
+    state, and from another seed."""
     import torch
 
+    start = kwargs["generator"].get_state()
     draw = function(**kwargs)
     flows = isinstance(draw, torch.Tensor) and draw.requires_grad
     by_mean, by_std = torch.autograd.grad(draw.sum(), [kwargs["mean"], kwargs["std"]], allow_unused=True) \
         if flows else (None, None)
-    return {"the draw": draw, "its gradient with respect to the mean": by_mean,
-            "its gradient with respect to the std": by_std}
+    mean, std = kwargs["mean"].detach(), kwargs["std"].detach()
+    return {"draw": draw, "by_mean": by_mean, "by_std": by_std,
+            "again": function(mean, std, torch.Generator().set_state(start)),
+            "other": function(mean, std, torch.Generator().manual_seed(kwargs["generator"].initial_seed() + 1))}
+
+
+def _what_any_right_draw_does(inputs: dict, value: dict) -> dict:
+    """What holds for every right draw, whatever way it draws its noise: its shape, its gradients, its noise
+    standard normal (within 5 standard errors), and the generator alone deciding it."""
+    array = lambda v: None if v is None else np.asarray(v.detach() if hasattr(v, "detach") else v, float)  # noqa: E731
+    mean, std = array(inputs["mean"]), array(inputs["std"])
+    draw, by_mean, by_std = (array(value.get(k)) for k in ("draw", "by_mean", "by_std"))
+    if draw is None or draw.shape != mean.shape:
+        return {"the draw's shape": np.array(np.shape(draw))}
+    noise = (draw - mean) / std
+    close = lambda a, b: a is not None and b is not None and a.shape == b.shape and np.allclose(a, b)  # noqa: E731
+    return {"the draw's shape": np.array(draw.shape),
+            "its gradient with respect to the mean is 1 everywhere": close(by_mean, np.ones_like(mean)),
+            "its gradient with respect to the std is its noise, (draw - mean) / std": close(by_std, noise),
+            "its noise has mean 0": bool(abs(noise.mean()) < 5 / np.sqrt(noise.size)),
+            "its noise has std 1": bool(abs(noise.std() - 1) < 5 / np.sqrt(2 * noise.size)),
+            "the same generator state gives the same draw": close(array(value.get("again")), draw),
+            "another seed gives another draw": not close(array(value.get("other")), draw)}
 
 
 RSAMPLE = Exercise(
@@ -434,7 +457,8 @@ RSAMPLE = Exercise(
     points=2,
     reference="tsnvae_lite.models.distributions:rsample",
     make_inputs=_gaussian_with_noise,
-    probe=_draw_and_gradients,
+    probe=_draws_and_gradients,
+    assess=_what_any_right_draw_does,
     hint="draw the noise from the generator with the mean's shape and dtype, then build the sample from it; "
          "the training needs the gradient with respect to both the mean and the std.",
     edges=(Edge("a single value", _changed(_gaussian_with_noise, lambda i: {

@@ -57,7 +57,10 @@ class Outcome:
 
 
 def _short(value: Any) -> str:
+    if hasattr(value, "detach"):  # a torch tensor: its numbers, as an array's
+        value = value.detach().cpu().numpy()
     text = np.array2string(value, precision=6, threshold=8) if isinstance(value, np.ndarray) else repr(value)
+    text = " ".join(text.split())  # one line, however many rows
     return text if len(text) < 120 else text[:117] + "..."
 
 
@@ -100,6 +103,8 @@ def _compare(expected: Any, got: Any, exercise: Exercise) -> str | None:
             if why:
                 return f"{key}: {why}"
         return None
+    if isinstance(expected, bool):  # a property that must hold
+        return None if got is expected or (isinstance(got, (bool, np.bool_)) and bool(got) == expected) else "it does not"
     if got is None:
         return f"expected {_short(expected)}, got None"
     try:
@@ -193,7 +198,7 @@ def judge(exercise: Exercise, seed: int, answers: Iterable[Answer]) -> Outcome:
         line = (f"[wrong] {exercise.name}: {wrong}.{hint} The rest of this notebook uses the reference, "
                 f"{exercise.reference}.")
         return Outcome(exercise.name, False, line, reference, tuple(edges))
-    also = f" and {len(edges)} edge cases" if edges else ""
+    also = f" and {len(edges)} edge case{'s' * (len(edges) > 1)}" if edges else ""
     line = f"[passed] {exercise.name}: matches the reference on {exercise.cases} seeded cases (seed {seed}){also}."
     return Outcome(exercise.name, True, line, reference, tuple(edges))
 
