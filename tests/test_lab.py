@@ -50,7 +50,8 @@ def test_the_class_image_installs_what_ci_installs_and_copies_the_kit_where_its_
     ci = (ROOT / ".ci" / "run").read_text()
     ci_packages = set(re.search(r"--no-install-recommends \\\n(.*?)>", ci, re.S).group(1).split())
     image_packages = set(re.search(r"--no-install-recommends (.*?)\\", dockerfile).group(1).split())
-    assert ci_packages - {"chromium"} <= image_packages, ci_packages - image_packages
+    tests_and_grading = {"chromium", "bubblewrap"}  # the browser tests; `grade`, which a lecturer runs, not the class
+    assert ci_packages - tests_and_grading <= image_packages, ci_packages - image_packages
     assert "-r environment.txt" in dockerfile and "--out /opt/handout" in dockerfile
     home = re.search(r"ENV HOME=(\S+) PYTHONPATH=(\S+)", dockerfile)
     start = (ROOT / "hub" / "start.sh").read_text()

@@ -260,4 +260,5 @@ def test_the_exercises_are_registered_with_the_models_functions():
     for name in ("surface_normals", "shade"):
         exercise = exercises.get(name)
         assert exercise.reference_function() is getattr(gelsight, name)
-        assert exercises.evaluate(getattr(gelsight, name), name).passed
+        reference = getattr(gelsight, name)
+        assert exercises.evaluate(lambda *a, **k: reference(*a, **k), name).passed  # the reference itself is "not yours"
