@@ -39,7 +39,8 @@ _PR_SET_CHILD_SUBREAPER = 36  # prctl: orphaned descendants are re-parented to t
 
 @dataclass(frozen=True)
 class Limits:
-    """What one child may use; the kernel enforces each (setrlimit)."""
+    """What one child may use; the kernel enforces each (setrlimit). An honest child uses a tenth of the memory
+    (docs/experiments.md#grade-limits)."""
 
     memory_bytes: int = 6 << 30  # address space, B: torch and a small model's training fit in well under this
     file_bytes: int = 64 << 20  # the largest file it may write, B (its answers and captured output included)
