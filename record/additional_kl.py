@@ -5,7 +5,7 @@ measurement of ``model.additional_kl=False`` on lesson 05's budget, then reads f
 latent puts the insertion frames (q(x_g|I_g) of the validation episodes' first frames) and the
 predictions E[p(x_g|z)]. Prints every figure and writes them, with the command, to
 docs/results/additional_kl.json, and the latent maps of data seed 0 (the paper's latent figure) to
-docs/results/additional_kl.png; lesson 05 shows both.
+docs/results/additional_kl.png; LECTURERS.md points lecturers to both.
 
     python record/additional_kl.py --episodes 5 10 30 --data-seeds 0 1 --threads 1
 

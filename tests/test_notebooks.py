@@ -1,4 +1,5 @@
 import json
+import re
 from pathlib import Path
 
 import nbformat
@@ -167,3 +168,39 @@ def test_a_chained_check_given_the_reference_scores_nothing_under_nbgrader(monke
         exec("transition_mean = check(transition_mean)", namespace)
     with pytest.raises(exercises.ExerciseFailed, match=r"\[not yours\]"):
         exec("transition_mean = check(transition_mean)", namespace)
+
+
+MAX_WORDS = 150  # a markdown cell a student reads in about a minute; longer ones are split or tightened
+
+
+def prose_words(markdown: str) -> int:
+    """The words a student reads in a markdown cell: whitespace-separated tokens with a letter or digit in them
+    (a table's bars and a list's dashes are none), leaving out HTML comments, LaTeX math ($...$ and $$...$$) and
+    the model answer of an answer cell (the student's copy has none)."""
+    text = re.sub(r"### BEGIN SOLUTION.*?### END SOLUTION", " ", markdown, flags=re.S)
+    text = re.sub(r"<!--.*?-->", " ", text, flags=re.S)
+    text = re.sub(r"\$\$.*?\$\$", " ", text, flags=re.S)
+    return sum(1 for token in re.sub(r"\$[^$]*\$", " ", text).split() if re.search(r"\w", token))
+
+
+def test_prose_words_leave_out_math_comments_and_model_answers():
+    cell = ("<!-- question: q -->Two words $x_t + 1$ |\n$$\\sum_i a_i$$\n- 3 mm\n"
+            "### BEGIN SOLUTION\nmany words here\n### END SOLUTION")
+    assert prose_words(cell) == 4
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "solutions").glob("*.ipynb")), ids=lambda p: p.name)
+def test_no_markdown_cell_is_over_150_words(path):
+    long = [(i, words) for i, cell in enumerate(nbformat.read(path, as_version=4).cells) if cell.cell_type == "markdown"
+            for words in [prose_words(cell.source)] if words > MAX_WORDS]
+    assert not long, f"{path.name}: (cell, words) {long}; split the cell or tighten it"
+
+
+def test_lesson_00_maps_every_paper_equation_a_lesson_names():
+    # the lessons name the paper's equations by their LaTeX labels; lesson 00 gives each its number in the paper
+    named = {label for path in sorted((ROOT / "solutions").glob("*.ipynb"))
+             for label in re.findall(r"eq:\w+", path.read_text())}
+    start = nbformat.read(ROOT / "solutions" / "00_start_here.ipynb", as_version=4)
+    mapped = {row.split("|")[1].strip(" `") for cell in start.cells if cell.cell_type == "markdown"
+              for row in cell.source.splitlines() if row.startswith("| `eq:")}
+    assert named <= mapped, f"lesson 00's table of equations lacks {sorted(named - mapped)}"

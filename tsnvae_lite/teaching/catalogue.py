@@ -568,6 +568,14 @@ class Question:
 
 
 QUESTIONS: tuple[Question, ...] = (
+    Question("catch_range_prediction", "01_the_cell", 3),
+    Question("template_prediction", "02_gelsight_sensor_model", 3),
+    Question("nvae_latent_control", "03_newtonian_vae", 3),
     Question("sigma_x_prediction", "04_sigma_x_failure", 3),
+    Question("planted_bug_row", "04_sigma_x_failure", 2),
+    Question("insertion_frames_prediction", "05_ts_nvae", 2),
     Question("additional_kl_role", "05_ts_nvae", 3),
+    Question("cfil_trials_prediction", "06_control_vs_cfil", 3),
+    Question("template_error_share", "06_control_vs_cfil", 2),
+    Question("yaw_reader_prediction", "07_beyond_full_pose", 3),
 )
