@@ -378,7 +378,7 @@ COMPENSATED_GOAL = Exercise(
     points=3,
     reference="tsnvae_lite.baselines.compensation:compensated_goal",
     make_inputs=_compensation_frames,
-    hint="follow eq:calc_bTo, then eq:calc_bTg: first place the socket in the base frame from the "
+    hint="follow eq:calc_bTo, then eq:coordinate_transformation: first place the socket in the base frame from the "
          "demonstration, then ask where the gripper must go so that the plug, held as it is now, lands on it; "
          "the order of the products matters.",
     edges=(Edge("the plug held as the expert held it", _changed(_compensation_frames, lambda i: {"mTo_current": i["mTo_expert"].copy()})),

@@ -240,7 +240,7 @@ def measure_key(progress: bool = True, only: tuple[str, ...] = (), another_machi
 
 def table_one(out: Path, run: bool = False) -> tuple[str, Path] | None:
     """Lesson 06's Table I: (markdown, error figure) of the finished ``reproduce`` in ``out``, or, with
-    ``run``, of one run now (about 20 minutes on a 2-core CPU). In test mode, a short run, kept in runs/lessons/
+    ``run``, of one run now (tens of minutes on a 2-core CPU). In test mode, a short run, kept in runs/lessons/
     for this code's version (seconds; the next test-mode run picks it up). None, with what to do printed, when
     there is none and ``run`` is off."""
     from tsnvae_lite.experiments import reproduce
@@ -254,9 +254,10 @@ def table_one(out: Path, run: bool = False) -> tuple[str, Path] | None:
             return reproduce.run(out), out / "errors.png"
     if (out / "reproduce.json").is_file() and (out / "table1.md").is_file():
         return (out / "table1.md").read_text(), out / "errors.png"
-    print(f"No finished reproduce run in {out}. In a terminal, run `make reproduce` (about 20 minutes on a 2-core "
-          f"CPU; it resumes if stopped), then run this cell again, or set RUN_REPRODUCE = True to run it here. "
-          f"The kit's reference table, measured the same way, is docs/results/table1.md.")
+    print(f"No finished reproduce run in {out}. In a terminal, run `make reproduce` (tens of minutes on a "
+          f"2-core CPU; it resumes if stopped), then run this cell again, or set RUN_REPRODUCE = True to run it "
+          f"here. The kit's reference table, measured the same way and with the time it took, is "
+          f"docs/results/table1.md.")
     return None
 
 
