@@ -200,3 +200,9 @@ def test_a_right_draw_passes_however_it_draws_its_noise_and_a_wrong_one_fails():
         assert evaluate(another_order, "rsample", seed).passed
     assert "its noise has mean 0: it does not" in evaluate(uniform, "rsample").line
     assert "the same generator state gives the same draw: it does not" in evaluate(unseeded, "rsample").line
+
+
+@pytest.mark.parametrize("seed", [exercises.VISIBLE_SEED, exercises.HIDDEN_SEED])
+def test_the_case_count_is_what_the_cases_are(seed):
+    for exercise in (exercises.get("pose_error"), exercises.get("transition_mean")):
+        assert exercises.case_count(exercise, seed) == len(list(exercises.cases(exercise, seed)))

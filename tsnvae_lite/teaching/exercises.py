@@ -136,6 +136,11 @@ class Case:
     edge: bool = False
 
 
+def case_count(exercise: Exercise, seed: int) -> int:
+    """How many cases :func:`cases` yields for ``seed``, without drawing them (some build a model)."""
+    return exercise.cases + (len(exercise.edges) if seed == HIDDEN_SEED else 0)
+
+
 def cases(exercise: Exercise, seed: int) -> Iterator[Case]:
     """The exercise's seeded cases, then, on the held-out seed, its named edge cases: the same on every machine
     and in every process."""

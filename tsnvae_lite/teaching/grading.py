@@ -168,7 +168,7 @@ def _judged(report: dict, exercise: Exercise) -> tuple[bool, str]:
     line = ""
     for seed in SEEDS:
         given = report["answers"].get(str(seed))
-        if not isinstance(given, list) or len(given) != len(list(exercises.cases(exercise, seed))):
+        if not isinstance(given, list) or len(given) != exercises.case_count(exercise, seed):
             return False, "its answers are incomplete (the grader's files in its folder were changed)"
         answers = [exercises.Answer(submission.decode(_mapping(a).get("value"), report["arrays"]),
                                     str(_mapping(a).get("raised", ""))[:500], bool(_mapping(a).get("not_done")))
