@@ -20,6 +20,15 @@ InputMaker = Callable[[np.random.Generator], dict[str, Any]]
 VISIBLE_SEED, HIDDEN_SEED = 0, 20260  # the student's check draws its cases from the first; grading also from the second
 
 
+KINDS = {  # what an exercise asks of the student; LECTURERS.md lists each exercise's, and at most a third transcribe
+    "transcribe": "turns an expression printed in the lesson into code",
+    "derive": "works out the code-ready form from the paper's equation, its shapes and units (not printed)",
+    "build": "assembles a piece of the method from parts the lesson gave or the student wrote",
+    "debug": "finds and fixes a planted bug from what it does to the trained model",
+    "outcome": "is judged by what the student's function trains, not by its values",
+}
+
+
 @dataclass(frozen=True)
 class Edge:
     """A named case the held-out check always tries (an angle at ±π, a batch of one, float32 inputs)."""
@@ -49,6 +58,7 @@ class Exercise:
     rtol: float = 1e-6
     atol: float = 1e-9
     hint: str = ""
+    kind: str = "transcribe"  # one of KINDS: what the exercise asks of the student
 
     @property
     def function_name(self) -> str:
@@ -177,6 +187,7 @@ INSERTION_POSITION = Exercise(
     hint="move the TCP by the vector that carries the tip onto the socket; the tip moves with the TCP.",
     edges=(Edge("a batch of one", _changed(_socket_tcp_and_tip, _batch_of_one)),
            Edge("the tip on the TCP's axis", _changed(_socket_tcp_and_tip, lambda i: {"tip_xy": i["tcp_xy"].copy()}))),
+    kind="derive",
 )
 
 
@@ -351,6 +362,7 @@ CONTROL_LOOP = Exercise(
          "cap the command's speed; seconds counts the commands sent, at the control period.",
     edges=(Edge("starting where the latent goal is", _changed(_approach, lambda i: {"start": i["goal"] - i["offset"]})),
            Edge("one step allowed", _changed(_approach, lambda i: {"config": replace(i["config"], max_steps=1)}))),
+    kind="build",
 )
 
 
@@ -404,6 +416,7 @@ DH_FORWARD = Exercise(
          "rotation about z, the offsets along z and along x from the arm's table, then the twist about x.",
     edges=(Edge("every joint at zero", lambda rng: {"q": np.zeros(6)}),
            Edge("joints at ±π", lambda rng: {"q": np.array([np.pi, -np.pi, np.pi, -np.pi, np.pi, -np.pi])})),
+    kind="build",
 )
 
 
@@ -464,6 +477,7 @@ RSAMPLE = Exercise(
     edges=(Edge("a single value", _changed(_gaussian_with_noise, lambda i: {
                "mean": i["mean"].detach().reshape(-1)[:1].requires_grad_(),
                "std": i["std"].detach().reshape(-1)[:1].requires_grad_()})),),
+    kind="derive",
 )
 
 
@@ -544,6 +558,7 @@ def _model_and_batch(rng: np.random.Generator) -> dict:
 
 
 TS_NVAE_LX = Exercise(
+    kind="build",
     name="ts_nvae_lx",
     lesson="04_sigma_x_failure",
     points=3,
@@ -588,10 +603,10 @@ def _trains_a_latent(name: str, points: int, hint: str, **fields) -> Exercise:
 
 
 TS_NVAE_LX_TRAINS = _trains_a_latent(
-    "ts_nvae_lx_trains", 2, function="ts_nvae_lx",
+    "ts_nvae_lx_trains", 2, function="ts_nvae_lx", kind="outcome",
     hint="a loss that matches the reference on the seeded batches trains this latent; if yours did not match, fix that first.")
 DEBUGGED_LX = _trains_a_latent(
-    "debugged_lx", 3, planted=True,
+    "debugged_lx", 3, planted=True, kind="debug",
     hint="read each line against eq:Lx and eq:transition_prior, and ask of every number what unit it is in.")
 
 

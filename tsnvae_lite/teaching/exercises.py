@@ -7,7 +7,8 @@ A notebook exercise is a function whose body the student writes. The cell after 
 :func:`check` calls both functions on seeded random inputs and prints one line: passed, or
 the first input where they differ with what was expected and what came back. It returns the
 function the rest of the notebook should use: the student's when it passed, the reference
-otherwise, and it says so, so an unsolved notebook still runs to the end. Under nbgrader's
+otherwise, and it says so, so an unsolved notebook still runs to the end; :mod:`~tsnvae_lite.teaching.mine`
+keeps the verdict, so the lesson's trainings and trials run the student's passed functions. Under nbgrader's
 autograder (or validator) a failed check also raises :class:`ExerciseFailed`, so the check cell
 scores zero; it first puts the reference in the notebook's namespace, so the cells after it run.
 """
@@ -21,6 +22,7 @@ from typing import Any, Callable, Iterable, Iterator
 
 import numpy as np
 
+from tsnvae_lite.teaching import mine
 from tsnvae_lite.teaching.catalogue import EXERCISES, HIDDEN_SEED, VISIBLE_SEED, Exercise
 
 GRADING = "NBGRADER_EXECUTION"  # nbgrader sets it to "autograde" or "validate" while it runs a notebook
@@ -228,6 +230,7 @@ def check(function: Callable[..., Any], name: str | None = None, seed: int = VIS
     outcome = evaluate(function, name, HIDDEN_SEED if hidden else seed)
     line = outcome.line.replace(f"(seed {HIDDEN_SEED})", "(held-out cases)") if hidden else outcome.line
     print("\n    ".join([line, *outcome.edges]))
+    mine.record(get(outcome.name).function_name, function, outcome.passed)
     if not outcome.passed and os.environ.get(GRADING):
         inspect.currentframe().f_back.f_globals[get(outcome.name).function_name] = outcome.function  # the cells after run on
         raise ExerciseFailed(line)  # and a later check given this reference fails too: no points for it
