@@ -16,15 +16,13 @@ from tsnvae_lite.models import tsnvae
 from tsnvae_lite.teaching import small_model
 
 
-def planted(model, batch, generator=None):
+def planted(model, batch, posterior, noise):
     """Lesson 04's debugging exercise as handed out: σ_x = 0.1 / unit, 0.1 m where 1e-4 m is meant."""
-    from tsnvae_lite.models.distributions import rsample
     from tsnvae_lite.models.transition import transition_mean
 
-    posterior = model.camera_posterior_of(batch.camera)
-    x = rsample(*posterior, generator)
+    x = posterior[0] + posterior[1] * noise.posterior
     prior_mean = transition_mean(x[:, :-1], batch.action, model.config.dt)
-    return model.transition_terms(batch.camera, posterior, prior_mean, 0.1 / model.unit, generator)
+    return model.transition_terms(batch.camera, posterior, prior_mean, 0.1 / model.unit, noise)
 
 
 def main() -> None:

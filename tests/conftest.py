@@ -22,6 +22,15 @@ def pytest_runtest_makereport(item, call):
     return report
 
 
+@pytest.fixture(autouse=True)
+def _library_functions_only():
+    """A test that checks a function leaves nothing in the student's pipeline for the next test."""
+    yield
+    from tsnvae_lite.teaching import mine
+
+    mine.forget()
+
+
 def run_kit(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     """Run `python -m tsnvae_lite ARGS` in a fresh interpreter (GL is chosen at import)."""
     full_env = {**os.environ, **(env or {})}

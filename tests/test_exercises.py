@@ -41,11 +41,23 @@ def test_reference_solutions_pass_their_checks(exercise):
     assert outcome.function is function
 
 
-def test_every_lesson_has_two_checked_exercises_and_the_catalogue_sixteen():
+def test_every_lesson_has_two_checked_exercises_the_catalogue_24_and_at_most_a_third_transcribe():
+    from tsnvae_lite.teaching.catalogue import KINDS
+
     per_lesson = {lesson: sum(e.lesson == lesson for e in exercises.EXERCISES)
                   for lesson in ("01_the_cell", "02_gelsight_sensor_model", "03_newtonian_vae", "04_sigma_x_failure",
                                  "05_ts_nvae", "06_control_vs_cfil", "07_beyond_full_pose")}
-    assert min(per_lesson.values()) >= 2 and len(exercises.EXERCISES) >= 16, per_lesson
+    assert min(per_lesson.values()) >= 2 and len(exercises.EXERCISES) >= 24, per_lesson
+    assert {e.kind for e in exercises.EXERCISES} <= set(KINDS)
+    transcribed = [e.name for e in exercises.EXERCISES if e.kind == "transcribe"]
+    assert 3 * len(transcribed) <= len(exercises.EXERCISES), transcribed
+    assert sum(e.kind == "derive" for e in exercises.EXERCISES) >= 3
+
+
+def test_the_guide_lists_every_exercise_with_its_kind():
+    from tsnvae_lite.teaching import catalogue, guide
+
+    assert guide.section("exercises") == catalogue.exercise_table(), "run `python -m tsnvae_lite notebooks build`"
 
 
 def test_the_planted_bug_fails_its_check_and_says_what_it_did_to_the_latent():
@@ -61,13 +73,12 @@ def test_the_planted_bug_fails_its_check_and_says_what_it_did_to_the_latent():
 def test_a_loss_that_matches_on_batches_but_not_in_kind_is_caught():
     from tsnvae_lite.models import tsnvae
 
-    def ts_nvae_lx(model, batch, generator=None):  # the image term of the posterior's draw instead of the prior's
-        terms = tsnvae.lx(model, batch, generator)
-        mean, _ = model.camera_posterior_of(batch.camera)
-        return {"nll": model.camera_nll(batch.camera[:, 1:], mean[:, 1:]).sum(1).mean(), "kl": terms["kl"]}
+    def ts_nvae_lx(model, batch, posterior, noise):  # the image term of the posterior's draw instead of the prior's
+        terms = tsnvae.lx(model, batch, posterior, noise)
+        return {"nll": model.camera_nll(batch.camera[:, 1:], posterior[0][:, 1:]).sum(1).mean(), "kl": terms["kl"]}
 
     outcome = evaluate(ts_nvae_lx)
-    assert not outcome.passed and outcome.line.startswith("[wrong] ts_nvae_lx: case 1 of 3") and "nll: expected" in outcome.line
+    assert not outcome.passed and outcome.line.startswith("[wrong] ts_nvae_lx: case 1 of 4") and "nll: expected" in outcome.line
 
 
 def test_the_lx_exercises_model_trains_the_papers_lx_whatever_the_kits_defaults():

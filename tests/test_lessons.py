@@ -101,3 +101,38 @@ def test_a_source_digest_changes_with_any_file_but_bytecode(tmp_path):
     assert lessons.source_digest(tmp_path) == digest
     (tmp_path / "sim" / "gelsight.py").write_text("SHADING = 2\n")
     assert lessons.source_digest(tmp_path) != digest
+
+
+@pytest.mark.xdist_group("lesson_05")
+def test_lesson_05_trains_the_students_lz_a_wrong_one_changes_the_outcome_a_right_one_does_not():
+    """The trainings of lesson 05 run the student's passed L_z: a right one (other source, the same arithmetic)
+    trains the reference's figures exactly, in a run of its own; a planted wrong one (no −log p(I_g|x_g), so
+    nothing ties the tactile prediction to the goal image) trains another insertion position."""
+    import numpy as np
+
+    from tsnvae_lite.models import tactile
+    from tsnvae_lite.teaching import mine
+
+    data = lessons.lesson_datasets("05_ts_nvae")
+    config = models.variant("ts-nvae", **lessons.PAPER_SETTINGS)
+    budget = lessons.budget("05_ts_nvae")
+    reference, (_, expected, _) = tactile.lz, lessons.run(config, data, budget, progress=False)
+
+    def right(*args):
+        return reference(*args)
+
+    def planted(*args):
+        terms = reference(*args)
+        return {**terms, "g_nll": 0 * terms["g_nll"]}
+
+    figures = {}
+    for name, function in (("right", right), ("planted", planted)):
+        mine.record("ts_nvae_lz", function, passed=True)
+        with mine.installed(lessons.pipeline("05_ts_nvae")):
+            yours = mine.fingerprint(lessons.pipeline("05_ts_nvae"))
+            assert yours and lessons.run_folder(config, data[0], budget, yours=yours).name.count("yours")
+            figures[name] = lessons.run(config, data, budget, progress=False, yours=yours)[1]
+        assert tactile.lz is reference  # the library's own again after the block
+    assert np.array_equal(figures["right"].insertion_latent, expected.insertion_latent)
+    assert figures["right"].r == expected.r
+    assert not np.allclose(figures["planted"].insertion_latent, expected.insertion_latent, atol=1e-4)

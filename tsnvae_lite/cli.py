@@ -61,13 +61,15 @@ def _doctor(args: argparse.Namespace) -> int:
 
 
 def _notebooks(args: argparse.Namespace) -> int:
-    from tsnvae_lite.teaching import notebooks
+    from tsnvae_lite.teaching import catalogue, guide, notebooks
 
     layout = notebooks.Layout(Path(args.solutions), Path(args.notebooks))
     try:
         if args.action == "build":
             changed = notebooks.build(layout)
             print(f"{len(changed)} student notebook(s) written" + "".join(f"\n  {p}" for p in changed))
+            guide.write_section("exercises", catalogue.exercise_table())
+            print(f"{guide.GUIDE.name}: the exercises' table written")
             return 0
         problems = notebooks.stale(layout)
     except notebooks.NotebookError as err:

@@ -49,8 +49,9 @@ class Evaluation:
     @property
     def xg_errors_mm(self) -> np.ndarray | None:
         """|E[p(x_g|z)] − x_g| in the plane (X and Y), mm, an episode."""
-        estimate = self.insertion_estimate
-        return None if estimate is None else np.linalg.norm((estimate - self.insertion_true)[:, :2], axis=-1) * 1e3
+        if self.insertion_latent is None:
+            return None
+        return insertion_errors_mm(self.insertion_latent, self.insertion_true, self.slope, self.intercept)
 
     @property
     def reading(self) -> np.ndarray:
@@ -101,6 +102,15 @@ class Evaluation:
                 "position_rmse_mm": self.position_rmse_mm, "episodes": int(self.position.shape[0]),
                 **({} if self.position.shape[-1] == 2 or errors is None else {"xg_error_axes": (
                     np.abs(self.insertion_estimate - self.insertion_true).mean(0) * self.scale).tolist()})}
+
+
+def insertion_errors_mm(insertion_latent: np.ndarray, insertion_true: np.ndarray, slope: list[float],
+                        intercept: list[float]) -> np.ndarray:
+    """The insertion-position error of each episode (N,), mm: the predicted latent x_g (N, D) taken back to the
+    robot's frame through the fitted lines latent = slope · true + intercept, its distance in the plane (X and Y)
+    from the true insertion position (N, D), m."""
+    estimate = (np.asarray(insertion_latent) - np.asarray(intercept)) / np.asarray(slope)
+    return np.linalg.norm((estimate - np.asarray(insertion_true))[:, :2], axis=-1) * 1e3
 
 
 def fit_axes(latent: np.ndarray, position: np.ndarray) -> tuple[list[float], list[float], list[float]]:

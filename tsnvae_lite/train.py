@@ -112,14 +112,11 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
             index = batch_indices(train_config.seed, run.step, len(action), train_config.batch_size)
             batch = model.batch(camera[torch.as_tensor(index, device=run.device)], action[index],
                                 None if run.tactile is None else run.tactile[index])
-            loss, terms = model.loss(batch, step_generator(train_config.seed, run.step, run.device))
-            if not torch.isfinite(loss):  # before the step, so the weights stay as the last good step left them
+            loss, terms = training_step(model, optimizer, batch, step_generator(train_config.seed, run.step, run.device))
+            if not torch.isfinite(loss):  # nothing saved after it: the checkpoint keeps the last good step
                 raise TrainingError(f"step {run.step + 1}: the loss is {float(loss)}, not a number; training stopped "
                                     f"and {run.out / CHECKPOINT} keeps step {run.saved_at}. Check the data file's "
                                     f"values, or lower the learning rate.")
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            optimizer.step()
             average.update(model)
             run.step += 1
             run.train_seconds += time.perf_counter() - started
@@ -145,6 +142,16 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
                                   f"training again to resume from it.")
     return run.finish(dataset, validation, joint_done=run.step >= train_config.steps or run.train_seconds >= budget,
                       progress=progress)
+
+
+def training_step(model: WorldModel, optimizer: torch.optim.Optimizer, batch,
+                  generator: torch.Generator | None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """One optimiser step on ``batch``: its loss (nats a sequence) and terms, the gradient, the update."""
+    loss, terms = model.loss(batch, generator)
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    optimizer.step()
+    return loss, terms
 
 
 class _Interruption:

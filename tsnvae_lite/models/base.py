@@ -13,7 +13,7 @@ import torch
 from torch import nn
 
 from tsnvae_lite.models.config import ModelConfig
-from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
+from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood
 from tsnvae_lite.models.networks import ConvDecoder, ConvEncoder, GaussianHead, KeypointEncoder, in_chunks, turned
 from tsnvae_lite.models.tactile import TactileBranch
 
@@ -30,6 +30,31 @@ class Batch:
     camera: torch.Tensor
     action: torch.Tensor
     tactile: torch.Tensor | None = None
+
+
+@dataclass(frozen=True)
+class TransitionNoise:
+    """The randomness of one estimate of the camera objective (eq:nvae_elbo, eq:Lx), drawn before its terms are
+    computed: the same estimate whatever order they are computed in."""
+
+    posterior: torch.Tensor  # (B, H+1, D): x̃_t = mean + std · ε of q(x_t|I_t)
+    prior: torch.Tensor  # (B, H, D): x̂_{t+1} = prior mean + σ · ε of the transition prior
+    decoded: torch.Tensor  # (B, k) indices: the transitions whose image term is computed (all H, or decoded_frames)
+
+
+def transition_noise(model: "WorldModel", batch: Batch, generator: torch.Generator | None = None) -> TransitionNoise:
+    """The noise of one estimate of the camera objective for ``batch``, from ``generator``."""
+    sequences, steps = batch.action.shape[:2]
+    weight = next(model.parameters())
+    normal = lambda frames: torch.randn((sequences, frames, model.config.latent_dim), generator=generator,  # noqa: E731
+                                        dtype=weight.dtype, device=weight.device)
+    posterior, prior = normal(steps + 1), normal(steps)
+    k = model.config.decoded_frames
+    if 0 < k < steps:  # k random transitions a sequence; their sum is scaled by steps/k, keeping its expectation
+        decoded = torch.rand(sequences, steps, generator=generator, device=weight.device).argsort(1)[:, :k]
+    else:
+        decoded = torch.arange(steps, device=weight.device).expand(sequences, steps)
+    return TransitionNoise(posterior, prior, decoded)
 
 
 class DataShapeError(ValueError):
@@ -231,8 +256,7 @@ class WorldModel(nn.Module):
         return nll.reshape(*lead, -1).sum(-1)
 
     def transition_terms(self, images: torch.Tensor, posterior: tuple[torch.Tensor, torch.Tensor],
-                         prior_mean: torch.Tensor, prior_std: float,
-                         generator: torch.Generator | None) -> dict[str, torch.Tensor]:
+                         prior_mean: torch.Tensor, prior_std: float, noise: TransitionNoise) -> dict[str, torch.Tensor]:
         """The two terms of eq:nvae_elbo / eq:Lx for every transition, given the prior's mean (B, H, D).
 
         ``images`` (B, H+1, 3, S, S) and ``posterior``, q(x_t|I_t) of every frame, as the loss computed it
@@ -242,17 +266,12 @@ class WorldModel(nn.Module):
         Both are summed over time and averaged over the sequences of the batch.
         """
         std = torch.full_like(prior_mean, prior_std)
-        images_next, mean_next, std_next = images[:, 1:], posterior[0][:, 1:], posterior[1][:, 1:]
-        x_prior = rsample(prior_mean, std, generator)
-        batch, steps = prior_mean.shape[:2]
-        k = self.config.decoded_frames
-        if 0 < k < steps:  # decode k random transitions a sequence; × steps/k keeps the sum's expectation
-            pick = torch.rand(batch, steps, generator=generator, device=prior_mean.device).argsort(1)[:, :k]
-            rows = torch.arange(batch, device=pick.device)[:, None]
-            nll = self.camera_nll(images_next[rows, pick], x_prior[rows, pick]).sum(1) * (steps / k)
-        else:
-            nll = self.camera_nll(images_next, x_prior).sum(1)
-        return {"nll": nll.mean(), "kl": gaussian_kl(mean_next, std_next, prior_mean, std).sum((1, 2)).mean()}
+        x_next = prior_mean + std * noise.prior
+        rows, steps = torch.arange(len(prior_mean))[:, None], prior_mean.shape[1]
+        decoded = images[:, 1:][rows, noise.decoded], x_next[rows, noise.decoded]
+        nll = self.camera_nll(*decoded).sum(1) * (steps / noise.decoded.shape[1])
+        kl = gaussian_kl(posterior[0][:, 1:], posterior[1][:, 1:], prior_mean, std).sum((1, 2))
+        return {"nll": nll.mean(), "kl": kl.mean()}
 
     def tactile_terms(self, batch: Batch, posterior: tuple[torch.Tensor, torch.Tensor],
                       generator: torch.Generator | None) -> dict[str, torch.Tensor]:

@@ -17,9 +17,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from tsnvae_lite.models.base import Batch, WorldModel, standard_normal_kl
+from tsnvae_lite.models.base import Batch, WorldModel, standard_normal_kl, transition_noise
 from tsnvae_lite.models.config import ModelConfig
-from tsnvae_lite.models.distributions import rsample
 from tsnvae_lite.models.networks import MLP
 from tsnvae_lite.models.transition import acceleration_from_velocity, finite_velocity, newtonian_transition_mean
 
@@ -61,7 +60,8 @@ class NewtonianVAE(WorldModel):
     def loss(self, batch: Batch, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         dt = self.config.dt
         posterior = self.camera_posterior_of(batch.camera)  # q(x_t|I_t), t = 0..H
-        x = rsample(*posterior, generator)  # E_{q(x_t|I_t) q(x_{t-1}|I_{t-1})}: one draw a frame, used twice
+        noise = transition_noise(self, batch, generator)
+        x = posterior[0] + posterior[1] * noise.posterior  # E_{q(x_t|I_t) q(x_{t-1}|I_{t-1})}: one draw a frame, used twice
         u = acceleration_from_velocity(batch.action, dt)  # the baselines' action is an acceleration
         x_t = x[:, :-1]
         x_prev = torch.cat([x[:, :1], x[:, :-2]], dim=1)  # x_{-1} := x_0, so v_0 = 0
@@ -69,7 +69,7 @@ class NewtonianVAE(WorldModel):
         a, b, c = self.matrices(x_t, v_t, u)
         prior_mean, _ = newtonian_transition_mean(x_t, v_t, u, dt, a, b, c)  # eq:nvae_trans, eq:nvae_vt
         sigma = self.config.sigma_x / self.unit
-        terms = self.transition_terms(batch.camera, posterior, prior_mean, sigma, generator)  # eq:nvae_elbo
+        terms = self.transition_terms(batch.camera, posterior, prior_mean, sigma, noise)  # eq:nvae_elbo
         if self.config.standard_normal_kl:
             terms["n01_kl"] = standard_normal_kl(posterior, 1.0 / self.unit)  # KL(q(x|I) ‖ N(0, 1)), 1 m
         terms.update(self.tactile_terms(batch, posterior, generator))  # nvae-tactile: eq:Lz

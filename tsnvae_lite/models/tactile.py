@@ -9,13 +9,14 @@ and NVAE+tactile share this branch.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Callable
 
 import torch
 from torch import nn
 
 from tsnvae_lite.models.config import ModelConfig
-from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
+from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood
 from tsnvae_lite.models.networks import ConvDecoder, GaussianHead, PooledEncoder, PooledKeypointEncoder, turned
 
 # −log p(I|x) of images (B, 3, S, S) decoded from latents (B, D): the camera decoder's likelihood
@@ -33,6 +34,44 @@ def additional_kl(mean_q: torch.Tensor, std_q: torch.Tensor, mean_p: torch.Tenso
     sigma = (torch.full_like(std_q, sigma_g) if isinstance(sigma_g, (int, float))
              else torch.as_tensor(sigma_g, dtype=std_q.dtype, device=std_q.device).expand_as(std_q))
     return (gaussian_kl(mean_q, std_q, zero, sigma) + gaussian_kl(mean_p, std_p, zero, sigma)).sum(-1)
+
+
+@dataclass(frozen=True)
+class LzNoise:
+    """The standard-normal noise of eq:Lz's two draws, drawn before the terms are computed: one estimate,
+    whatever order they are computed in."""
+
+    z: torch.Tensor  # (B, z_dim): z = mean + std · ε of q(z|I_z)
+    goal: torch.Tensor  # (B, D): x_g = mean + std · ε of p(x_g|z)
+
+
+def lz_noise(branch: "TactileBranch", episodes: int, generator: torch.Generator | None) -> LzNoise:
+    """The noise of one estimate of eq:Lz for ``episodes`` grasps, from ``generator``."""
+    weight = next(branch.parameters())
+    draw = lambda size: torch.randn((episodes, size), generator=generator, dtype=weight.dtype,  # noqa: E731
+                                    device=weight.device)
+    return LzNoise(draw(branch.config.z_dim), draw(branch.config.latent_dim))
+
+
+def lz(branch: "TactileBranch", tactile: torch.Tensor, image_goal: torch.Tensor,
+       q_goal: tuple[torch.Tensor, torch.Tensor], camera_nll: CameraNLL, noise: LzNoise) -> dict[str, torch.Tensor]:
+    """The terms of eq:Lz (and of eq:additional_kl if the branch has it), each averaged over the episodes.
+
+    tactile (B, C, S, S) is I_z, image_goal (B, 3, S, S) is I_g, q_goal is q(x_g|I_g) (B, D); each
+    expectation of eq:Lz is one reparameterised draw with ``noise``.
+    """
+    z_mean, z_std = branch.tactile_posterior(tactile)  # q(z|I_z)
+    z = z_mean + z_std * noise.z  # E_{q(z|I_z)}
+    tactile_mean = branch.decoder(z)
+    tactile_nll = -gaussian_log_likelihood(tactile, tactile_mean, branch.config.sigma_tactile).sum((1, 2, 3))
+    g_mean, g_std = branch.insertion_of(z)  # p(x_g|z)
+    x_goal = g_mean + g_std * noise.goal  # E_{p(x_g|z)}
+    terms = {"z_nll": tactile_nll.mean(),  # −log p(I_z|z)
+             "g_nll": camera_nll(image_goal, x_goal).mean(),  # −log p(I_g|x_g)
+             "g_kl": gaussian_kl(*q_goal, g_mean, g_std).sum(-1).mean()}  # KL(q(x_g|I_g) ‖ p(x_g|z))
+    if branch.config.additional_kl:
+        terms["add_kl"] = additional_kl(*q_goal, g_mean, g_std, branch.config.internal_sigma_g).mean()
+    return terms
 
 
 class TactileBranch(nn.Module):
@@ -74,21 +113,11 @@ class TactileBranch(nn.Module):
         z_mean, _ = self.posterior(self.encoder(tactile))
         return self.insertion_of(z_mean)[0]
 
+    def tactile_posterior(self, tactile: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """q(z|I_z): mean and std (B, z_dim) of tactile images (B, C, S, S)."""
+        return self.posterior(self.encoder(tactile))
+
     def terms(self, tactile: torch.Tensor, image_goal: torch.Tensor, q_goal: tuple[torch.Tensor, torch.Tensor],
               camera_nll: CameraNLL, generator: torch.Generator | None) -> dict[str, torch.Tensor]:
-        """The terms of eq:Lz (and eq:additional_kl if configured), each averaged over the episodes.
-
-        tactile (B, C, S, S) is I_z, image_goal (B, 3, S, S) is I_g, q_goal is q(x_g|I_g) (B, D).
-        """
-        z_mean, z_std = self.posterior(self.encoder(tactile))
-        z = rsample(z_mean, z_std, generator)  # E_{q(z|I_z)}
-        tactile_mean = self.decoder(z)
-        tactile_nll = -gaussian_log_likelihood(tactile, tactile_mean, self.config.sigma_tactile).sum((1, 2, 3))
-        g_mean, g_std = self.insertion_of(z)  # p(x_g|z)
-        x_goal = rsample(g_mean, g_std, generator)  # E_{p(x_g|z)}
-        terms = {"z_nll": tactile_nll.mean(),  # −log p(I_z|z)
-                 "g_nll": camera_nll(image_goal, x_goal).mean(),  # −log p(I_g|x_g)
-                 "g_kl": gaussian_kl(*q_goal, g_mean, g_std).sum(-1).mean()}  # KL(q(x_g|I_g) ‖ p(x_g|z))
-        if self.config.additional_kl:
-            terms["add_kl"] = additional_kl(*q_goal, g_mean, g_std, self.config.internal_sigma_g).mean()
-        return terms
+        """:func:`lz` with its noise drawn from ``generator``."""
+        return lz(self, tactile, image_goal, q_goal, camera_nll, lz_noise(self, len(tactile), generator))

@@ -15,6 +15,15 @@ def transition_mean(x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
     return x + dt * u
 
 
+def scale_cost(slope: np.ndarray, step: np.ndarray, sigma_x: float) -> np.ndarray:
+    """The transition KL (eq:Lx) a latent scaled by ``slope`` (..., D: latent metres per true metre) pays on one step
+    of ``step`` (..., D) m, nats, summed over the axes, with a posterior as sharp as the prior (σ_x, m): the latent
+    moves slope · step where eq:transition_prior expects the commanded step."""
+    if not sigma_x > 0:
+        raise ValueError(f"sigma_x={sigma_x!r} m: the transition's std must be positive (the paper: 1e-4 m).")
+    return np.sum(((np.asarray(slope) - 1) * np.asarray(step)) ** 2, axis=-1) / (2 * sigma_x ** 2)
+
+
 def _check_dt(dt: float) -> None:
     if dt <= 0:
         raise ValueError(f"dt={dt!r} s: the control period must be positive (the paper uses 0.5 s for data collection).")

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import torch
 
-from tsnvae_lite.models.base import Batch, WorldModel
+from tsnvae_lite.models.base import Batch, TransitionNoise, WorldModel, transition_noise
 from tsnvae_lite.models.config import ModelConfig
 from tsnvae_lite.models.distributions import gaussian_kl, rsample
 from tsnvae_lite.models.transition import transition_mean
@@ -50,7 +50,11 @@ class TSNVAE(WorldModel):
             camera[:kept], camera[kept:] = own.camera, moved
             batch = Batch(camera, batch.action)
         posterior = self.camera_posterior_of(batch.camera)  # q(x_t|I_t), t = 0..H
-        terms = lx(self, batch, generator, posterior)  # eq:Lx
+        noise = transition_noise(self, batch, generator)
+        terms = lx(self, batch, posterior, noise)  # eq:Lx
+        if self.config.walk_kl:
+            x = posterior[0] + posterior[1] * noise.posterior
+            terms["walk_kl"] = walk_kl(x, posterior, batch.action, self.config.dt, self.config.sigma_x / self.unit)
         if own is not batch:
             moved_posterior = (posterior[0][len(own.camera):], posterior[1][len(own.camera):])
             posterior = (posterior[0][:len(own.camera)], posterior[1][:len(own.camera)])
@@ -60,19 +64,14 @@ class TSNVAE(WorldModel):
         return sum(terms.values()), terms
 
 
-def lx(model: WorldModel, batch: Batch, generator: torch.Generator | None = None,
-       posterior: tuple[torch.Tensor, torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
+def lx(model: WorldModel, batch: Batch, posterior: tuple[torch.Tensor, torch.Tensor],
+       noise: TransitionNoise) -> dict[str, torch.Tensor]:
     """L_x (eq:Lx) of a batch, nats a sequence: {"nll": the image term decoded from the transition prior's
-    draw, "kl": the transition KL}, with the prior of eq:transition_prior. ``posterior``: q(x_t|I_t) of every
-    frame, if the caller has it already."""
-    posterior = model.camera_posterior_of(batch.camera) if posterior is None else posterior
-    x = rsample(*posterior, generator)  # E_{q(x_t|I_t)}
+    draw, "kl": the transition KL}, with the prior of eq:transition_prior; ``posterior`` is q(x_t|I_t) of
+    every frame, (B, H+1, D) each, and ``noise`` the estimate's draws."""
+    x = posterior[0] + posterior[1] * noise.posterior  # E_{q(x_t|I_t)}
     prior_mean = transition_mean(x[:, :-1], batch.action, model.config.dt)  # eq:transition_prior
-    sigma = model.config.sigma_x / model.unit
-    terms = model.transition_terms(batch.camera, posterior, prior_mean, sigma, generator)
-    if model.config.walk_kl:
-        terms["walk_kl"] = walk_kl(x, posterior, batch.action, model.config.dt, sigma)
-    return terms
+    return model.transition_terms(batch.camera, posterior, prior_mean, model.config.sigma_x / model.unit, noise)
 
 
 def warp_kl(model: WorldModel, walks: torch.Tensor, moves: torch.Tensor,

@@ -58,6 +58,7 @@ class Exercise:
     rtol: float = 1e-6
     atol: float = 1e-9
     hint: str = ""
+    pipeline: bool = False  # the lesson's trainings or trials run the student's passed function (teaching.mine)
     kind: str = "transcribe"  # one of KINDS: what the exercise asks of the student
 
     @property
@@ -201,6 +202,7 @@ def _two_gaussians(rng: np.random.Generator) -> dict:
 
 
 GAUSSIAN_KL = Exercise(
+    kind="derive",
     name="gaussian_kl",
     lesson="03_newtonian_vae",
     points=2,
@@ -249,6 +251,7 @@ def _goal_gaussians(rng: np.random.Generator) -> dict:
 
 
 ADDITIONAL_KL = Exercise(
+    pipeline=True,
     name="additional_kl",
     lesson="05_ts_nvae",
     points=2,
@@ -481,6 +484,143 @@ RSAMPLE = Exercise(
 )
 
 
+def _small_model_step(rng: np.random.Generator) -> dict:
+    """A seed for a fresh small model, a batch of random images and actions, and the step's generator."""
+    import torch
+
+    from tsnvae_lite.models.base import Batch
+
+    sequences, steps = int(rng.integers(1, 3)), int(rng.integers(2, 4))
+    return {"seed": int(rng.integers(2 ** 31)),
+            "batch": Batch(torch.tensor(rng.uniform(0, 1, (sequences, steps + 1, 3, 64, 64))),
+                           torch.tensor(rng.uniform(-1, 1, (sequences, steps, 2)))),
+            "generator": torch.Generator().manual_seed(int(rng.integers(2 ** 31)))}
+
+
+def _after_one_step(function: Callable[..., Any], kwargs: dict) -> dict:
+    """One step of ``function`` on a fresh small model whose gradients hold a previous step's (stale) values, with
+    a fresh Adam: the loss it returned and every weight after the step."""
+    import torch
+
+    from tsnvae_lite import models
+    from tsnvae_lite.teaching import small_model
+
+    torch.manual_seed(kwargs["seed"])
+    model = models.build(small_model.model_config()).double()
+    for weight in model.parameters():
+        weight.grad = torch.ones_like(weight)  # what the last step left behind
+    optimizer = torch.optim.Adam(model.parameters(), lr=small_model.LEARNING_RATE)
+    returned = function(model, optimizer, kwargs["batch"], kwargs["generator"])
+    loss = returned[0] if isinstance(returned, tuple) else returned
+    return {"the loss it returned": loss,
+            "the weights after the step": torch.cat([w.detach().reshape(-1) for w in model.parameters()])}
+
+
+TRAINING_STEP = Exercise(
+    name="training_step",
+    lesson="03_newtonian_vae",
+    points=2,
+    reference="tsnvae_lite.train:training_step",
+    make_inputs=_small_model_step,
+    probe=_after_one_step,
+    cases=3,
+    pipeline=True,
+    kind="build",
+    hint="the model gives the loss of the batch and its terms; the optimiser moves the weights by the gradient of "
+         "that loss alone, so nothing left from an earlier step may take part; return what the step was taken on.",
+    edges=(Edge("a batch of one", _changed(_small_model_step, lambda i: {"batch": type(i["batch"])(
+               i["batch"].camera[:1], i["batch"].action[:1])})),),
+)
+
+
+def _slopes_and_steps(rng: np.random.Generator) -> dict:
+    shape = (int(rng.integers(1, 4)), 2) if rng.random() < 0.5 else (2,)
+    return {"slope": rng.uniform(-2, 3, size=shape),  # latent metres per true metre
+            "step": rng.uniform(-0.005, 0.005, size=shape),  # one step of a walk, m
+            "sigma_x": float(rng.choice([1.0, 1e-2, 1e-4]))}  # m
+
+
+SCALE_COST = Exercise(
+    name="scale_cost",
+    lesson="04_sigma_x_failure",
+    points=2,
+    reference="tsnvae_lite.models.transition:scale_cost",
+    make_inputs=_slopes_and_steps,
+    kind="derive",
+    hint="where does the latent put the next frame, and where does the transition prior expect it? The KL between "
+         "two Gaussians of the same std depends only on the gap between their means, in units of that std.",
+    edges=(Edge("a latent in metres, slope 1", _changed(_slopes_and_steps, lambda i: {"slope": np.ones_like(i["slope"])})),
+           Edge("a flipped axis, slope -1", _changed(_slopes_and_steps, lambda i: {"slope": -np.ones_like(i["slope"])})),
+           Edge("sigma_x = 1 m", _changed(_slopes_and_steps, lambda i: {"sigma_x": 1.0}))),
+)
+
+
+def _insertion_predictions(rng: np.random.Generator) -> dict:
+    episodes, dim = int(rng.integers(1, 8)), int(rng.choice([2, 3]))
+    truth = rng.uniform(-0.003, 0.003, size=(episodes, dim))  # true insertion positions, m (and rad)
+    slope, intercept = rng.uniform(0.5, 2, size=dim) * rng.choice([-1, 1], size=dim), rng.uniform(-0.01, 0.01, size=dim)
+    predicted = (truth + rng.normal(0, 0.0005, size=truth.shape)) * slope + intercept  # E[p(x_g|z)], latent units
+    return {"insertion_latent": predicted, "insertion_true": truth, "slope": slope.tolist(), "intercept": intercept.tolist()}
+
+
+INSERTION_ERRORS_MM = Exercise(
+    name="insertion_errors_mm",
+    lesson="05_ts_nvae",
+    points=2,
+    reference="tsnvae_lite.latent_metrics:insertion_errors_mm",
+    make_inputs=_insertion_predictions,
+    kind="derive",
+    hint="the fitted line maps the robot's metres to the latent; go the other way, then measure a distance in the "
+         "plane only (a yaw is no length), in the unit asked for.",
+    edges=(Edge("one episode", _changed(_insertion_predictions, _batch_of_one)),
+           Edge("a perfect prediction", _changed(_insertion_predictions, lambda i: {
+               "insertion_latent": i["insertion_true"] * i["slope"] + i["intercept"]}))),
+)
+
+
+def _tactile_branch_and_goal(rng: np.random.Generator, variant: str = "") -> dict:
+    """A fresh TS-NVAE's tactile branch (with the additional KL or without), random tactile and goal images, a
+    camera reading q(x_g|I_g) and the noise of eq:Lz's two draws, all in float64."""
+    import torch
+
+    from tsnvae_lite import methods, models
+    from tsnvae_lite.models.tactile import LzNoise
+
+    variant = variant or ("ts-nvae" if rng.random() < 0.6 else "ts-nvae-noaddkl")
+    model = _fresh_model(rng, models.variant(variant, camera_warp=0.0, **methods.PAPER_CAMERA))
+    branch, episodes = model.tactile_branch, int(rng.integers(1, 4))
+    size, dim = branch.config.tactile_size, branch.config.latent_dim
+    return {"branch": branch,
+            "tactile": torch.tensor(rng.normal(0, 1, (episodes, branch.config.tactile_channels, size, size))),
+            "image_goal": torch.tensor(rng.uniform(0, 1, (episodes, 3, 64, 64))),
+            "q_goal": (torch.tensor(rng.normal(0, 0.2, (episodes, dim))), torch.tensor(rng.uniform(0.05, 0.5, (episodes, dim)))),
+            "camera_nll": model.camera_nll,
+            "noise": LzNoise(torch.tensor(rng.normal(size=(episodes, branch.config.z_dim))),
+                             torch.tensor(rng.normal(size=(episodes, dim))))}
+
+
+TS_NVAE_LZ = Exercise(
+    name="ts_nvae_lz",
+    lesson="05_ts_nvae",
+    points=3,
+    reference="tsnvae_lite.models.tactile:lz",
+    make_inputs=_tactile_branch_and_goal,
+    cases=4,
+    rtol=1e-10,
+    atol=1e-8,
+    pipeline=True,
+    kind="derive",
+    hint="read eq:Lz from the inside out: which distribution is each of its two draws from, and which image does "
+         "each reconstruction term score? A KL points from the camera's reading to the tactile prediction; the "
+         "additional KL belongs in the terms only when the branch has it.",
+    edges=(Edge("one episode", _changed(_tactile_branch_and_goal, lambda i: {
+               "tactile": i["tactile"][:1], "image_goal": i["image_goal"][:1],
+               "q_goal": tuple(q[:1] for q in i["q_goal"]),
+               "noise": type(i["noise"])(i["noise"].z[:1], i["noise"].goal[:1])})),
+           Edge("a branch without the additional KL", lambda rng: _tactile_branch_and_goal(rng, "ts-nvae-noaddkl"))),
+)
+
+
 def _latent_and_truth(rng: np.random.Generator) -> dict:
     episodes, frames = int(rng.integers(2, 6)), int(rng.integers(2, 8))
     position = rng.uniform(-0.02, 0.02, size=(episodes, frames, 2))  # true TCP XY, m
@@ -490,6 +630,7 @@ def _latent_and_truth(rng: np.random.Generator) -> dict:
 
 
 FIT_AXES = Exercise(
+    kind="derive",
     name="fit_axes",
     lesson="04_sigma_x_failure",
     points=3,
@@ -512,6 +653,7 @@ def _images_and_means(rng: np.random.Generator) -> dict:
 
 
 GAUSSIAN_LOG_LIKELIHOOD = Exercise(
+    kind="derive",
     name="gaussian_log_likelihood",
     lesson="05_ts_nvae",
     points=2,
@@ -540,21 +682,51 @@ LIMIT_SPEED = Exercise(
 )
 
 
-def _model_and_batch(rng: np.random.Generator) -> dict:
-    """A freshly initialised camera-only TS-NVAE and a batch of random images and actions, all seeded, in float64:
-    at initialisation the decoder barely depends on its latent, and only double precision tells which draw it decoded."""
+def _transition_noise(rng: np.random.Generator, sequences: int, steps: int, dim: int):
+    """Seeded noise of one L_x estimate: every transition decoded, or a random few a sequence."""
+    import torch
+
+    from tsnvae_lite.models.base import TransitionNoise
+
+    decoded = steps if rng.random() < 0.5 else int(rng.integers(1, steps))
+    return TransitionNoise(torch.tensor(rng.normal(size=(sequences, steps + 1, dim))),
+                           torch.tensor(rng.normal(size=(sequences, steps, dim))),
+                           torch.tensor(np.argsort(rng.random((sequences, steps)), 1)[:, :decoded]))
+
+
+def _fresh_model(rng: np.random.Generator, config):
+    """A freshly initialised model of ``config``, seeded, in float64: at initialisation the decoder barely depends
+    on its latent, and only double precision tells which draw it decoded."""
     import torch
 
     from tsnvae_lite import models
+
+    torch.manual_seed(int(rng.integers(2 ** 31)))
+    return models.build(config).double()
+
+
+def _model_and_batch(rng: np.random.Generator) -> dict:
+    """A camera-only TS-NVAE, a batch of random images and actions, the posterior of its frames and the noise."""
+    import torch
+
     from tsnvae_lite.models.base import Batch
     from tsnvae_lite.teaching import small_model
 
-    torch.manual_seed(int(rng.integers(2 ** 31)))
-    model = models.build(small_model.model_config(sigma_x=float(rng.choice([1e-4, 1e-3])))).double()
+    model = _fresh_model(rng, small_model.model_config(sigma_x=float(rng.choice([1e-4, 1e-3]))))
     sequences, steps = int(rng.integers(1, 3)), int(rng.integers(2, 5))
     camera = torch.tensor(rng.uniform(0, 1, (sequences, steps + 1, 3, 64, 64)))
     action = torch.tensor(rng.uniform(-1, 1, (sequences, steps, 2)))  # internal units / s
-    return {"model": model, "batch": Batch(camera, action), "generator": torch.Generator().manual_seed(int(rng.integers(2 ** 31)))}
+    with torch.no_grad():
+        posterior = model.camera_posterior_of(camera)
+    return {"model": model, "batch": Batch(camera, action), "posterior": posterior,
+            "noise": _transition_noise(rng, sequences, steps, model.config.latent_dim)}
+
+
+def _one_sequence(inputs: dict) -> dict:
+    batch, noise = inputs["batch"], inputs["noise"]
+    return {"batch": type(batch)(batch.camera[:1], batch.action[:1]),
+            "posterior": tuple(p[:1] for p in inputs["posterior"]),
+            "noise": type(noise)(noise.posterior[:1], noise.prior[:1], noise.decoded[:1])}
 
 
 TS_NVAE_LX = Exercise(
@@ -564,13 +736,14 @@ TS_NVAE_LX = Exercise(
     points=3,
     reference="tsnvae_lite.models.tsnvae:lx",
     make_inputs=_model_and_batch,
-    cases=3,
+    cases=4,
     rtol=1e-10,
     atol=1e-8,
-    hint="draw from q first and from the prior second, both with the generator given; the image term decodes the "
-         "prior's draw, and both terms sum over transitions (and dimensions) before the mean over sequences.",
-    edges=(Edge("one sequence", _changed(_model_and_batch, lambda i: {"batch": type(i["batch"])(
-               i["batch"].camera[:1], i["batch"].action[:1])})),),
+    pipeline=True,
+    hint="each expectation of eq:Lx is one draw built from the noise given; the image term is of the prior's draw, "
+         "only for the transitions the noise names as decoded, and a sum over a few of H transitions must estimate "
+         "the sum over all of them; both terms sum over transitions and dimensions before the mean over sequences.",
+    edges=(Edge("one sequence", _changed(_model_and_batch, _one_sequence)),),
 )
 
 
@@ -659,12 +832,16 @@ EXERCISES: tuple[Exercise, ...] = (
     GAUSSIAN_KL,
     RSAMPLE,
     NEWTONIAN_TRANSITION_MEAN,
+    TRAINING_STEP,
+    SCALE_COST,
     FIT_AXES,
     TS_NVAE_LX,
     TS_NVAE_LX_TRAINS,
     DEBUGGED_LX,
     GAUSSIAN_LOG_LIKELIHOOD,
     ADDITIONAL_KL,
+    TS_NVAE_LZ,
+    INSERTION_ERRORS_MM,
     P_CONTROL,
     LIMIT_SPEED,
     CONTROL_LOOP,
@@ -673,6 +850,16 @@ EXERCISES: tuple[Exercise, ...] = (
     POSE_ERROR,
     TURNED_POSE,
 )
+
+
+def exercise_table() -> str:
+    """LECTURERS.md's table of the exercises: lesson, points, what each asks (:data:`KINDS`), whether the lesson's
+    trainings or trials run the student's function, and the count of transcriptions."""
+    rows = ["| exercise | lesson | points | kind: the student... | later cells run the student's |", "|---|---|---|---|---|"]
+    rows += [f"| `{e.name}` | `{e.lesson}` | {e.points} | {e.kind}: {KINDS[e.kind]} | {'trainings or trials' if e.pipeline else ''} |"
+             for e in EXERCISES]
+    transcribed = sum(e.kind == "transcribe" for e in EXERCISES)
+    return "\n".join(rows) + f"\n\n{len(EXERCISES)} exercises, {transcribed} of them transcriptions."
 
 
 @dataclass(frozen=True)

@@ -141,12 +141,38 @@ def warn_if_cores_busy() -> None:
               "it and train several times slower. Stop it, or shut the other kernels down, before training.")
 
 
-def train_lesson(lesson: str, datasets, progress: bool = True) -> dict[str, tuple]:
-    """Train (or pick up) the world models of ``lesson``: {label: (model, Evaluation, metrics)}."""
-    from tsnvae_lite import models
+def pipeline(lesson: str) -> tuple[str, ...]:
+    """The functions of ``lesson``'s exercises that its trainings and trials run: the student's, where they passed."""
+    from tsnvae_lite.teaching.catalogue import EXERCISES
 
-    return {label: run(models.variant(variant, **settings), datasets, budget(lesson), progress=progress)
-            for label, variant, settings in WORLD_MODELS[lesson]}
+    return tuple(dict.fromkeys(e.function_name for e in EXERCISES if e.lesson == lesson and e.pipeline))
+
+
+def train_lesson(lesson: str, datasets, progress: bool = True) -> dict[str, tuple]:
+    """Train (or pick up) the world models of ``lesson``: {label: (model, Evaluation, metrics)}, with the
+    student's passed functions of :func:`pipeline` in place of the library's."""
+    from tsnvae_lite import models
+    from tsnvae_lite.teaching import mine
+
+    with mine.installed(pipeline(lesson)):
+        return {label: run(models.variant(variant, **settings), datasets, budget(lesson), progress=progress,
+                           yours=mine.fingerprint(pipeline(lesson)))
+                for label, variant, settings in WORLD_MODELS[lesson]}
+
+
+def outcome_line(lesson: str, runs: dict[str, tuple]) -> str:
+    """One line on the student's own pipeline in ``lesson``: whose functions trained its runs, and what each learnt
+    (r and slope per axis; the mean insertion-position error where the run predicts one)."""
+    from tsnvae_lite.teaching import mine
+
+    names = pipeline(lesson)
+    whose = "Your pipeline" if any(mine.is_yours(name) for name in names) else "The library's pipeline"
+    learnt = []
+    for label, (_, e, _) in runs.items():
+        errors = e.xg_errors_mm
+        learnt.append(f"{label}: r {' / '.join(f'{r:.3f}' for r in e.r)}, slope {' / '.join(f'{s:.2f}' for s in e.slope)}"
+                      + ("" if errors is None else f", insertion error {errors.mean():.2f} mm"))
+    return f"{whose} ({mine.line(names)}) trained {'; '.join(learnt)}."
 
 
 def cfil_config():
@@ -276,12 +302,13 @@ def prepare(progress: bool = True) -> list[str]:
     return done
 
 
-def run_folder(config, train_data, budget: Budget, seed: int = 0) -> Path:
+def run_folder(config, train_data, budget: Budget, seed: int = 0, yours: str = "") -> Path:
     """Where a lesson's run of ``config`` lives in runs/lessons/.
 
     Its name holds a digest of everything the run depends on: the model's and the training's settings,
     the checkpoint format and the training data's content (so a changed simulator, model or
-    optimiser never serves an old run).
+    optimiser never serves an old run); ``yours``, the :func:`mine.fingerprint` of the student's functions it
+    trains with, names a run of its own (``-yours-`` in the name).
     """
     from tsnvae_lite import train
 
@@ -289,7 +316,7 @@ def run_folder(config, train_data, budget: Budget, seed: int = 0) -> Path:
                                      sort_keys=True).encode())
     for array in (train_data.camera, train_data.tactile, train_data.action):
         digest.update(np.ascontiguousarray(array).data)
-    return paths.LESSON_RUNS / f"{config.variant}-sigma_x{config.sigma_x:g}-{digest.hexdigest()[:8]}"
+    return paths.LESSON_RUNS / f"{config.variant}-sigma_x{config.sigma_x:g}-{f'yours-{yours}-' * bool(yours)}{digest.hexdigest()[:8]}"
 
 
 def train_config(budget: Budget, seed: int = 0):
@@ -301,7 +328,7 @@ def train_config(budget: Budget, seed: int = 0):
                              tactile_weight_decay=0.0, threads=threads())
 
 
-def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True):
+def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True, yours: str = ""):
     """Train ``config`` (or pick up its finished run) for a lesson; returns (model, Evaluation, metrics).
 
     Runs live in runs/lessons/, one folder per settings and budget, so a notebook run again, or
@@ -310,7 +337,7 @@ def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True):
     from tsnvae_lite import latent_metrics, train
 
     train_data, val_data = datasets
-    out = run_folder(config, train_data, budget, seed)
+    out = run_folder(config, train_data, budget, seed, yours)
     settings = train_config(budget, seed)
     with files.one_at_a_time(out):  # another notebook training this run: wait for it, then pick its run up
         if not (out / train.METRICS).is_file():

@@ -16,6 +16,8 @@ import importlib
 import inspect
 from typing import Any, Callable, Iterator
 
+from tsnvae_lite.teaching.catalogue import EXERCISES
+
 _PASSED: dict[str, Callable[..., Any]] = {}  # notebook function name -> the student's function, as last passed
 
 
@@ -34,9 +36,7 @@ def forget() -> None:
 
 def _reference(name: str) -> tuple[Any, str]:
     """(module, attribute) where the library keeps the reference of the exercise checking function ``name``."""
-    from tsnvae_lite.teaching.exercises import get
-
-    module, _, attribute = get(name).reference.partition(":")
+    module, _, attribute = next(e for e in EXERCISES if e.name == name).reference.partition(":")
     return importlib.import_module(module), attribute
 
 

@@ -44,9 +44,10 @@ def model_config(**overrides: object) -> ModelConfig:
 
 
 def train_weights(lx: Callable, seed: int = 0) -> dict[str, torch.Tensor]:
-    """Train the small model for :data:`STEPS` steps on data seed ``seed`` with ``lx(model, batch, generator)`` (a
-    dict of terms to sum) as its loss; returns its weights (what a grader measures, away from the student's code)."""
+    """Train the small model for :data:`STEPS` steps on data seed ``seed`` with ``lx(model, batch, posterior, noise)``
+    (a dict of terms to sum, as :func:`tsnvae_lite.models.tsnvae.lx`) as its loss; returns its weights (what a grader measures, away from the student's code)."""
     from tsnvae_lite import compute, models, train
+    from tsnvae_lite.models.base import transition_noise
 
     train_data = episodes(seed, EPISODES[0])
     # One thread, flushing subnormals (a wrong loss can drive the updates there, which is slow): as the record
@@ -58,7 +59,8 @@ def train_weights(lx: Callable, seed: int = 0) -> dict[str, torch.Tensor]:
         for step in range(STEPS):
             rows = train.batch_indices(seed, step, len(train_data.camera), BATCH)
             batch = model.batch(train_data.camera[rows, :FRAMES], train_data.action[rows, :FRAMES - 1])
-            terms = lx(model, batch, train.step_generator(seed, step, model.device))
+            noise = transition_noise(model, batch, train.step_generator(seed, step, model.device))
+            terms = lx(model, batch, model.camera_posterior_of(batch.camera), noise)
             loss = sum(terms.values())
             if not torch.isfinite(loss):
                 raise ValueError(f"the loss is {float(loss)} at step {step}: every term must be a finite number of nats.")
