@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from tsnvae_lite import models, runmode
-from tsnvae_lite.teaching import lessons
+from tsnvae_lite.sim import gelsight
+from tsnvae_lite.teaching import lessons, mine
+
+from .test_exercises import _solution_functions
+from .test_insertion_trials import Oracle
 
 
 def test_prepare_trains_every_lesson_run_and_the_cfil_baselines_on_the_lesson_budgets(monkeypatch):
@@ -101,3 +106,52 @@ def test_a_source_digest_changes_with_any_file_but_bytecode(tmp_path):
     assert lessons.source_digest(tmp_path) == digest
     (tmp_path / "sim" / "gelsight.py").write_text("SHADING = 2\n")
     assert lessons.source_digest(tmp_path) != digest
+
+
+def test_lesson_06s_world_model_trials_run_the_students_controller_and_the_baselines_the_librarys(cell):
+    names = lessons.YOUR_CONTROLLER["06_control_vs_cfil"]
+    estimators = {"ts-nvae": Oracle(cell), "cfil": Oracle(cell)}  # a world model's name and a CFIL baseline's
+    library = lessons.trials(estimators, cell, progress=False, yours=names)  # nothing passed: the library's controller
+
+    def p_control(x_goal, x_now, alpha):  # planted: steers away from the goal
+        return alpha * (np.asarray(x_now, float) - np.asarray(x_goal, float))
+
+    solutions = _solution_functions()
+    try:
+        for name in names:
+            mine.record(name, solutions[name], True)
+        right = lessons.trials(estimators, cell, progress=False, yours=names)
+        mine.record("p_control", p_control, True)
+        wrong = lessons.trials(estimators, cell, progress=False, yours=names)
+        line = lessons.controller_line(wrong["ts-nvae"], "ts-nvae", names)
+    finally:
+        mine.forget()
+    assert right == library  # a right controller gives the library's trials exactly
+    assert wrong["ts-nvae"]["summary"]["successes"] == 0 < library["ts-nvae"]["summary"]["successes"]
+    assert wrong["cfil"] == library["cfil"]  # the baselines keep the library's controller
+    assert line.startswith("your controller (your control_loop, your p_control and your limit_speed) inserted 0/")
+
+
+def test_lesson_02_renders_with_the_students_shading_and_says_how_far_from_the_librarys():
+    sensor = gelsight.TactileSensor()
+    depths = [gelsight.plug_depth(sensor.config, 1.0, -0.5, 3.0), gelsight.plug_depth(sensor.config, -2.0, 1.5, 4.0)]
+    library = sensor.render(depths[0], rng=np.random.default_rng(0))
+    assert lessons.rendering_line(sensor, depths).startswith("the library's surface_normals and shade rendered")
+
+    def shade(normals, light_dirs, light_rgb, ambient_rgb, diffuse, specular, shininess):  # planted: no gloss
+        return ambient_rgb + diffuse * np.maximum(normals @ light_dirs.T, 0) @ light_rgb
+
+    solutions = _solution_functions()
+    try:
+        for name in lessons.SHADING:
+            mine.record(name, solutions[name], True)
+        right, line = lessons.rendering_difference(sensor, depths), lessons.rendering_line(sensor, depths)
+        mine.record("shade", shade, True)
+        with mine.installed(lessons.SHADING):
+            planted = sensor.render(depths[0], rng=np.random.default_rng(0))
+        wrong = lessons.rendering_difference(sensor, depths)
+    finally:
+        mine.forget()
+    assert right == 0 and line.startswith("your surface_normals and your shade rendered these 2 tactile images")
+    assert wrong >= 10 and wrong >= np.abs(planted.astype(int) - library).max() > 0
+    assert np.array_equal(sensor.render(depths[0], rng=np.random.default_rng(0)), library)  # the library's again

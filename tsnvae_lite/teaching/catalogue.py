@@ -108,6 +108,7 @@ TRANSITION_MEAN = Exercise(
     edges=(Edge("a batch of one", _changed(_latent_and_velocity, _batch_of_one)),
            Edge("float32 inputs", _changed(_latent_and_velocity, _float32)),
            Edge("standing still, u = 0", _changed(_latent_and_velocity, lambda i: {"u": 0 * i["u"]}))),
+    kind="derive",
 )
 
 
@@ -131,6 +132,7 @@ SURFACE_NORMALS = Exercise(
          "derivative gives first); it has unit length.",
     edges=(Edge("a flat gel", _changed(_height_map, lambda i: {"height_mm": 0 * i["height_mm"]})),
            Edge("the smallest map, 2 x 2 pixels", _changed(_height_map, lambda i: {"height_mm": i["height_mm"][..., :2, :2]}))),
+    kind="derive",
 )
 
 
@@ -381,6 +383,7 @@ INVERT = Exercise(
     edges=(Edge("the identity", lambda rng: {"T": np.eye(4)}),
            Edge("a pure translation", _changed(_rigid_transform, lambda i: {"T": np.block([[np.eye(3), i["T"][:3, 3:]],
                                                                                          [np.zeros((1, 3)), np.ones((1, 1))]])}))),
+    kind="derive",
 )
 
 
@@ -395,6 +398,7 @@ COMPENSATED_GOAL = Exercise(
          "the order of the products matters.",
     edges=(Edge("the plug held as the expert held it", _changed(_compensation_frames, lambda i: {"mTo_current": i["mTo_expert"].copy()})),
            Edge("every frame the identity", lambda rng: {name: np.eye(4) for name in ("bTg_cf", "gTm", "mTo_expert", "mTo_current")})),
+    kind="derive",
 )
 
 
@@ -537,6 +541,7 @@ LIMIT_SPEED = Exercise(
     edges=(Edge("a command of zero", _changed(_command_and_limit, lambda i: {"u": np.zeros(2)})),
            Edge("exactly at the limit", _changed(_command_and_limit, lambda i: {"u": np.array([0.6, -0.8]) * i["max_speed"]})),
            Edge("a tiny command, 1e-9 m/s", _changed(_command_and_limit, lambda i: {"u": np.array([1e-9, 0.0])}))),
+    kind="derive",
 )
 
 
@@ -629,6 +634,7 @@ POSE_ERROR = Exercise(
            Edge("yaws exactly half a turn apart, −π", lambda rng: {"x_goal": np.array([0.0, 0.0, -np.pi / 2]),
                                                                         "x_now": np.array([0.0, 0.0, np.pi / 2])}),
            Edge("the same pose", _changed(_poses_across_the_wrap, lambda i: {"x_now": i["x_goal"].copy()}))),
+    kind="derive",
 )
 
 
@@ -647,6 +653,7 @@ TURNED_POSE = Exercise(
          "the body's frame goes; then the translation's x and y come from the pose (metres), its height stays.",
     edges=(Edge("no turn", _changed(_nominal_and_pose, lambda i: {"pose": i["pose"] * [1, 1, 0]})),
            Edge("half a turn", _changed(_nominal_and_pose, lambda i: {"pose": i["pose"] * [1, 1, 0] + [0, 0, np.pi]}))),
+    kind="derive",
 )
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from tsnvae_lite import files, limits, methods, paths, runmode
-from tsnvae_lite.teaching import answer_key
+from tsnvae_lite.teaching import answer_key, mine
 
 SIGMA_SWEEP = (1.0, 1e-2, 1e-4)  # σ_x, m: lesson 04's sweep, from NewtonianVAE's 1 to the paper's 1e-4
 # The lessons teach the paper's objective and networks: without the moved walks and the wider, border-repeating
@@ -32,6 +32,8 @@ WORLD_MODELS = {  # lesson -> (the label it shows, the variant, its settings), t
 FULL_POSE_LESSONS = ("07_beyond_full_pose",)  # these train and run on the full-pose protocol (x, y, yaw)
 TRIAL_LESSONS = {"06_control_vs_cfil": "ts-nvae", "07_beyond_full_pose": "ts-nvae-pose"}  # lesson -> its world model
 #                 beside the three CFIL baselines in its insertion trials
+YOUR_CONTROLLER = {"06_control_vs_cfil": ("control_loop", "p_control", "limit_speed"), "07_beyond_full_pose": ("pose_error",)}
+# lesson -> the exercises whose passed functions drive its world model's trials (lessons.trials)
 
 
 @dataclass(frozen=True)
@@ -177,14 +179,19 @@ def train_cfil(datasets, cell=None, progress: bool = True) -> dict[str, Path]:
     return folders
 
 
-def trials(estimators: dict, cell, progress: bool = True) -> dict[str, dict]:
+def trials(estimators: dict, cell, progress: bool = True, yours: tuple[str, ...] = ()) -> dict[str, dict]:
     """Lesson 06's and 07's insertion trials: the same seeded grasps and starts for each estimator (40, as the
-    paper ran for its main rows; 4 in test mode)."""
+    paper ran for its main rows; 4 in test mode). ``yours``: the student's functions (:mod:`~tsnvae_lite.teaching.mine`)
+    that drive the world models' trials in place of the library's; the CFIL baselines keep the library's controller."""
     from tsnvae_lite import insertion_trials
+    from tsnvae_lite.baselines import cfil
 
     config = insertion_trials.TrialConfig(trials=runmode.pick(full=40, test=4), seed=0)
-    return {name: insertion_trials.run_trials(estimator, config, cell, progress=progress)
-            for name, estimator in estimators.items()}
+    reports = {}
+    for name, estimator in estimators.items():
+        with mine.installed(() if name in cfil.VARIANTS else yours):
+            reports[name] = insertion_trials.run_trials(estimator, config, cell, progress=progress)
+    return reports
 
 
 INSERTION_OFFSETS_MM = (0, 0.25, 0.5, 0.75, 1, 1.25, 1.5, 2, 3)  # lesson 01's success curve
@@ -208,7 +215,7 @@ def lesson_trials(lesson: str, datasets, progress: bool = True) -> dict[str, dic
     with Cell(CellConfig.full_pose() if lesson in FULL_POSE_LESSONS else CellConfig()) as cell:
         estimators = {label: insertion_trials.WorldModelEstimator(train_lesson(lesson, datasets, progress)[label][0]),
                       **{variant: cfil.load(folder) for variant, folder in train_cfil(datasets, cell, progress).items()}}
-        return trials(estimators, cell, progress)
+        return trials(estimators, cell, progress, yours=YOUR_CONTROLLER[lesson])
 
 
 def measure_key(progress: bool = True, only: tuple[str, ...] = (), another_machine: bool = False) -> dict:
@@ -318,3 +325,37 @@ def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True):
         result = train.train(config, settings, train_data, out, val_data, progress=progress)
     model = train.load_model(out)
     return model, latent_metrics.evaluate(model, val_data), result
+
+
+SHADING = ("surface_normals", "shade")  # lesson 02's exercises that render the tactile images after their checks
+
+
+def rendering_difference(sensor, depths: list[np.ndarray]) -> int:
+    """The largest difference, in grey levels, between ``sensor``'s tactile images of ``depths`` rendered with the
+    student's passed :data:`SHADING` functions and with the library's (the same noise for both): 0 when alike."""
+    def images() -> list[np.ndarray]:
+        return [sensor.render(depth, rng=np.random.default_rng(0)).astype(int) for depth in depths]
+
+    library = images()
+    with mine.installed(SHADING):
+        yours = images()
+    return max(int(np.abs(a - b).max()) for a, b in zip(yours, library))
+
+
+def rendering_line(sensor, depths: list[np.ndarray]) -> str:
+    """Lesson 02's closing line: whose shading rendered the lesson's tactile images, and how far from the library's."""
+    if not any(mine.is_yours(name) for name in SHADING):
+        return (f"the library's surface_normals and shade rendered these {len(depths)} tactile images: pass their "
+                f"checks above and your own will")
+    return (f"{mine.line(SHADING)} rendered these {len(depths)} tactile images: largest difference from the library's "
+            f"rendering {rendering_difference(sensor, depths)} grey levels")
+
+
+def controller_line(report: dict, method: str, names: tuple[str, ...]) -> str:
+    """A trial lesson's closing line: whose controller (the functions ``names``, :mod:`~tsnvae_lite.teaching.mine`)
+    drove ``method``'s trials (:func:`insertion_trials.run_trials`'s ``report``), and how they ended."""
+    s = report["summary"]
+    whose = "your" if any(mine.is_yours(name) for name in names) else "the library's"
+    yaw = f", yaw error {s['yaw_error_deg_mean']:.2f} ± {s['yaw_error_deg_std']:.2f} deg" if "yaw_error_deg_mean" in s else ""
+    return (f"{whose} controller ({mine.line(names)}) inserted {s['successes']}/{s['trials']} with {method}, "
+            f"positioning error {s['error_mm_mean']:.2f} ± {s['error_mm_std']:.2f} mm{yaw}")
