@@ -17,7 +17,7 @@ def test_prepare_trains_every_lesson_run_and_the_cfil_baselines_on_the_lesson_bu
     trained, cfil = [], []
     data_of = lambda lesson: ("pose train", "pose val") if lesson in lessons.FULL_POSE_LESSONS else ("train", "val")
     monkeypatch.setattr(lessons, "lesson_datasets", data_of)
-    monkeypatch.setattr(lessons, "run", lambda config, data, budget, progress: trained.append((config, budget, data)))
+    monkeypatch.setattr(lessons, "run", lambda config, data, budget, progress, yours: trained.append((config, budget, data)))
     monkeypatch.setattr(lessons, "train_cfil", lambda data, progress: cfil.append(data) or {"cfil": None})
     prepared = lessons.prepare(progress=False)
     expected = [(models.variant(v, **settings), lessons.budget(lesson), data_of(lesson))
@@ -133,8 +133,8 @@ def test_lesson_05_trains_the_students_lz_a_wrong_one_changes_the_outcome_a_righ
     figures = {}
     for name, function in (("right", right), ("planted", planted)):
         mine.record("ts_nvae_lz", function, passed=True)
-        with mine.installed(lessons.pipeline("05_ts_nvae")):
-            yours = mine.fingerprint(lessons.pipeline("05_ts_nvae"))
+        with mine.installed(lessons.pipeline("05_ts_nvae", "training")):
+            yours = mine.fingerprint(lessons.pipeline("05_ts_nvae", "training"))
             assert yours and lessons.run_folder(config, data[0], budget, yours=yours).name.count("yours")
             figures[name] = lessons.run(config, data, budget, progress=False, yours=yours)[1]
         assert tactile.lz is reference  # the library's own again after the block
@@ -144,7 +144,7 @@ def test_lesson_05_trains_the_students_lz_a_wrong_one_changes_the_outcome_a_righ
 
 
 def test_lesson_06s_world_model_trials_run_the_students_controller_and_the_baselines_the_librarys(cell):
-    names = lessons.YOUR_CONTROLLER["06_control_vs_cfil"]
+    names = lessons.pipeline("06_control_vs_cfil", "trials")
     estimators = {"ts-nvae": Oracle(cell), "cfil": Oracle(cell)}  # a world model's name and a CFIL baseline's
     library = lessons.trials(estimators, cell, progress=False, yours=names)  # nothing passed: the library's controller
 
@@ -164,7 +164,7 @@ def test_lesson_06s_world_model_trials_run_the_students_controller_and_the_basel
     assert right == library  # a right controller gives the library's trials exactly
     assert wrong["ts-nvae"]["summary"]["successes"] == 0 < library["ts-nvae"]["summary"]["successes"]
     assert wrong["cfil"] == library["cfil"]  # the baselines keep the library's controller
-    assert line.startswith("your controller (your control_loop, your p_control and your limit_speed) inserted 0/")
+    assert line.startswith("your controller (your p_control, your limit_speed and your control_loop) inserted 0/")
 
 
 def test_lesson_02_renders_with_the_students_shading_and_says_how_far_from_the_librarys():
@@ -178,11 +178,11 @@ def test_lesson_02_renders_with_the_students_shading_and_says_how_far_from_the_l
 
     solutions = _solution_functions()
     try:
-        for name in lessons.SHADING:
+        for name in lessons.pipeline("02_gelsight_sensor_model", "rendering"):
             mine.record(name, solutions[name], True)
         right, line = lessons.rendering_difference(sensor, depths), lessons.rendering_line(sensor, depths)
         mine.record("shade", shade, True)
-        with mine.installed(lessons.SHADING):
+        with mine.installed(lessons.pipeline("02_gelsight_sensor_model", "rendering")):
             planted = sensor.render(depths[0], rng=np.random.default_rng(0))
         wrong = lessons.rendering_difference(sensor, depths)
     finally:

@@ -278,11 +278,15 @@ class WorldModel(nn.Module):
         """L_z (eq:Lz) and, if configured, eq:additional_kl; ``posterior`` is q(x|I) of every frame."""
         if self.tactile_branch is None:
             return {}
+        q_goal = (posterior[0][:, 0], posterior[1][:, 0])  # q(x_g|I_g): I_0 is I_g ("Data collection")
+        return self.tactile_branch.terms(self.tactile_images(batch), batch.camera[:, 0], q_goal, self.camera_nll, generator)
+
+    def tactile_images(self, batch: Batch) -> torch.Tensor:
+        """The batch's I_z, which a variant with a tactile branch needs."""
         if batch.tactile is None:
             raise DataShapeError(f"variant {self.config.variant!r} trains a tactile branch, but the batch has no "
                                  f"tactile images; pass the data file's 'tactile' array.")
-        q_goal = (posterior[0][:, 0], posterior[1][:, 0])  # q(x_g|I_g): I_0 is I_g ("Data collection")
-        return self.tactile_branch.terms(batch.tactile, batch.camera[:, 0], q_goal, self.camera_nll, generator)
+        return batch.tactile
 
     def loss(self, batch: Batch, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """The objective to minimise (nats a sequence) and its terms; subclasses implement it."""

@@ -17,11 +17,15 @@ The tactile branch (L_z, eq:additional_kl) is in :mod:`tsnvae_lite.models.tactil
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 
+from tsnvae_lite.models import tactile
 from tsnvae_lite.models.base import Batch, TransitionNoise, WorldModel, transition_noise
 from tsnvae_lite.models.config import ModelConfig
 from tsnvae_lite.models.distributions import gaussian_kl, rsample
+from tsnvae_lite.models.tactile import LzNoise
 from tsnvae_lite.models.transition import transition_mean
 
 
@@ -34,34 +38,72 @@ class TSNVAE(WorldModel):
         super().__init__(config)
 
     def loss(self, batch: Batch, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        own = batch  # the sequences whose first frame is I_g, for L_z and eq:additional_kl
-        if self.training and self.config.moves_walks:  # the second half moved, for L_x alone
-            kept = len(batch.camera) - len(batch.camera) // 2
-            own = Batch(batch.camera[:kept], batch.action[:kept], None if batch.tactile is None else batch.tactile[:kept])
-            walks = batch.camera[kept:]
-            if self.config.camera_warp:
-                moves = self.warp_moves(len(walks), generator, walks.device)
-                if self.config.latent_dim == 3:  # the camera turns with the tool
-                    moves = self.turned_moves(moves, batch.action[kept:])
-                moved = self.warped_sequences(walks, moves)
-            else:
-                moved = self.shifted_sequences(walks, generator)
-            camera = torch.empty_like(batch.camera)  # keeps the batch's channels-last layout, which torch.cat would drop
-            camera[:kept], camera[kept:] = own.camera, moved
-            batch = Batch(camera, batch.action)
+        if self.training and self.config.moves_walks:
+            return self.moved_walks_loss(batch, generator)
+        posterior = self.camera_posterior_of(batch.camera)  # q(x_t|I_t), t = 0..H
+        noise = objective_noise(self, batch, generator)
+        total, terms = objective(self, batch, posterior, noise)
+        if self.config.walk_kl:
+            x = posterior[0] + posterior[1] * noise.camera.posterior
+            terms["walk_kl"] = walk_kl(x, posterior, batch.action, self.config.dt, self.config.sigma_x / self.unit)
+            total = total + terms["walk_kl"]
+        return total, terms
+
+    def moved_walks_loss(self, batch: Batch, generator: torch.Generator | None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """The kit's training loss with moved walks (``camera_shift``, ``camera_warp``): the second half of the batch
+        moved in the image, for L_x alone (docs/departures.md)."""
+        kept = len(batch.camera) - len(batch.camera) // 2
+        own = Batch(batch.camera[:kept], batch.action[:kept], None if batch.tactile is None else batch.tactile[:kept])
+        walks = batch.camera[kept:]
+        if self.config.camera_warp:
+            moves = self.warp_moves(len(walks), generator, walks.device)
+            if self.config.latent_dim == 3:  # the camera turns with the tool
+                moves = self.turned_moves(moves, batch.action[kept:])
+            moved = self.warped_sequences(walks, moves)
+        else:
+            moved = self.shifted_sequences(walks, generator)
+        camera = torch.empty_like(batch.camera)  # keeps the batch's channels-last layout, which torch.cat would drop
+        camera[:kept], camera[kept:] = own.camera, moved
+        batch = Batch(camera, batch.action)
         posterior = self.camera_posterior_of(batch.camera)  # q(x_t|I_t), t = 0..H
         noise = transition_noise(self, batch, generator)
         terms = lx(self, batch, posterior, noise)  # eq:Lx
         if self.config.walk_kl:
             x = posterior[0] + posterior[1] * noise.posterior
             terms["walk_kl"] = walk_kl(x, posterior, batch.action, self.config.dt, self.config.sigma_x / self.unit)
-        if own is not batch:
-            moved_posterior = (posterior[0][len(own.camera):], posterior[1][len(own.camera):])
-            posterior = (posterior[0][:len(own.camera)], posterior[1][:len(own.camera)])
-        terms.update(self.tactile_terms(own, posterior, generator))  # eq:Lz, eq:additional_kl
-        if self.training and self.config.warp_kl:
+        moved_posterior = (posterior[0][kept:], posterior[1][kept:])
+        terms.update(self.tactile_terms(own, (posterior[0][:kept], posterior[1][:kept]), generator))  # eq:Lz
+        if self.config.warp_kl:
             terms["warp_kl"] = warp_kl(self, walks, moves, moved_posterior, generator)
         return sum(terms.values()), terms
+
+
+@dataclass(frozen=True)
+class ObjectiveNoise:
+    """The randomness of one estimate of TS-NVAE's objective: eq:Lx's draws, then eq:Lz's (None without the branch)."""
+
+    camera: TransitionNoise
+    tactile: LzNoise | None
+
+
+def objective_noise(model: WorldModel, batch: Batch, generator: torch.Generator | None = None) -> ObjectiveNoise:
+    """The noise of one estimate of :func:`objective` for ``batch``, from ``generator``."""
+    camera = transition_noise(model, batch, generator)
+    branch = model.tactile_branch
+    return ObjectiveNoise(camera, None if branch is None else tactile.lz_noise(branch, len(batch.camera), generator))
+
+
+def objective(model: WorldModel, batch: Batch, posterior: tuple[torch.Tensor, torch.Tensor],
+              noise: ObjectiveNoise) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """TS-NVAE's objective on a batch of episodes, L_x + L_z (eq:Lx, eq:Lz, and eq:additional_kl where the variant
+    has it): the total, nats a sequence, and its terms. ``posterior`` is q(x_t|I_t) of every frame; the first frame
+    of each episode is its I_g."""
+    terms = lx(model, batch, posterior, noise.camera)
+    if noise.tactile is not None:
+        q_goal = (posterior[0][:, 0], posterior[1][:, 0])  # q(x_g|I_g): I_0 is I_g ("Data collection")
+        terms.update(tactile.lz(model.tactile_branch, model.tactile_images(batch), batch.camera[:, 0], q_goal,
+                                model.camera_nll, noise.tactile))
+    return sum(terms.values()), terms
 
 
 def lx(model: WorldModel, batch: Batch, posterior: tuple[torch.Tensor, torch.Tensor],

@@ -29,6 +29,9 @@ KINDS = {  # what an exercise asks of the student; LECTURERS.md lists each exerc
 }
 
 
+STAGES = ("training", "trials", "rendering")  # the lessons' work that can run a student's functions
+
+
 @dataclass(frozen=True)
 class Edge:
     """A named case the held-out check always tries (an angle at ±π, a batch of one, float32 inputs)."""
@@ -58,7 +61,7 @@ class Exercise:
     rtol: float = 1e-6
     atol: float = 1e-9
     hint: str = ""
-    pipeline: bool = False  # the lesson's trainings or trials run the student's passed function (teaching.mine)
+    pipeline: str = ""  # what later in the lesson runs the student's passed function (teaching.mine): one of STAGES
     kind: str = "transcribe"  # one of KINDS: what the exercise asks of the student
 
     @property
@@ -123,6 +126,7 @@ def _height_map(rng: np.random.Generator) -> dict:
 
 
 SURFACE_NORMALS = Exercise(
+    pipeline="rendering",
     name="surface_normals",
     lesson="02_gelsight_sensor_model",
     points=2,
@@ -156,6 +160,7 @@ def _normals_and_leds(rng: np.random.Generator) -> dict:
 
 
 SHADE = Exercise(
+    pipeline="rendering",
     name="shade",
     lesson="02_gelsight_sensor_model",
     points=3,
@@ -253,7 +258,7 @@ def _goal_gaussians(rng: np.random.Generator) -> dict:
 
 
 ADDITIONAL_KL = Exercise(
-    pipeline=True,
+    pipeline="training",
     name="additional_kl",
     lesson="05_ts_nvae",
     points=2,
@@ -279,6 +284,7 @@ def _goal_and_latent(rng: np.random.Generator) -> dict:
 
 
 P_CONTROL = Exercise(
+    pipeline="trials",
     name="p_control",
     lesson="06_control_vs_cfil",
     points=1,
@@ -357,6 +363,7 @@ def _trajectory(function: Callable[..., Any], kwargs: dict) -> dict:
 
 
 CONTROL_LOOP = Exercise(
+    pipeline="trials",
     name="control_loop",
     lesson="06_control_vs_cfil",
     points=3,
@@ -528,7 +535,7 @@ TRAINING_STEP = Exercise(
     make_inputs=_small_model_step,
     probe=_after_one_step,
     cases=3,
-    pipeline=True,
+    pipeline="training",
     kind="build",
     hint="the model gives the loss of the batch and its terms; the optimiser moves the weights by the gradient of "
          "that loss alone, so nothing left from an earlier step may take part; return what the step was taken on.",
@@ -612,7 +619,7 @@ TS_NVAE_LZ = Exercise(
     cases=4,
     rtol=1e-10,
     atol=1e-8,
-    pipeline=True,
+    pipeline="training",
     kind="derive",
     hint="read eq:Lz from the inside out: which distribution is each of its two draws from, and which image does "
          "each reconstruction term score? A KL points from the camera's reading to the tactile prediction; the "
@@ -622,6 +629,47 @@ TS_NVAE_LZ = Exercise(
                "q_goal": tuple(q[:1] for q in i["q_goal"]),
                "noise": type(i["noise"])(i["noise"].z[:1], i["noise"].goal[:1])})),
            Edge("a branch without the additional KL", lambda rng: _tactile_branch_and_goal(rng, "ts-nvae-noaddkl"))),
+)
+
+
+def _episodes_and_noise(rng: np.random.Generator, variant: str = "") -> dict:
+    """A fresh TS-NVAE (with the additional KL or without), a batch of random episodes with their tactile images,
+    the posterior of every frame and the noise of one estimate of the objective, all in float64."""
+    import torch
+
+    from tsnvae_lite import methods, models
+    from tsnvae_lite.models.base import Batch
+    from tsnvae_lite.models.tactile import LzNoise
+    from tsnvae_lite.models.tsnvae import ObjectiveNoise
+
+    variant = variant or ("ts-nvae" if rng.random() < 0.6 else "ts-nvae-noaddkl")
+    model = _fresh_model(rng, models.variant(variant, camera_warp=0.0, **methods.PAPER_CAMERA))
+    config, (sequences, steps) = model.config, (int(rng.integers(1, 3)), int(rng.integers(2, 4)))
+    camera = torch.tensor(rng.uniform(0, 1, (sequences, steps + 1, 3, 64, 64)))
+    tactile = torch.tensor(rng.normal(0, 1, (sequences, config.tactile_channels, config.tactile_size, config.tactile_size)))
+    with torch.no_grad():
+        posterior = model.camera_posterior_of(camera)
+    noise = ObjectiveNoise(_transition_noise(rng, sequences, steps, config.latent_dim),
+                           LzNoise(torch.tensor(rng.normal(size=(sequences, config.z_dim))),
+                                   torch.tensor(rng.normal(size=(sequences, config.latent_dim)))))
+    return {"model": model, "batch": Batch(camera, torch.tensor(rng.uniform(-1, 1, (sequences, steps, 2))), tactile),
+            "posterior": posterior, "noise": noise}
+
+
+TS_NVAE_OBJECTIVE = Exercise(
+    name="ts_nvae_objective",
+    lesson="05_ts_nvae",
+    points=2,
+    reference="tsnvae_lite.models.tsnvae:objective",
+    make_inputs=_episodes_and_noise,
+    cases=3,
+    rtol=1e-10,
+    atol=1e-8,
+    pipeline="training",
+    kind="build",
+    hint="the two losses share the camera's posterior; which frame of an episode is its goal image, and so which of "
+         "the posterior's frames is the camera's reading of it? The objective is one number, built from every term.",
+    edges=(Edge("a variant without the additional KL", lambda rng: _episodes_and_noise(rng, "ts-nvae-noaddkl")),),
 )
 
 
@@ -674,6 +722,7 @@ def _command_and_limit(rng: np.random.Generator) -> dict:
 
 
 LIMIT_SPEED = Exercise(
+    pipeline="trials",
     name="limit_speed",
     lesson="06_control_vs_cfil",
     points=1,
@@ -744,7 +793,7 @@ TS_NVAE_LX = Exercise(
     cases=4,
     rtol=1e-10,
     atol=1e-8,
-    pipeline=True,
+    pipeline="training",
     hint="each expectation of eq:Lx is one draw built from the noise given; the image term is of the prior's draw, "
          "only for the transitions the noise names as decoded, and a sum over a few of H transitions must estimate "
          "the sum over all of them; both terms sum over transitions and dimensions before the mean over sequences.",
@@ -795,6 +844,7 @@ def _poses_across_the_wrap(rng: np.random.Generator) -> dict:
 
 
 POSE_ERROR = Exercise(
+    pipeline="trials",
     name="pose_error",
     lesson="07_beyond_full_pose",
     points=2,
@@ -848,6 +898,7 @@ EXERCISES: tuple[Exercise, ...] = (
     GAUSSIAN_LOG_LIKELIHOOD,
     ADDITIONAL_KL,
     TS_NVAE_LZ,
+    TS_NVAE_OBJECTIVE,
     INSERTION_ERRORS_MM,
     P_CONTROL,
     LIMIT_SPEED,
@@ -860,10 +911,10 @@ EXERCISES: tuple[Exercise, ...] = (
 
 
 def exercise_table() -> str:
-    """LECTURERS.md's table of the exercises: lesson, points, what each asks (:data:`KINDS`), whether the lesson's
-    trainings or trials run the student's function, and the count of transcriptions."""
-    rows = ["| exercise | lesson | points | kind: the student... | later cells run the student's |", "|---|---|---|---|---|"]
-    rows += [f"| `{e.name}` | `{e.lesson}` | {e.points} | {e.kind}: {KINDS[e.kind]} | {'trainings or trials' if e.pipeline else ''} |"
+    """LECTURERS.md's table of the exercises: lesson, points, what each asks (:data:`KINDS`), which of the lesson's
+    later work (:data:`STAGES`) runs the student's function, and the count of transcriptions."""
+    rows = ["| exercise | lesson | points | kind: the student... | the lesson's later work that runs it |", "|---|---|---|---|---|"]
+    rows += [f"| `{e.name}` | `{e.lesson}` | {e.points} | {e.kind}: {KINDS[e.kind]} | {e.pipeline} |"
              for e in EXERCISES]
     transcribed = sum(e.kind == "transcribe" for e in EXERCISES)
     return "\n".join(rows) + f"\n\n{len(EXERCISES)} exercises, {transcribed} of them transcriptions."

@@ -32,7 +32,6 @@ WORLD_MODELS = {  # lesson -> (the label it shows, the variant, its settings), t
 FULL_POSE_LESSONS = ("07_beyond_full_pose",)  # these train and run on the full-pose protocol (x, y, yaw)
 TRIAL_LESSONS = {"06_control_vs_cfil": "ts-nvae", "07_beyond_full_pose": "ts-nvae-pose"}  # lesson -> its world model
 #                 beside the three CFIL baselines in its insertion trials
-YOUR_CONTROLLER = {"06_control_vs_cfil": ("control_loop", "p_control", "limit_speed"), "07_beyond_full_pose": ("pose_error",)}
 # lesson -> the exercises whose passed functions drive its world model's trials (lessons.trials)
 
 
@@ -143,31 +142,32 @@ def warn_if_cores_busy() -> None:
               "it and train several times slower. Stop it, or shut the other kernels down, before training.")
 
 
-def pipeline(lesson: str) -> tuple[str, ...]:
-    """The functions of ``lesson``'s exercises that its trainings and trials run: the student's, where they passed."""
-    from tsnvae_lite.teaching.catalogue import EXERCISES
+def pipeline(lesson: str, stage: str) -> tuple[str, ...]:
+    """The functions of ``lesson``'s exercises that its ``stage`` (training, trials or rendering) runs: the
+    student's, where their checks passed, else the library's."""
+    from tsnvae_lite.teaching.catalogue import EXERCISES, STAGES
 
-    return tuple(dict.fromkeys(e.function_name for e in EXERCISES if e.lesson == lesson and e.pipeline))
+    if stage not in STAGES:
+        raise ValueError(f"stage={stage!r}: one of {', '.join(STAGES)}.")
+    return tuple(dict.fromkeys(e.function_name for e in EXERCISES if e.lesson == lesson and e.pipeline == stage))
 
 
 def train_lesson(lesson: str, datasets, progress: bool = True) -> dict[str, tuple]:
     """Train (or pick up) the world models of ``lesson``: {label: (model, Evaluation, metrics)}, with the
     student's passed functions of :func:`pipeline` in place of the library's."""
     from tsnvae_lite import models
-    from tsnvae_lite.teaching import mine
 
-    with mine.installed(pipeline(lesson)):
+    yours = pipeline(lesson, "training")
+    with mine.installed(yours):
         return {label: run(models.variant(variant, **settings), datasets, budget(lesson), progress=progress,
-                           yours=mine.fingerprint(pipeline(lesson)))
+                           yours=mine.fingerprint(yours))
                 for label, variant, settings in WORLD_MODELS[lesson]}
 
 
 def outcome_line(lesson: str, runs: dict[str, tuple]) -> str:
     """One line on the student's own pipeline in ``lesson``: whose functions trained its runs, and what each learnt
     (r and slope per axis; the mean insertion-position error where the run predicts one)."""
-    from tsnvae_lite.teaching import mine
-
-    names = pipeline(lesson)
+    names = pipeline(lesson, "training")
     whose = "Your pipeline" if any(mine.is_yours(name) for name in names) else "The library's pipeline"
     learnt = []
     for label, (_, e, _) in runs.items():
@@ -241,7 +241,7 @@ def lesson_trials(lesson: str, datasets, progress: bool = True) -> dict[str, dic
     with Cell(CellConfig.full_pose() if lesson in FULL_POSE_LESSONS else CellConfig()) as cell:
         estimators = {label: insertion_trials.WorldModelEstimator(train_lesson(lesson, datasets, progress)[label][0]),
                       **{variant: cfil.load(folder) for variant, folder in train_cfil(datasets, cell, progress).items()}}
-        return trials(estimators, cell, progress, yours=YOUR_CONTROLLER[lesson])
+        return trials(estimators, cell, progress, yours=pipeline(lesson, "trials"))
 
 
 def measure_key(progress: bool = True, only: tuple[str, ...] = (), another_machine: bool = False) -> dict:
@@ -354,28 +354,27 @@ def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True, 
     return model, latent_metrics.evaluate(model, val_data), result
 
 
-SHADING = ("surface_normals", "shade")  # lesson 02's exercises that render the tactile images after their checks
-
-
 def rendering_difference(sensor, depths: list[np.ndarray]) -> int:
     """The largest difference, in grey levels, between ``sensor``'s tactile images of ``depths`` rendered with the
-    student's passed :data:`SHADING` functions and with the library's (the same noise for both): 0 when alike."""
+    student's passed shading functions (lesson 02's rendering :func:`pipeline`) and with the library's (the same
+    noise for both): 0 when alike."""
     def images() -> list[np.ndarray]:
         return [sensor.render(depth, rng=np.random.default_rng(0)).astype(int) for depth in depths]
 
     library = images()
-    with mine.installed(SHADING):
+    with mine.installed(pipeline("02_gelsight_sensor_model", "rendering")):
         yours = images()
     return max(int(np.abs(a - b).max()) for a, b in zip(yours, library))
 
 
 def rendering_line(sensor, depths: list[np.ndarray]) -> str:
     """Lesson 02's closing line: whose shading rendered the lesson's tactile images, and how far from the library's."""
-    if not any(mine.is_yours(name) for name in SHADING):
+    shading = pipeline("02_gelsight_sensor_model", "rendering")
+    if not any(mine.is_yours(name) for name in shading):
         return (f"the library's surface_normals and shade rendered these {len(depths)} tactile images: pass their "
                 f"checks above and your own will")
-    return (f"{mine.line(SHADING)} rendered these {len(depths)} tactile images: largest difference from the library's "
-            f"rendering {rendering_difference(sensor, depths)} grey levels")
+    return (f"{mine.line(shading)} rendered these {len(depths)} tactile images: largest difference from the "
+            f"library's rendering {rendering_difference(sensor, depths)} grey levels")
 
 
 def controller_line(report: dict, method: str, names: tuple[str, ...]) -> str:
