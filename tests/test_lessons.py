@@ -17,7 +17,7 @@ def test_prepare_trains_every_lesson_run_and_the_cfil_baselines_on_the_lesson_bu
     trained, cfil = [], []
     data_of = lambda lesson: ("pose train", "pose val") if lesson in lessons.FULL_POSE_LESSONS else ("train", "val")
     monkeypatch.setattr(lessons, "lesson_datasets", data_of)
-    monkeypatch.setattr(lessons, "run", lambda config, data, budget, progress, yours: trained.append((config, budget, data)))
+    monkeypatch.setattr(lessons, "run", lambda config, data, budget, progress, yours, report: trained.append((config, budget, data)))
     monkeypatch.setattr(lessons, "train_cfil", lambda data, progress: cfil.append(data) or {"cfil": None})
     prepared = lessons.prepare(progress=False)
     expected = [(models.variant(v, **settings), lessons.budget(lesson), data_of(lesson))

@@ -11,6 +11,7 @@ ground truth, which :mod:`tsnvae_lite.latent_metrics` scores afterwards on the v
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 import signal
@@ -80,8 +81,28 @@ class TrainingInterrupted(KeyboardInterrupt):
     """Ctrl-C stopped training after a step; the message says where it was saved."""
 
 
+@dataclass(frozen=True)
+class History:
+    """What a run recorded as it trained, a row every LOG_EVERY steps: its loss terms (nats a sequence), the
+    latent's r per axis on the validation episodes, and the tactile phase's terms. Live during
+    :func:`train` (its ``report``), or read back from a checkpoint (:func:`read_history`)."""
+
+    variant: str
+    steps: int  # joint steps the training runs in all
+    tactile_phase_steps: int  # of the closing tactile phase; 0 for none
+    columns: list[str]  # of each row of ``loss``: history_columns
+    loss: list[list[float]]
+    r: list[list[float]] | None  # rows [step, r per axis]; None: not recorded (a run trained without them)
+    tactile_columns: list[str]  # of each row of ``tactile``: tactile_columns
+    tactile: list[list[float]]
+
+
+Report = Callable[[History, bool], None]  # report(history, final): every LOG_EVERY steps, and once more (final) at the end
+
+
 def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: str | os.PathLike,
-          validation=None, progress: bool = True, max_steps_this_run: int | None = None) -> dict:
+          validation=None, progress: bool = True, max_steps_this_run: int | None = None,
+          r_every: int = 0, report: Report | None = None) -> dict:
     """Train (or resume) a model on ``dataset`` into folder ``out``; returns what metrics.json holds.
 
     ``dataset`` and ``validation`` are :class:`tsnvae_lite.data.Dataset` objects (or anything with
@@ -89,14 +110,21 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
     ``out`` holds a checkpoint of the same settings, training continues from it. ``max_steps_this_run``
     stops this call early (as an interruption would), for tests and notebooks. Ctrl-C (or a notebook's
     interrupt) finishes the step in progress, saves it and raises :class:`TrainingInterrupted`.
+
+    ``r_every``: every so many steps (and at the last), r per axis of the weight average on all of
+    ``validation`` joins the run's :class:`History`, measured on a copy of the model, so the training's
+    numbers stay as they are without it. ``report`` is shown the history as it grows (a live plot).
     """
     from tqdm.auto import tqdm
 
+    if r_every < 0 or (r_every and validation is None):
+        raise ValueError(f"r_every={r_every!r}: 0 (no r rows), or a positive count of steps with validation data.")
     if validation is not None:
         check_validation_arrays(dataset.camera, validation.camera)
         model_config.check_dimensions(np.shape(validation.eval_position)[-1])  # the same protocol as the model's
-    run = _Run.start(model_config, train_config, dataset, Path(out))
+    run = _Run.start(model_config, train_config, dataset, Path(out), keep_r=r_every > 0)
     model, optimizer, average = run.model, run.optimizer, run.average
+    latent_r = _LatentR(model, validation) if r_every and run.r_history is not None else None
     camera = torch.as_tensor(dataset.camera).to(run.device)
     action = np.asarray(dataset.action)
     budget = train_config.time_budget_s or float("inf")
@@ -120,10 +148,14 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
             average.update(model)
             run.step += 1
             run.train_seconds += time.perf_counter() - started
+            if latent_r is not None and (run.step % r_every == 0 or run.step == train_config.steps):
+                run.r_history.append([run.step] + latent_r(average))
             if run.step % LOG_EVERY == 0 or run.step == stop_at:
                 values = {k: float(v.detach()) for k, v in terms.items()}
                 if run.step % LOG_EVERY == 0:  # on fixed steps, so a resumed run logs what an uninterrupted one does
                     run.history.append([run.step, float(loss.detach())] + [values[k] for k in history_columns(run.config)[2:]])
+                    if report is not None:
+                        report(run.recorded(), False)
                 bar.set_postfix({k: f"{v:.3g}" for k, v in values.items()}, refresh=False)
             bar.update(1)
             if watch is not None:
@@ -140,8 +172,29 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
             run.save(keep_phase=False)
         raise TrainingInterrupted(f"{run.out / CHECKPOINT} holds step {run.step} of {train_config.steps}; run the same "
                                   f"training again to resume from it.")
-    return run.finish(dataset, validation, joint_done=run.step >= train_config.steps or run.train_seconds >= budget,
-                      progress=progress)
+    result = run.finish(dataset, validation, joint_done=run.step >= train_config.steps or run.train_seconds >= budget,
+                        progress=progress, report=report)
+    if report is not None:
+        report(run.recorded(), True)
+    return result
+
+
+def r_every_for(steps: int, rows: int = 12) -> int:
+    """Steps between r rows for at most ``rows`` of them over ``steps`` (and the last), on the loss history's steps."""
+    return LOG_EVERY * max(1, math.ceil(steps / rows / LOG_EVERY))
+
+
+class _LatentR:
+    """r per axis of the weight average on the validation episodes, measured on a copy of the model: the
+    training's model, its train/eval mode and every generator stay as they are (the encoder draws nothing)."""
+
+    def __init__(self, model: WorldModel, validation):
+        self.model, self.validation = copy.deepcopy(model).eval(), validation
+
+    def __call__(self, average: "WeightAverage") -> list[float]:
+        self.model.load_state_dict(average.weights)
+        return latent_metrics.fit_axes(self.model.encode(self.validation.camera),
+                                       np.asarray(self.validation.eval_position, dtype=np.float64))[0]
 
 
 def training_step(model: WorldModel, optimizer: torch.optim.Optimizer, batch,
@@ -201,13 +254,16 @@ class _Run:
     step: int = 0
     train_seconds: float = 0.0
     history: list[list[float]] = field(default_factory=list)  # rows of history_columns
+    r_history: list[list[float]] | None = None  # rows [step, r per axis]; None where the run keeps none
     phase: dict | None = None  # the closing tactile phase: at_step, steps, seconds, weights
     saved_at: int = 0  # the step of the last checkpoint
     thread_changes: list | None = None  # (step, torch threads) of the last call that trained, when the count follows the load
 
     @classmethod
-    def start(cls, model_config: ModelConfig, train_config: TrainConfig, dataset, out: Path) -> "_Run":
-        """A fresh model, or the one the checkpoint in ``out`` holds if it has the same settings."""
+    def start(cls, model_config: ModelConfig, train_config: TrainConfig, dataset, out: Path,
+              keep_r: bool = False) -> "_Run":
+        """A fresh model, or the one the checkpoint in ``out`` holds if it has the same settings; ``keep_r``:
+        a fresh run records r rows (a resumed one only if it did from its start)."""
         checkpoints.claim(out, model_config.variant)
         files.remove_stale_temps(out / CHECKPOINT)
         tactile = dataset.tactile if model_config.tactile else None
@@ -223,6 +279,8 @@ class _Run:
         run = cls(model_config, train_config, out, device, model, optimizer, tactile)
         if (out / CHECKPOINT).exists():
             run._resume()
+        if keep_r and run.step == 0:
+            run.r_history = []
         if run.average is None:
             run.average = WeightAverage(model, train_config.average_decay)
         return run
@@ -241,13 +299,14 @@ class _Run:
         self.model.load_state_dict(state["model"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.step, self.train_seconds, self.history = state["step"], state["train_seconds"], state["history"]
+        self.r_history = state.get("r_history")  # none in a run trained without r rows
         self.saved_at = self.step
         self.phase = state.get("tactile_phase")
         self.average = WeightAverage(self.model, self.train_config.average_decay, state["average_updates"], state["average"])
 
     def save(self, keep_phase: bool = True) -> None:
         save_checkpoint(self.out / CHECKPOINT, self.model, self.optimizer, self.average, self.train_config, self.step,
-                        self.train_seconds, self.history, self.phase if keep_phase else None)
+                        self.train_seconds, self.history, self.phase if keep_phase else None, self.r_history)
         self.saved_at = self.step
         if (self.out / METRICS).is_file():  # measured on the checkpoint this one replaces?
             measured = files.read_json(self.out / METRICS, "delete it, and train again with --val to measure the run")
@@ -256,7 +315,13 @@ class _Run:
                 checkpoints.mark_stale(self.out, f"measured on an earlier checkpoint; the checkpoint is at step "
                                                  f"{self.step} now: train again with --val to measure it")
 
-    def finish(self, dataset, validation, joint_done: bool, progress: bool) -> dict:
+    def recorded(self, tactile: list[list[float]] | None = None) -> History:
+        """The run's history so far; ``tactile``: the rows of a tactile phase in progress."""
+        if tactile is None:
+            tactile = [] if self.phase is None else self.phase.get("history", [])
+        return _history(self.config, asdict(self.train_config), self.history, self.r_history, tactile)
+
+    def finish(self, dataset, validation, joint_done: bool, progress: bool, report: Report | None = None) -> dict:
         """The last checkpoint, the tactile phase once the joint steps are done, and metrics.json."""
         wanted = (self.step, self.train_config.tactile_phase_steps, self.train_config.tactile_weight_decay)
         stale = self.phase is not None and (
@@ -266,11 +331,18 @@ class _Run:
         if self.step != self.saved_at or stale or not (self.out / CHECKPOINT).exists():
             self.save()  # also where an interrupted tactile phase restarts
         if joint_done and self.phase is None and self.model.tactile_branch is not None and self.train_config.tactile_phase_steps:
-            started = time.perf_counter()
-            weights = tactile_phase(self.config, self.average.weights, dataset, self.train_config, self.device, progress)
+            started, rows = time.perf_counter(), []
+
+            def log(row: list[float]) -> None:
+                rows.append(row)
+                if report is not None:
+                    report(self.recorded(rows), False)
+
+            weights = tactile_phase(self.config, self.average.weights, dataset, self.train_config, self.device, progress,
+                                    log=log)
             self.phase = {"at_step": self.step, "steps": self.train_config.tactile_phase_steps,
                           "weight_decay": self.train_config.tactile_weight_decay,
-                          "seconds": time.perf_counter() - started, "weights": weights}
+                          "seconds": time.perf_counter() - started, "weights": weights, "history": rows}
             self.save()
         phase_seconds = 0.0 if self.phase is None else self.phase["seconds"]
         result = {"variant": self.config.variant, "steps": self.step,
@@ -316,7 +388,8 @@ class WeightAverage:
 
 def tactile_phase(model_config: ModelConfig, trained: dict[str, torch.Tensor], dataset, train_config: TrainConfig,
                   device: torch.device, progress: bool = True,
-                  report: Callable[[int, WorldModel], None] | None = None, report_every: int = 0) -> dict[str, torch.Tensor]:
+                  report: Callable[[int, WorldModel], None] | None = None, report_every: int = 0,
+                  log: Callable[[list[float]], None] | None = None) -> dict[str, torch.Tensor]:
     """The closing tactile phase: the branch's weights (its state dict), trained afresh on a frozen camera.
 
     After the joint steps, the tactile branch (q(z|I_z), p(I_z|z), p(x_g|z)) starts again from fresh
@@ -329,7 +402,8 @@ def tactile_phase(model_config: ModelConfig, trained: dict[str, torch.Tensor], d
     its own goals far closer than it reads new ones (docs/experiments.md#tactile-decay).
 
     ``report(step, model)``, if given, is called every ``report_every`` steps with the model as it
-    would be trained so far (the branch's running average), for `bench/bench_tactile_branch.py`.
+    would be trained so far (the branch's running average), for `bench/bench_tactile_branch.py`. ``log(row)``,
+    if given, is handed a row of :func:`tactile_columns` every LOG_EVERY steps.
     """
     from tqdm.auto import tqdm
 
@@ -355,10 +429,13 @@ def tactile_phase(model_config: ModelConfig, trained: dict[str, torch.Tensor], d
                                 device=device)
         terms = branch.terms(tactile[index], goal[index], (q_goal[0][index], q_goal[1][index]), model.camera_nll,
                              step_generator(seed, step, device, TACTILE_PHASE))
+        loss = sum(terms.values())
         optimizer.zero_grad(set_to_none=True)
-        sum(terms.values()).backward()
+        loss.backward()
         optimizer.step()
         average.update(branch)
+        if log is not None and (step + 1) % LOG_EVERY == 0:
+            log([step + 1, float(loss.detach())] + [float(terms[k].detach()) for k in tactile_columns(model_config)[2:]])
         if report is not None and (step + 1) % report_every == 0:
             live = {k: v.clone() for k, v in branch.state_dict().items()}
             branch.load_state_dict(average.weights)
@@ -373,7 +450,12 @@ def history_columns(config: ModelConfig) -> list[str]:
     terms += ["walk_kl"] if config.walk_kl else []  # the k-step KLs of eq:transition_prior
     terms += ["warp_kl"] if config.warp_kl else []  # the warped walks' moves as steps of eq:transition_prior
     terms += ["n01_kl"] if config.standard_normal_kl else []  # NVAE's KL(q(x|I) ‖ N(0, 1))
-    terms += ["z_nll", "g_nll", "g_kl"] if config.tactile else []  # eq:Lz
+    return ["step", "loss"] + terms + tactile_columns(config)[2:]
+
+
+def tactile_columns(config: ModelConfig) -> list[str]:
+    """What each row of the tactile phase's history holds: step, loss, then the branch's terms (nats an episode)."""
+    terms = ["z_nll", "g_nll", "g_kl"] if config.tactile else []  # eq:Lz
     terms += ["add_kl"] if config.additional_kl else []  # eq:additional_kl
     return ["step", "loss"] + terms
 
@@ -400,12 +482,13 @@ def step_generator(seed: int, step: int, device: torch.device, phase: int = JOIN
 
 def save_checkpoint(path: str | os.PathLike, model: WorldModel, optimizer: torch.optim.Optimizer,
                     average: WeightAverage, train_config: TrainConfig, step: int, train_seconds: float,
-                    history: list[list[float]], phase: dict | None = None) -> Path:
+                    history: list[list[float]], phase: dict | None = None,
+                    r_history: list[list[float]] | None = None) -> Path:
     """Write a checkpoint atomically (:func:`tsnvae_lite.checkpoints.write`).
 
     ``model`` holds the last joint step's weights (training resumes from them), ``average`` the weight
     average, which is the trained model, its tactile branch replaced by the closing tactile phase's
-    (``phase``) where there is one.
+    (``phase``) where there is one. ``history`` and ``r_history`` are the rows of :class:`History`.
     """
     state = {"format": FORMAT, "format_version": FORMAT_VERSION, "model_config": model.config.to_dict(),
              "train_config": asdict(train_config), "step": step, "train_seconds": train_seconds,
@@ -413,6 +496,8 @@ def save_checkpoint(path: str | os.PathLike, model: WorldModel, optimizer: torch
              "average": average.weights, "average_updates": average.updates}
     if phase is not None:
         state["tactile_phase"] = phase
+    if r_history is not None:
+        state["r_history"] = r_history
     return checkpoints.write(path, state)
 
 
@@ -421,6 +506,19 @@ def read_checkpoint(path: str | os.PathLike, device: torch.device | str = "cpu")
     path = checkpoints.locate(path)
     return checkpoints.read(path, FORMAT, FORMAT_VERSION, device=device,
                             fix=f"train one with `python -m tsnvae_lite train --out {path.parent}`")
+
+
+def read_history(path: str | os.PathLike) -> History:
+    """What the run in ``path`` (a run folder or its checkpoint) recorded as it trained (:class:`History`)."""
+    state = read_checkpoint(path)
+    config = ModelConfig.from_dict(state["model_config"], f"{checkpoints.locate(path)}: model settings")
+    phase = state.get("tactile_phase") or {}
+    return _history(config, state["train_config"], state["history"], state.get("r_history"), phase.get("history", []))
+
+
+def _history(config: ModelConfig, train_config: dict, loss: list, r: list | None, tactile: list) -> History:
+    return History(config.variant, train_config["steps"], train_config["tactile_phase_steps"] if config.tactile else 0,
+                   history_columns(config), loss, r, tactile_columns(config), tactile)
 
 
 def load_model(path: str | os.PathLike, device: str = "auto") -> WorldModel:

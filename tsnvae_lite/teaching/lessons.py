@@ -152,15 +152,18 @@ def pipeline(lesson: str, stage: str) -> tuple[str, ...]:
     return tuple(dict.fromkeys(e.function_name for e in EXERCISES if e.lesson == lesson and e.pipeline == stage))
 
 
-def train_lesson(lesson: str, datasets, progress: bool = True) -> dict[str, tuple]:
+def train_lesson(lesson: str, datasets, progress: bool = True, live: bool = True) -> dict[str, tuple]:
     """Train (or pick up) the world models of ``lesson``: {label: (model, Evaluation, metrics)}, with the
-    student's passed functions of :func:`pipeline` in place of the library's."""
+    student's passed functions of :func:`pipeline` in place of the library's. ``live``: in a notebook, one
+    figure of their loss terms and r as they train (a picked-up run's from its history)."""
     from tsnvae_lite import models
+    from tsnvae_lite.viz.training_plot import TrainingPlot
 
     yours = pipeline(lesson, "training")
+    plot = TrainingPlot(f"{lesson}: what the training recorded") if live else None
     with mine.installed(yours):
         return {label: run(models.variant(variant, **settings), datasets, budget(lesson), progress=progress,
-                           yours=mine.fingerprint(yours))
+                           yours=mine.fingerprint(yours), report=None if plot is None else plot.reporter(label))
                 for label, variant, settings in WORLD_MODELS[lesson]}
 
 
@@ -175,6 +178,19 @@ def outcome_line(lesson: str, runs: dict[str, tuple]) -> str:
         learnt.append(f"{label}: r {' / '.join(f'{r:.3f}' for r in e.r)}, slope {' / '.join(f'{s:.2f}' for s in e.slope)}"
                       + ("" if errors is None else f", insertion error {errors.mean():.2f} mm"))
     return f"{whose} ({mine.line(names)}) trained {'; '.join(learnt)}."
+
+
+def history(lesson: str, label: str, datasets) -> "train.History":
+    """What ``lesson``'s run ``label`` recorded as it trained (``train.History``), read from its checkpoint: the
+    run :func:`train_lesson` trained with the functions of the student's it uses now."""
+    from tsnvae_lite import models, train
+
+    found = {name: (variant, settings) for name, variant, settings in WORLD_MODELS[lesson]}
+    if label not in found:
+        raise KeyError(f"{lesson} has no run {label!r}; its runs are {', '.join(map(repr, found))}.")
+    variant, settings = found[label]
+    return train.read_history(run_folder(models.variant(variant, **settings), datasets[0], budget(lesson),
+                                         yours=mine.fingerprint(pipeline(lesson, "training"))))
 
 
 def cfil_config():
@@ -335,11 +351,13 @@ def train_config(budget: Budget, seed: int = 0):
                              tactile_weight_decay=0.0, threads=threads())
 
 
-def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True, yours: str = ""):
+def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True, yours: str = "",
+        report: "train.Report | None" = None):
     """Train ``config`` (or pick up its finished run) for a lesson; returns (model, Evaluation, metrics).
 
     Runs live in runs/lessons/, one folder per settings and budget, so a notebook run again, or
-    another lesson with the same model, reuses the checkpoint instead of training again.
+    another lesson with the same model, reuses the checkpoint instead of training again. Each records
+    r on the validation episodes about a dozen times; ``report``: ``train.train``'s, e.g. a live plot.
     """
     from tsnvae_lite import latent_metrics, train
 
@@ -349,7 +367,8 @@ def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True, 
     with files.one_at_a_time(out):  # another notebook training this run: wait for it, then pick its run up
         if not (out / train.METRICS).is_file():
             warn_if_cores_busy()
-        result = train.train(config, settings, train_data, out, val_data, progress=progress)
+        result = train.train(config, settings, train_data, out, val_data, progress=progress,
+                             r_every=train.r_every_for(budget.steps), report=report)
     model = train.load_model(out)
     return model, latent_metrics.evaluate(model, val_data), result
 
