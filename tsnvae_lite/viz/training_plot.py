@@ -107,12 +107,13 @@ def figure(label: str, history: History, title: str = ""):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    top = 0.3 + (TITLE_IN if title else 0.0)  # in
-    shown = Figure(figsize=(WIDTH_IN, ROW_IN + top - 0.3), dpi=DPI)
+    above = TITLE_IN if title else 0.0
+    height = ROW_IN + above
+    shown = Figure(figsize=(WIDTH_IN, height), dpi=DPI)
     FigureCanvasAgg(shown)
     axes = shown.subplots(1, 3 if history.tactile_phase_steps else 2)
-    height = ROW_IN + top - 0.3  # fixed margins: a layout engine would double the time a redraw takes
-    shown.subplots_adjust(left=0.06, right=0.98, bottom=0.55 / height, top=1 - top / height, wspace=0.25)
+    # margins in inches, fixed: a layout engine would double the time a redraw takes
+    shown.subplots_adjust(left=0.06, right=0.98, bottom=0.55 / height, top=1 - (0.3 + above) / height, wspace=0.25)
     _terms(axes[0], history.columns, history.loss, f"{label}: joint steps", history.steps)
     _r(axes[1], history, label)
     if history.tactile_phase_steps:
