@@ -119,10 +119,10 @@ def test_outside_a_notebook_the_plot_does_nothing(tmp_path):
 
 def test_the_history_readers_answer_the_lessons_questions():
     history = train.History("ts-nvae", 40, 0, ["step", "loss", "nll", "kl"],
-                            [[10, 9.0, 8.0, 1.0], [20, 5.0, 6.0, 2.0], [30, 3.0, 2.0, 0.5], [40, 2.0, 1.5, 0.8]],
+                            [[10, 9.0, 8.0, 1.0], [20, 5.0, 6.0, 2.0], [30, 3.0, 2.0, 0.5], [40, 2.0, 1.5, 1.2]],
                             [[10, 0.2, -0.5], [20, 0.95, -0.93], [30, 0.97, 0.1]], ["step", "loss"], [])
     assert training_plot.first_r_above(history, 0.9) == [20, 20]  # |r|: a flipped axis counts
     assert training_plot.first_r_above(history, 0.96) == [30, None]
-    assert training_plot.half_fall_steps(history) == {"loss": 20, "nll": 30, "kl": 30}
+    assert training_plot.half_fall_steps(history) == {"loss": 20, "nll": 30, "kl": None}  # kl dipped, then rose
     with pytest.raises(ValueError, match="every_s=-1, most_drawing=0.03: give 0 or more"):
         TrainingPlot("t", every_s=-1)

@@ -171,12 +171,15 @@ def first_r_above(history: History, threshold: float = 0.9) -> list[int | None]:
 
 def half_fall_steps(history: History, tactile: bool = False) -> dict[str, int | None]:
     """Per loss term, the first step by which it had come half of its way down from its first row to its
-    lowest: which term falls first. None for a term that never fell below its first row.
+    lowest: which term falls first. None for a term that ended no lower than its first row (it rose).
     ``tactile``: of the tactile phase's terms instead of the joint steps'."""
     columns, rows = (history.tactile_columns, history.tactile) if tactile else (history.columns, history.loss)
     data = np.asarray(rows, dtype=np.float64).reshape(-1, len(columns))
     found = {}
     for i, name in enumerate(columns[1:], 1):
-        start, low = (data[0, i], data[:, i].min()) if len(data) else (0.0, 0.0)
-        found[name] = int(data[np.argmax(data[:, i] <= start - (start - low) / 2), 0]) if low < start else None
+        if not len(data) or data[-1, i] >= data[0, i]:
+            found[name] = None
+            continue
+        halfway = data[0, i] - (data[0, i] - data[:, i].min()) / 2
+        found[name] = int(data[np.argmax(data[:, i] <= halfway), 0])
     return found
