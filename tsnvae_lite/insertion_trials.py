@@ -217,3 +217,17 @@ def run_trials(estimator: Estimator, config: TrialConfig = TrialConfig(), cell=N
 def write(report: dict, path: str | os.PathLike) -> Path:
     """Write a :func:`run_trials` report as JSON, atomically."""
     return files.write_json(path, report)
+
+
+def inserted_from(offsets: np.ndarray, targets: np.ndarray) -> tuple[int, float]:
+    """Physics' verdict on TCP targets (N, 2), m from the socket's axis, for grasps of these offsets (N, 2), m:
+    (how many inserted, the largest distance of the plug's axis from the socket's at the start, mm)."""
+    from tsnvae_lite.sim import Cell, GraspPose
+
+    inserted, worst = 0, 0.0
+    with Cell() as cell:
+        for offset, target in zip(np.asarray(offsets, float), np.asarray(targets, float).reshape(-1, 2)):
+            cell.reset(GraspPose(*offset), start_xy=cell.socket_position[:2] + target)
+            result = cell.insert()
+            inserted, worst = inserted + bool(result.success), max(worst, result.error_mm)
+    return inserted, worst

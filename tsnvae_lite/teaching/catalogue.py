@@ -199,6 +199,42 @@ INSERTION_POSITION = Exercise(
 )
 
 
+def _grasps_around_the_socket(rng: np.random.Generator) -> dict:
+    """Five grasps of the data protocol (±3 mm) and starts within 10 mm, in the socket's frame (m): the TCP, and the
+    plug's tip offset from it by the grasp."""
+    starts, offsets = rng.uniform(-0.01, 0.01, size=(5, 2)), rng.uniform(-0.003, 0.003, size=(5, 2))
+    return {"socket_xy": np.zeros((5, 2)), "tcp_xy": starts, "tip_xy": starts + offsets}
+
+
+def _all_inserted(inputs: dict, targets: Any) -> bool:
+    """True when physics inserts the plug from every target (else AssertionError with the count)."""
+    from tsnvae_lite import insertion_trials
+
+    offsets = inputs["tip_xy"] - inputs["tcp_xy"]
+    inserted, worst = insertion_trials.inserted_from(offsets, targets)
+    line = f"{inserted}/{len(offsets)} inserted by the physics, the plug's axis at most {worst:.3f} mm from the socket's"
+    if inserted < len(offsets):
+        raise AssertionError(line)
+    print(f"({line})")
+    return True
+
+
+INSERTION_POSITION_INSERTS = Exercise(
+    name="insertion_position_inserts",
+    function="insertion_position",
+    lesson="01_the_cell",
+    points=1,
+    reference="tsnvae_lite.sim.cell:insertion_position",
+    make_inputs=_grasps_around_the_socket,
+    assess=_all_inserted,
+    expected=True,
+    cases=1,
+    kind="outcome",
+    hint="where your function sends the arm, the plug's tip must land on the socket's axis; if its values did not "
+         "match, fix that first.",
+)
+
+
 def _two_gaussians(rng: np.random.Generator) -> dict:
     import torch
 
@@ -883,6 +919,7 @@ TURNED_POSE = Exercise(
 EXERCISES: tuple[Exercise, ...] = (
     TRANSITION_MEAN,
     INSERTION_POSITION,
+    INSERTION_POSITION_INSERTS,
     DH_FORWARD,
     SURFACE_NORMALS,
     SHADE,

@@ -373,23 +373,6 @@ def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True, 
     return model, latent_metrics.evaluate(model, val_data), result
 
 
-def insertion_line(cell, trials: int = 5, seed: int = 0) -> str:
-    """Lesson 01's closing line: seeded grasps, each arm sent to where the student's ``insertion_position`` (the
-    library's if its check did not pass) puts the plug's tip on the socket, and the physics' verdict."""
-    from tsnvae_lite.sim import GraspPose
-
-    rng, where, inserted, errors = np.random.default_rng(seed), mine.use("insertion_position"), 0, []
-    for _ in range(trials):
-        grasp = GraspPose(*rng.uniform(-0.003, 0.003, size=2))  # within the ±3 mm of the data protocol
-        cell.reset(grasp, start_xy=cell.socket_position[:2] + rng.uniform(-0.01, 0.01, size=2))
-        target = where(cell.socket_position[None, :2], cell.tcp_position()[None, :2], cell.plug_tip_position()[None, :2])
-        cell.reset(grasp, start_xy=np.asarray(target, float)[0])
-        result = cell.insert()
-        inserted, errors = inserted + result.success, errors + [result.error_mm]
-    return (f"{mine.whose('insertion_position')} sent the arm for {trials} seeded grasps: {inserted}/{trials} "
-            f"inserted by the physics, the plug's axis at most {max(errors):.3f} mm from the socket's")
-
-
 def rendering_difference(sensor, depths: list[np.ndarray]) -> int:
     """The largest difference, in grey levels, between ``sensor``'s tactile images of ``depths`` rendered with the
     student's passed shading functions (lesson 02's rendering :func:`pipeline`) and with the library's (the same
