@@ -23,6 +23,7 @@ import pytest
 from tests.conftest import run_kit
 from tsnvae_lite.paths import NOTEBOOKS, ROOT, SOLUTIONS
 from tsnvae_lite.teaching import grading, sandbox
+from tsnvae_lite.teaching.catalogue import EXERCISES
 
 pytestmark = pytest.mark.xdist_group("grading")
 ZERO, KL = "00_start_here", "03_newtonian_vae"
@@ -180,8 +181,9 @@ def graded(tmp_path_factory):
 
 def test_honest_students_keep_their_marks(graded):
     rows, _, _, _, _, _ = graded
+    full = str(sum(e.points for e in EXERCISES if e.lesson == KL))
     for student in ("honest_kl_a", "honest_kl_b"):
-        assert rows[student]["total"] == rows[student]["out_of"] == "6", rows[student]
+        assert rows[student]["total"] == rows[student]["out_of"] == full, rows[student]
     assert rows["'=HYPERLINK(\"x\")"]["total"] == "1"  # a formula is shown as text
 
 

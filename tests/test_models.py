@@ -11,6 +11,7 @@ import torch
 from tests.conftest import QUICK, synthetic_dataset
 from tsnvae_lite import models, train
 from tsnvae_lite.models import DataShapeError
+from tsnvae_lite.models.base import transition_noise
 from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
 from tsnvae_lite.models.networks import ConvEncoder, GaussianHead, KeypointEncoder, PooledEncoder
 from tsnvae_lite.models.transition import (acceleration_from_velocity, finite_velocity, newtonian_transition_mean,
@@ -156,7 +157,8 @@ def test_the_transition_kl_is_of_the_next_frames_and_each_frame_is_encoded_once(
     with torch.no_grad():
         posterior = model.camera_posterior_of(batch.camera)
         prior_mean = transition_mean(posterior[0][:, :-1], batch.action, model.config.dt)
-        terms = model.transition_terms(batch.camera, posterior, prior_mean, 0.5, torch.Generator().manual_seed(0))
+        noise = transition_noise(model, batch, torch.Generator().manual_seed(0))
+        terms = model.transition_terms(batch.camera, posterior, prior_mean, 0.5, noise)
         mean_next, std_next = model.camera_posterior_of(batch.camera[:, 1:])
         seen.clear()
         model.loss(batch, torch.Generator().manual_seed(0))
