@@ -16,6 +16,7 @@ import json
 import math
 import os
 import tempfile
+import time
 import zipfile
 from contextlib import contextmanager, suppress
 from pathlib import Path
@@ -164,6 +165,11 @@ def one_at_a_time(folder: str | os.PathLike, refusal: str | None = None) -> Iter
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             holder = _holder(path)
+            for _ in range(40):  # a holder names itself just after it takes the lock: give it a moment to
+                if holder != "another process":
+                    break
+                time.sleep(0.05)
+                holder = _holder(path)
             if refusal is not None:
                 raise OutputError(f"{folder}: {holder} is writing it; {refusal}.") from None
             print(f"{folder}: {holder} is making it; waiting for it to finish", flush=True)
