@@ -18,6 +18,18 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _first_answer(url: str, lab: subprocess.Popen, log):
+    """Jupyter prints its URL before its loop binds the port: a refused connection means "not yet" while it runs."""
+    for _ in range(60):
+        try:
+            return urllib.request.urlopen(url, timeout=30)
+        except urllib.error.URLError as error:
+            if not isinstance(error.reason, ConnectionRefusedError) or lab.poll() is not None:
+                raise AssertionError(log.read_text()) from error
+            time.sleep(0.5)
+    raise AssertionError(f"nothing listened at {url} for 30 s:\n{log.read_text()}")
+
+
 def test_lab_serves_on_loopback_with_a_token_at_the_first_notebook(tmp_path):
     port = _free_port()
     log = tmp_path / "lab.log"
@@ -36,7 +48,7 @@ def test_lab_serves_on_loopback_with_a_token_at_the_first_notebook(tmp_path):
             assert lab.poll() is None, log.read_text()
             time.sleep(0.5)
         assert url, log.read_text()
-        with urllib.request.urlopen(url, timeout=30) as page:
+        with _first_answer(url, lab, log) as page:
             assert page.status == 200
         with pytest.raises(urllib.error.HTTPError, match="403"):  # no token, no access
             urllib.request.urlopen(f"http://127.0.0.1:{port}/api/contents", timeout=30)
