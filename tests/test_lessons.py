@@ -120,7 +120,7 @@ def test_lesson_05_trains_the_students_lz_a_wrong_one_changes_the_outcome_a_righ
 
     data = lessons.lesson_datasets("05_ts_nvae")
     config = models.variant("ts-nvae", **lessons.PAPER_SETTINGS)
-    budget = lessons.budget("05_ts_nvae")
+    budget = lessons.Budget(30, 30)  # a few steps tell a right L_z from a wrong one
     reference, (_, expected, _) = tactile.lz, lessons.run(config, data, budget, progress=False)
 
     def right(*args):
@@ -190,3 +190,54 @@ def test_lesson_02_renders_with_the_students_shading_and_says_how_far_from_the_l
     assert right == 0 and line.startswith("your surface_normals and your shade rendered these 2 tactile images")
     assert wrong >= 10 and wrong >= np.abs(planted.astype(int) - library).max() > 0
     assert np.array_equal(sensor.render(depths[0], rng=np.random.default_rng(0)), library)  # the library's again
+
+
+def test_lesson_06_goes_on_with_the_students_lesson_05_run_and_the_key_with_the_librarys(monkeypatch, tmp_path):
+    import json
+    import os
+
+    from tests.conftest import synthetic_dataset
+    from tsnvae_lite import paths, train
+
+    monkeypatch.setattr(paths, "LESSON_RUNS", tmp_path)
+    data, lesson = (synthetic_dataset(), synthetic_dataset(seed=1)), "06_control_vs_cfil"
+    (label, variant, settings), = lessons.WORLD_MODELS[lesson]
+    config, budget = models.variant(variant, **settings), lessons.budget(lesson)
+    used = []
+
+    def run(config, data, budget, progress, yours, report):
+        lessons.run_folder(config, data[0], budget, yours=yours).mkdir(exist_ok=True)
+        used.append(yours)
+
+    monkeypatch.setattr(lessons, "run", run)
+    lessons.train_lesson(lesson, data, live=False)
+    assert used == [""] and "the library's run of lesson 05" in lessons.earlier_line(lesson, data)
+    mine.forget()
+    mine.record("ts_nvae_lz", _solution_functions()["ts_nvae_lz"], passed=True)
+    try:
+        lessons.train_lesson("05_ts_nvae", data, live=False)  # the student's L_z trains lesson 05's runs
+    finally:
+        mine.forget()
+    first = lessons.run_folder(config, data[0], budget, yours=used[1])
+    assert used[1] and json.loads((first / lessons.YOURS_FILE).read_text()) == {"lesson": "05_ts_nvae",
+                                                                                "functions": ["ts_nvae_lz"]}
+    (first / train.METRICS).write_text("{}")
+    newer = lessons.run_folder(config, data[0], budget, yours="bbbb2222")
+    newer.mkdir()
+    (newer / lessons.YOURS_FILE).write_text(json.dumps({"lesson": "05_ts_nvae",
+                                                         "functions": ["ts_nvae_lz", "ts_nvae_objective"]}))
+    (newer / train.METRICS).write_text("{}")
+    os.utime(first / train.METRICS, (1, 1))
+    other = lessons.run_folder(config, data[0], budget, yours="dddd4444")  # newest, but lesson 04's sweep trained it
+    other.mkdir()
+    (other / lessons.YOURS_FILE).write_text(json.dumps({"lesson": "04_sigma_x_failure", "functions": ["ts_nvae_lx"]}))
+    (other / train.METRICS).write_text("{}")
+    lessons.run_folder(config, data[0], budget, yours="cccc3333").mkdir()  # still training: no metrics yet
+    del used[:]
+    lessons.train_lesson(lesson, data, live=False)
+    lessons.train_lesson(lesson, data, live=False, earlier=False)  # the answer key's and `lessons prepare`'s
+    assert used == ["bbbb2222", ""]
+    assert lessons.earlier_line(lesson, data) == \
+        f"{label}: your run of lesson 05, trained with your ts_nvae_lz, ts_nvae_objective"
+    with pytest.raises(KeyError, match="trains its own runs"):
+        lessons.earlier_line("05_ts_nvae", data)

@@ -32,6 +32,10 @@ WORLD_MODELS = {  # lesson -> (the label it shows, the variant, its settings), t
 FULL_POSE_LESSONS = ("07_beyond_full_pose",)  # these train and run on the full-pose protocol (x, y, yaw)
 TRIAL_LESSONS = {"06_control_vs_cfil": "ts-nvae", "07_beyond_full_pose": "ts-nvae-pose"}  # lesson -> its world model
 #                 beside the three CFIL baselines in its insertion trials
+# lesson -> the earlier lesson whose runs (the same models, budget and data) it goes on with: the student's, where
+# their functions trained one there (lessons.students_run)
+EARLIER = {"06_control_vs_cfil": "05_ts_nvae"}
+YOURS_FILE = "yours.json"  # in a run the student's functions trained: in which lesson, and which functions
 # lesson -> the exercises whose passed functions drive its world model's trials (lessons.trials)
 
 
@@ -152,19 +156,69 @@ def pipeline(lesson: str, stage: str) -> tuple[str, ...]:
     return tuple(dict.fromkeys(e.function_name for e in EXERCISES if e.lesson == lesson and e.pipeline == stage))
 
 
-def train_lesson(lesson: str, datasets, progress: bool = True, live: bool = True) -> dict[str, tuple]:
+def train_lesson(lesson: str, datasets, progress: bool = True, live: bool = True,
+                 earlier: bool = True) -> dict[str, tuple]:
     """Train (or pick up) the world models of ``lesson``: {label: (model, Evaluation, metrics)}, with the
     student's passed functions of :func:`pipeline` in place of the library's. ``live``: in a notebook, one
-    figure of their loss terms and r as they train (a picked-up run's from its history)."""
+    figure of their loss terms and r as they train (a picked-up run's from its history). ``earlier``: a lesson
+    of :data:`EARLIER` goes on with the run the student's functions trained in that lesson, where there is one
+    (:func:`students_run`); off, the library's (the answer key's, `lessons prepare`'s)."""
     from tsnvae_lite import models
     from tsnvae_lite.viz.training_plot import TrainingPlot
 
-    yours = pipeline(lesson, "training")
+    names = pipeline(lesson, "training")
     plot = TrainingPlot(f"{lesson}: what the training recorded") if live else None
-    with mine.installed(yours):
-        return {label: run(models.variant(variant, **settings), datasets, budget(lesson), progress=progress,
-                           yours=mine.fingerprint(yours), report=None if plot is None else plot.reporter(label))
-                for label, variant, settings in WORLD_MODELS[lesson]}
+    runs = {}
+    with mine.installed(names) as students:
+        for label, variant, settings in WORLD_MODELS[lesson]:
+            config, yours = models.variant(variant, **settings), mine.fingerprint(names)
+            if not yours and earlier and lesson in EARLIER:
+                yours = students_run(EARLIER[lesson], config, datasets[0], budget(lesson))
+            runs[label] = run(config, datasets, budget(lesson), progress=progress, yours=yours,
+                              report=None if plot is None else plot.reporter(label))
+            if students:
+                files.write_json(run_folder(config, datasets[0], budget(lesson), yours=yours) / YOURS_FILE,
+                                 {"lesson": lesson, "functions": students})
+    return runs
+
+
+def students_run(lesson: str, config, train_data, budget: Budget) -> str:
+    """The :func:`mine.fingerprint` of the newest finished run of ``config`` on this budget and data that a
+    student's functions trained in ``lesson`` (``-yours-`` in runs/lessons/), "" when there is none."""
+    from tsnvae_lite import train
+
+    def trained_in_lesson(run: Path) -> bool:
+        kept = run / YOURS_FILE
+        return (run / train.METRICS).is_file() and kept.is_file() and \
+            files.read_json(kept, f"delete {run} and train it again").get("lesson") == lesson
+
+    head, _, digest = run_folder(config, train_data, budget).name.rpartition("-")
+    finished = [run for run in paths.LESSON_RUNS.glob(f"{head}-yours-*-{digest}") if trained_in_lesson(run)]
+    if not finished:
+        return ""
+    newest = max(finished, key=lambda run: (run / train.METRICS).stat().st_mtime)
+    return newest.name[len(f"{head}-yours-"):-len(f"-{digest}")]
+
+
+def earlier_line(lesson: str, datasets) -> str:
+    """Which run a lesson of :data:`EARLIER` goes on with: the student's from the earlier lesson, trained with their
+    functions, or the library's (and how to make it theirs)."""
+    from tsnvae_lite import models
+
+    if lesson not in EARLIER:
+        raise KeyError(f"{lesson!r} trains its own runs; these go on with an earlier lesson's: {', '.join(EARLIER)}.")
+    lines = []
+    for label, variant, settings in WORLD_MODELS[lesson]:
+        config = models.variant(variant, **settings)
+        yours = students_run(EARLIER[lesson], config, datasets[0], budget(lesson))
+        if yours:
+            kept = run_folder(config, datasets[0], budget(lesson), yours=yours) / YOURS_FILE
+            functions = files.read_json(kept, "run that lesson's training cell again")["functions"]
+            lines.append(f"{label}: your run of lesson {EARLIER[lesson][:2]}, trained with your {', '.join(functions)}")
+        else:
+            lines.append(f"{label}: the library's run of lesson {EARLIER[lesson][:2]}; pass that lesson's checks and run "
+                         f"its training, and this lesson goes on with your model")
+    return "; ".join(lines)
 
 
 def outcome_line(lesson: str, runs: dict[str, tuple]) -> str:
@@ -255,7 +309,8 @@ def lesson_trials(lesson: str, datasets, progress: bool = True) -> dict[str, dic
 
     label = TRIAL_LESSONS[lesson]
     with Cell(CellConfig.full_pose() if lesson in FULL_POSE_LESSONS else CellConfig()) as cell:
-        estimators = {label: insertion_trials.WorldModelEstimator(train_lesson(lesson, datasets, progress)[label][0]),
+        estimators = {label: insertion_trials.WorldModelEstimator(train_lesson(lesson, datasets, progress,
+                                                                               earlier=False)[label][0]),
                       **{variant: cfil.load(folder) for variant, folder in train_cfil(datasets, cell, progress).items()}}
         return trials(estimators, cell, progress, yours=pipeline(lesson, "trials"))
 
@@ -278,7 +333,7 @@ def measure_key(progress: bool = True, only: tuple[str, ...] = (), another_machi
         figures["02_gelsight_sensor_model"] = {"no contact: corner_darkening": gelsight.TactileSensor().corner_darkening()}
     for lesson in (stem for stem in WORLD_MODELS if stem in chosen):
         data = lesson_datasets(lesson)
-        figures[lesson] = answer_key.world_model_figures(train_lesson(lesson, data, progress))
+        figures[lesson] = answer_key.world_model_figures(train_lesson(lesson, data, progress, earlier=False))
         if lesson in TRIAL_LESSONS:
             figures[lesson].update(answer_key.trial_figures(lesson_trials(lesson, data, progress)))
     if another_machine and only:
@@ -318,7 +373,7 @@ def prepare(progress: bool = True) -> list[str]:
     done = []
     for lesson in WORLD_MODELS:
         data = lesson_datasets(lesson)
-        for label in train_lesson(lesson, data, progress):
+        for label in train_lesson(lesson, data, progress, earlier=False):
             done.append(f"{lesson}: {label}")
         if lesson in TRIAL_LESSONS:
             done += [f"{lesson}: {variant}" for variant in train_cfil(data, progress=progress)]
