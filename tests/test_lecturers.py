@@ -51,3 +51,10 @@ def test_the_guide_shows_the_committed_answer_key():
     from tsnvae_lite.teaching import answer_key, guide
 
     assert guide.section("answer-key") == answer_key.table(answer_key.load())
+
+
+def test_the_readme_lists_the_lessons_as_declared():
+    from tsnvae_lite.teaching import guide, lessons
+
+    assert guide.section("lessons", ROOT / "README.md") == lessons.table()  # `notebooks build` writes it
+    assert all(lesson.available for lesson in lessons.LESSONS)

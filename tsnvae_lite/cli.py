@@ -61,7 +61,7 @@ def _doctor(args: argparse.Namespace) -> int:
 
 
 def _notebooks(args: argparse.Namespace) -> int:
-    from tsnvae_lite.teaching import catalogue, guide, notebooks
+    from tsnvae_lite.teaching import catalogue, guide, lessons, notebooks
 
     layout = notebooks.Layout(Path(args.solutions), Path(args.notebooks))
     try:
@@ -69,7 +69,8 @@ def _notebooks(args: argparse.Namespace) -> int:
             changed = notebooks.build(layout)
             print(f"{len(changed)} student notebook(s) written" + "".join(f"\n  {p}" for p in changed))
             guide.write_section("exercises", catalogue.exercise_table())
-            print(f"{guide.GUIDE.name}: the exercises' table written")
+            guide.write_section("lessons", lessons.table(), paths.ROOT / "README.md")
+            print(f"{guide.GUIDE.name}: the exercises' table written; README.md: the lessons' table")
             return 0
         problems = notebooks.stale(layout)
     except notebooks.NotebookError as err:

@@ -1,6 +1,6 @@
 """The kit's lessons, in the order they are taught, and what they train: data and runs kept for reuse.
 
-:data:`WORLD_MODELS` names the models each lesson trains; :func:`prepare` trains them all once
+:data:`LESSONS` declares each lesson once (its notebook, what it trains and runs); :func:`prepare` trains them all once
 (``python -m tsnvae_lite lessons prepare``), so a class does not wait for training.
 """
 
@@ -10,10 +10,12 @@ import hashlib
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 from tsnvae_lite import files, limits, methods, paths, runmode
+from tsnvae_lite.experiments.reproduce import ReproduceConfig
 from tsnvae_lite.teaching import answer_key, mine
 
 SIGMA_SWEEP = (1.0, 1e-2, 1e-4)  # σ_x, m: lesson 04's sweep, from NewtonianVAE's 1 to the paper's 1e-4
@@ -21,29 +23,37 @@ SIGMA_SWEEP = (1.0, 1e-2, 1e-4)  # σ_x, m: lesson 04's sweep, from NewtonianVAE
 # camera that Table I's runs add (departures of the kit's, docs/departures.md); the tactile phase likewise without
 # its weight decay (lessons.train_config).
 PAPER_SETTINGS = {"camera_warp": 0.0, **methods.PAPER_CAMERA}
-WORLD_MODELS = {  # lesson -> (the label it shows, the variant, its settings), trained by train_lesson
-    "03_newtonian_vae": (("nvae", "nvae", PAPER_SETTINGS), ("nvae-trainabc", "nvae-trainabc", PAPER_SETTINGS)),
-    "04_sigma_x_failure": tuple((f"sigma_x = {s:g} m", "ts-nvae-sigma1" if s == 1.0 else "ts-nvae",
-                                 {"sigma_x": s, **PAPER_SETTINGS}) for s in SIGMA_SWEEP),
-    "05_ts_nvae": (("ts-nvae", "ts-nvae", PAPER_SETTINGS), ("ts-nvae-noaddkl", "ts-nvae-noaddkl", PAPER_SETTINGS)),
-    "06_control_vs_cfil": (("ts-nvae", "ts-nvae", PAPER_SETTINGS),),
-    "07_beyond_full_pose": (("ts-nvae-pose", "ts-nvae-pose", {}),),
-}
-FULL_POSE_LESSONS = ("07_beyond_full_pose",)  # these train and run on the full-pose protocol (x, y, yaw)
-TRIAL_LESSONS = {"06_control_vs_cfil": "ts-nvae", "07_beyond_full_pose": "ts-nvae-pose"}  # lesson -> its world model
-#                 beside the three CFIL baselines in its insertion trials
-# lesson -> the earlier lesson whose runs (the same models, budget and data) it goes on with: the student's, where
-# their functions trained one there (lessons.students_run)
-EARLIER = {"06_control_vs_cfil": "05_ts_nvae"}
 YOURS_FILE = "yours.json"  # in a run the student's functions trained: in which lesson, and which functions
-# lesson -> the exercises whose passed functions drive its world model's trials (lessons.trials)
+
+
+@dataclass(frozen=True)
+class Budget:
+    """A lesson's training, in steps rather than minutes, so a seed gives the same figures on any machine."""
+
+    steps: int  # joint optimiser steps of each world model (paper: 200 000)
+    tactile_phase_steps: int  # of the closing tactile phase (train.tactile_phase); 0 for a model without the branch
+
+
+TEST_BUDGET = Budget(150, 150)  # test mode: a short run that still shows the trend
+TABLE_ONE = ReproduceConfig()  # Table I's budget, which lesson 07 trains on
 
 
 @dataclass(frozen=True)
 class Lesson:
-    stem: str
+    """One lesson, declared once: its notebook and what it teaches (README's table), what it trains and runs (its
+    code, `lessons prepare`) and what the answer key measures of it (`lessons key`)."""
+
+    stem: str  # its notebook's name in notebooks/ and solutions/
     title: str
     teaches: str
+    runs: tuple[tuple[str, str, dict], ...] = ()  # (the label it shows, the variant, its settings): train_lesson's
+    budget: Budget | None = None  # of each run in the full setting (test mode: TEST_BUDGET): its own training stays
+    #                               within 10 minutes on a 2-core CPU (docs/experiments.md#lesson-budgets)
+    full_pose: bool = False  # trains and runs on the full-pose protocol (x, y, yaw)
+    trials: str = ""  # the run beside the three CFIL baselines in its insertion trials
+    earlier: str = ""  # the earlier lesson whose runs (the same models, budget and data) it goes on with: the
+    #                    student's, where their functions trained one there (students_run)
+    figures: Callable[[], dict[str, float]] | None = None  # its answer-key figures that are not of runs or trials
 
     def path(self, folder: str = "notebooks") -> Path:
         return paths.ROOT / folder / f"{self.stem}.ipynb"
@@ -53,17 +63,41 @@ class Lesson:
         return self.path("notebooks").exists()
 
 
+def _corner_darkening() -> dict[str, float]:
+    from tsnvae_lite.sim import gelsight
+
+    return {"no contact: corner_darkening": gelsight.TactileSensor().corner_darkening()}
+
+
+_TS_NVAE = (("ts-nvae", "ts-nvae", PAPER_SETTINGS),)
 LESSONS = (
     Lesson("00_start_here", "Start here", "what the kit teaches, the environment check, how exercises work"),
-    Lesson("01_the_cell", "The simulated cell", "UR5e, gripper, GelSight finger, USB plug and hub; the data protocol; insertion by physics"),
-    Lesson("02_gelsight_sensor_model", "The GelSight sensor model", "from the plug pressed into the gel to a tactile image"),
-    Lesson("03_newtonian_vae", "The NewtonianVAE baseline", "a latent space with Newtonian dynamics, and what goes wrong on this task"),
-    Lesson("04_sigma_x_failure", "Why sigma_x = 1 fails", "the transition uncertainty pins the latent to metres"),
-    Lesson("05_ts_nvae", "TS-NVAE", "the tactile branch and the domain-knowledge KLs"),
-    Lesson("06_control_vs_cfil", "Proportional control versus CFIL", "positioning in the latent space, judged by insertion"),
-    Lesson("07_beyond_full_pose", "Beyond the paper: full pose", "the grasp's yaw, a 3-D latent (x, y, θ), P-control and "
-           "CFIL in full pose"),
+    Lesson("01_the_cell", "The simulated cell", "UR5e, gripper, GelSight finger, USB plug and hub; the data protocol; "
+           "insertion by physics", figures=lambda: answer_key.curve_figures(insertion_curve())),
+    Lesson("02_gelsight_sensor_model", "The GelSight sensor model", "from the plug pressed into the gel to a tactile "
+           "image", figures=_corner_darkening),
+    Lesson("03_newtonian_vae", "The NewtonianVAE baseline", "a latent space with Newtonian dynamics, and what goes "
+           "wrong on this task", runs=(("nvae", "nvae", PAPER_SETTINGS), ("nvae-trainabc", "nvae-trainabc", PAPER_SETTINGS)),
+           budget=Budget(1200, 0)),
+    Lesson("04_sigma_x_failure", "Why sigma_x = 1 fails", "the transition uncertainty pins the latent to metres",
+           runs=tuple((f"sigma_x = {s:g} m", "ts-nvae-sigma1" if s == 1.0 else "ts-nvae", {"sigma_x": s, **PAPER_SETTINGS})
+                      for s in SIGMA_SWEEP),
+           budget=Budget(800, 800)),  # three runs; the latent's scale shows long before the paper's budget
+    Lesson("05_ts_nvae", "TS-NVAE", "the tactile branch and the domain-knowledge KLs",
+           runs=_TS_NVAE + (("ts-nvae-noaddkl", "ts-nvae-noaddkl", PAPER_SETTINGS),), budget=Budget(1200, 1750)),
+    Lesson("06_control_vs_cfil", "Proportional control versus CFIL", "positioning in the latent space, judged by "
+           "insertion; Table I regenerated", runs=_TS_NVAE, budget=Budget(1200, 1750), trials="ts-nvae", earlier="05_ts_nvae"),
+    Lesson("07_beyond_full_pose", "Beyond the paper: full pose", "the grasp's yaw, a 3-D latent (x, y, θ), P-control "
+           "and CFIL in full pose", runs=(("ts-nvae-pose", "ts-nvae-pose", {}),),
+           budget=Budget(TABLE_ONE.world_model_steps, TABLE_ONE.tactile_phase_steps),  # docs/experiments.md#full-pose
+           full_pose=True, trials="ts-nvae-pose"),
 )
+# Views of LESSONS, by stem
+WORLD_MODELS = {lesson.stem: lesson.runs for lesson in LESSONS if lesson.runs}
+BUDGETS = {lesson.stem: lesson.budget for lesson in LESSONS if lesson.runs}
+FULL_POSE_LESSONS = tuple(lesson.stem for lesson in LESSONS if lesson.full_pose)
+TRIAL_LESSONS = {lesson.stem: lesson.trials for lesson in LESSONS if lesson.trials}
+EARLIER = {lesson.stem: lesson.earlier for lesson in LESSONS if lesson.earlier}
 
 
 def table() -> str:
@@ -103,24 +137,6 @@ def source_digest(*sources: Path) -> str:
 def lesson_datasets(lesson: str):
     """The data ``lesson`` trains on: the paper's protocol, or the full pose for :data:`FULL_POSE_LESSONS`."""
     return datasets(full_pose=lesson in FULL_POSE_LESSONS)
-
-
-@dataclass(frozen=True)
-class Budget:
-    """A lesson's training, in steps rather than minutes, so a seed gives the same figures on any machine."""
-
-    steps: int  # joint optimiser steps of each world model (paper: 200 000)
-    tactile_phase_steps: int  # of the closing tactile phase (train.tactile_phase); 0 for a model without the branch
-
-
-BUDGETS = {  # full mode: each lesson's own training stays under 10 minutes on a 2-core CPU (docs/experiments.md#lesson-budgets)
-    "03_newtonian_vae": Budget(1200, 0),
-    "04_sigma_x_failure": Budget(800, 800),  # three runs; the latent's scale shows long before the paper's budget
-    "05_ts_nvae": Budget(1200, 1750),
-    "06_control_vs_cfil": Budget(1200, 1750),  # lesson 05's, so its ts-nvae run is reused
-    "07_beyond_full_pose": Budget(1000, 3500),  # Table I's budget, as docs/experiments.md#full-pose measured it
-}
-TEST_BUDGET = Budget(150, 150)  # test mode: a short run that still shows the trend
 
 
 def budget(lesson: str) -> Budget:
@@ -248,10 +264,10 @@ def history(lesson: str, label: str, datasets) -> "train.History":
 
 
 def cfil_config():
-    """Lesson 06's CFIL settings: the kit's step counts, or a few steps in test mode."""
+    """Lesson 06's CFIL settings: the kit's, or a few steps in test mode."""
     from tsnvae_lite.baselines import cfil
 
-    return cfil.CFILConfig(coarse_steps=runmode.pick(full=2000, test=30), tactile_steps=runmode.pick(full=600, test=20))
+    return runmode.pick(full=cfil.CFILConfig(), test=cfil.CFILConfig(coarse_steps=30, tactile_steps=20))
 
 
 def train_cfil(datasets, cell=None, progress: bool = True) -> dict[str, Path]:
@@ -282,7 +298,7 @@ def trials(estimators: dict, cell, progress: bool = True, yours: tuple[str, ...]
     from tsnvae_lite import insertion_trials
     from tsnvae_lite.baselines import cfil
 
-    config = insertion_trials.TrialConfig(trials=runmode.pick(full=40, test=4), seed=0)
+    config = insertion_trials.TrialConfig(trials=runmode.pick(full=insertion_trials.TrialConfig().trials, test=4), seed=0)
     reports = {}
     for name, estimator in estimators.items():
         with mine.installed(() if name in cfil.VARIANTS else yours):
@@ -320,22 +336,20 @@ def measure_key(progress: bool = True, only: tuple[str, ...] = (), another_machi
     running the lessons' trials), and record them in the key; ``only``: just these lessons, the others kept;
     ``another_machine``: as this machine's figures beside the key (:func:`answer_key.record`)."""
     from tsnvae_lite.experiments.reproduce import machine
-    from tsnvae_lite.sim import gelsight
 
     chosen = only or tuple(lesson.stem for lesson in LESSONS)
     unknown = [stem for stem in chosen if stem not in {lesson.stem for lesson in LESSONS}]
     if unknown:
         raise ValueError(f"lessons {unknown}: name them by their notebook's stem, e.g. 07_beyond_full_pose.")
     figures = {}
-    if "01_the_cell" in chosen:
-        figures["01_the_cell"] = answer_key.curve_figures(insertion_curve())
-    if "02_gelsight_sensor_model" in chosen:
-        figures["02_gelsight_sensor_model"] = {"no contact: corner_darkening": gelsight.TactileSensor().corner_darkening()}
-    for lesson in (stem for stem in WORLD_MODELS if stem in chosen):
-        data = lesson_datasets(lesson)
-        figures[lesson] = answer_key.world_model_figures(train_lesson(lesson, data, progress, earlier=False))
-        if lesson in TRIAL_LESSONS:
-            figures[lesson].update(answer_key.trial_figures(lesson_trials(lesson, data, progress)))
+    for lesson in (lesson for lesson in LESSONS if lesson.stem in chosen):
+        if lesson.figures is not None:
+            figures[lesson.stem] = lesson.figures()
+        if lesson.runs:
+            data = lesson_datasets(lesson.stem)
+            figures[lesson.stem] = answer_key.world_model_figures(train_lesson(lesson.stem, data, progress, earlier=False))
+        if lesson.trials:
+            figures[lesson.stem].update(answer_key.trial_figures(lesson_trials(lesson.stem, data, progress)))
     if another_machine and only:
         raise ValueError("--another-machine measures every lesson: leave out --lesson.")
     return answer_key.record(figures, {lesson: asdict(budget(lesson)) for lesson in BUDGETS}, machine(), keep=bool(only),
