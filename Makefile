@@ -10,7 +10,7 @@ KERNEL := tsnvae-lite
 PYTEST_ARGS ?= -n 2 --dist loadgroup --nbmake-timeout=900
 
 .DEFAULT_GOAL := help
-.PHONY: help lab test doctor notebooks bench reproduce study lessons
+.PHONY: help lab test doctor notebooks bench reproduce study lessons hub
 
 help: ## list the commands
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -31,6 +31,12 @@ test: $(STAMP) ## run the unit tests and every notebook (solutions here, student
 
 lessons: $(STAMP) ## for lecturers: train every run the lessons reuse, once, before a class (runs/lessons/)
 	$(PY) -m tsnvae_lite lessons prepare
+
+# JupyterHub (hub/requirements.txt) goes into the kit's environment, which also runs the students' servers;
+# the proxy, configurable-http-proxy 5.3.0 (tsnvae_lite/classhub.py pins it), into .hub/ by npm.
+hub: $(STAMP) ## for lecturers, as root: a class on this machine (JupyterHub on 127.0.0.1:8000, a server a student)
+	$(PY) -m pip install --quiet -r hub/requirements.txt
+	$(PY) -m tsnvae_lite hub
 
 doctor: $(STAMP) ## check this machine: versions, headless rendering, torch
 	$(PY) -m tsnvae_lite doctor

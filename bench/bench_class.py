@@ -8,8 +8,11 @@ server among them), its CPU time and the cores that makes on average, and the di
 Then the memory of the student's JupyterLab server, and one short training at lesson 05's settings:
 the peak memory of a lesson whose run is not prepared.
 ``--guide`` writes docs/results/class_resources.json and LECTURERS.md's table of per-student resources.
+``--hub N`` (as root) measures a class instead: lesson 03 for one student alone through the local hub
+(tsnvae_lite/classhub.py), then for N at once, each a system user with their own server.
 
     python -m tsnvae_lite lessons prepare && python bench/bench_class.py --guide
+    TSNVAE_LITE_TEST=1 python bench/bench_class.py --hub 4 --guide
 """
 
 from __future__ import annotations
@@ -18,18 +21,21 @@ import argparse
 import datetime
 import json
 import os
+import pwd
+import secrets
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+import uuid
 from pathlib import Path
 
 import nbformat
 import psutil
 from nbclient import NotebookClient
 
-from tsnvae_lite import files, paths, runmode
+from tsnvae_lite import classhub, files, paths, runmode
 from tsnvae_lite.experiments.reproduce import machine
 from tsnvae_lite.teaching import guide, lessons, release
 
@@ -175,11 +181,136 @@ def table(figures: dict) -> str:
         f"`bench/bench_class.py --guide` ({figures['mode']} mode, prepared runs, {figures['date']}, {figures['machine']}).")
 
 
+HUB_RESOURCES = paths.REFERENCE_RESULTS / "class_hub.json"
+HUB_LESSON = "03_newtonian_vae"
+
+
+async def run_through_hub(url: str, name: str, password: str, notebook: Path) -> dict:
+    """Student ``name`` logs into the hub, starts their server and runs ``notebook`` (their copy's) in a kernel
+    of it, cell by cell over the kernel's websocket, as JupyterLab does; their wall times and peak memory."""
+    import asyncio
+
+    from tornado.httpclient import HTTPRequest
+    from tornado.websocket import websocket_connect
+
+    session = await asyncio.to_thread(classhub.login, url, name, password)
+    started = time.perf_counter()
+    await asyncio.to_thread(classhub.start_server, session, url, name)
+    spawn_s = time.perf_counter() - started
+    token = {"Authorization": f"token {await asyncio.to_thread(classhub.api_token, session, url, name)}"}
+    nb = nbformat.read(notebook, as_version=4)
+    path = f"tsnvae-lite/notebooks/{notebook.name}"
+    answer = await asyncio.to_thread(session.post, f"{url}/user/{name}/api/sessions", headers=token, timeout=120,
+                                     json={"path": path, "type": "notebook", "kernel": {"name": nb.metadata.kernelspec.name}})
+    answer.raise_for_status()
+    kernel = answer.json()["kernel"]["id"]
+    channels = await websocket_connect(HTTPRequest(f"{url.replace('http', 'ws', 1)}/user/{name}/api/kernels/{kernel}/channels",
+                                                 headers=token), max_message_size=2**30)
+
+    async def call(kind: str, content: dict) -> dict:
+        msg_id = uuid.uuid4().hex
+        channels.write_message(json.dumps({"header": {"msg_id": msg_id, "msg_type": kind, "username": name,
+                                                    "session": uuid.uuid4().hex, "version": "5.3"},
+                                         "parent_header": {}, "metadata": {}, "content": content, "channel": "shell"}))
+        while True:
+            message = json.loads(await channels.read_message())
+            if message["channel"] == "shell" and message["parent_header"].get("msg_id") == msg_id:
+                return message["content"]
+
+    await call("kernel_info_request", {})
+    started = time.perf_counter()
+    for cell in nb.cells:
+        if cell.cell_type == "code":
+            reply = await call("execute_request", {"code": cell.source, "silent": False, "store_history": True,
+                                                   "allow_stdin": False, "stop_on_error": True})
+            if reply["status"] != "ok":
+                raise RuntimeError(f"{name}'s {notebook.stem} stopped: {reply.get('ename')}: {reply.get('evalue')}")
+    lesson_s = time.perf_counter() - started
+    uid = pwd.getpwnam(name).pw_uid
+    servers = [p for p in psutil.process_iter(["uids", "cmdline"])
+               if p.info["uids"] and p.info["uids"].real == uid and "jupyterhub-singleuser" in " ".join(p.info["cmdline"] or ())]
+    memory = sum(peak_memory(p) for p in servers)  # the server, the kernel and its children (the meshcat server)
+    channels.close()
+    return {"spawn_s": spawn_s, "lesson_s": lesson_s, "peak_memory_mib": memory / MiB}
+
+
+def measure_hub(students: int) -> dict:
+    """One student alone through the hub, then ``students`` at once (new users each, so nobody picks up
+    another's runs), lesson 03 in the mode this environment sets: wall times, memory per student, the hub's."""
+    import asyncio
+
+    if os.geteuid() != 0:
+        raise SystemExit("--hub starts each student's server as that student: run it as root.")
+    classhub.install()
+    state = Path(tempfile.mkdtemp(prefix="tsnvae-hub-bench-"))
+    names = {"alone": ["tsnvae-bench0"], "class": [f"tsnvae-bench{i}" for i in range(1, students + 1)]}
+    passwords = {name: secrets.token_urlsafe(12) for group in names.values() for name in group}
+    classhub.prepare(state)
+    for name in passwords:
+        classhub.add_student(name, passwords[name])
+    port = classhub.free_port()
+    hub = classhub.start(state, port, state / "private" / "hub.log", test_mode=runmode.is_test_mode())
+    url = f"http://127.0.0.1:{port}"
+    notebook = state / "handout" / "notebooks" / f"{HUB_LESSON}.ipynb"
+    try:
+        figures = {"mode": "test" if runmode.is_test_mode() else "full", "machine": machine(),
+                   "date": datetime.date.today().isoformat(), "lesson": HUB_LESSON, "students": students}
+
+        async def together(group: list[str]) -> list[dict]:
+            return await asyncio.gather(*(run_through_hub(url, n, passwords[n], notebook) for n in group))
+
+        alone = asyncio.run(together(names["alone"]))[0]
+        crowd = asyncio.run(together(names["class"]))
+        hub_process = psutil.Process(hub.pid)
+        figures.update({
+            "alone_s": round(alone["lesson_s"]), "alone_spawn_s": round(alone["spawn_s"], 1),
+            "class_s": [round(c["lesson_s"]) for c in crowd], "class_spawn_s": [round(c["spawn_s"], 1) for c in crowd],
+            "alone_memory_mib": round(alone["peak_memory_mib"]),
+            "class_memory_mib": round(max(c["peak_memory_mib"] for c in crowd)),
+            "hub_memory_mib": round(peak_memory(hub_process) / MiB)})
+        mean = sum(figures["class_s"]) / students
+        figures["slowdown"] = round(mean / max(figures["alone_s"], 1), 2)
+        print(f"hub_alone_{HUB_LESSON}: {figures['alone_s']} s (server started in {figures['alone_spawn_s']} s)")
+        print(f"hub_class_{HUB_LESSON}: {round(mean)} s a student, {students} at once "
+              f"({min(figures['class_s'])} to {max(figures['class_s'])} s), {figures['slowdown']} times alone's")
+        print(f"hub_class_spawn: {max(figures['class_spawn_s'])} s at most")
+        print(f"hub_student_peak_memory: {figures['alone_memory_mib']} MiB alone, {figures['class_memory_mib']} MiB at most "
+              f"in the class (a student's server, kernel and its children)")
+        print(f"hub_memory: {figures['hub_memory_mib']} MiB (JupyterHub and its proxy)")
+        return figures
+    finally:
+        classhub.stop(hub)
+        classhub.remove_students(list(passwords))
+        shutil.rmtree(state, ignore_errors=True)
+
+
+def hub_table(figures: dict) -> str:
+    return (f"| students at once | lesson | wall time a student [s] | against one alone | peak memory a student [MiB] | hub [MiB] |\n"
+            f"|---|---|---|---|---|---|\n"
+            f"| 1 | `{figures['lesson']}` | {figures['alone_s']} | 1.0 | {figures['alone_memory_mib']} | {figures['hub_memory_mib']} |\n"
+            f"| {figures['students']} | `{figures['lesson']}` | {round(sum(figures['class_s']) / figures['students'])} "
+            f"| {figures['slowdown']} | {figures['class_memory_mib']} | {figures['hub_memory_mib']} |\n\n"
+            f"Measured by `python bench/bench_class.py --hub {figures['students']} --guide` as root "
+            f"({figures['mode']} mode, {figures['date']}, {figures['machine']}): each student a system user "
+            f"logged in through the local hub (hub/jupyterhub_config.py), running the lesson cell by cell in their "
+            f"own server's kernel; one alone first, then {figures['students']} at once.")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("lessons", nargs="*", help="lesson stems (default: all)")
     p.add_argument("--guide", action="store_true", help="record the figures and rewrite LECTURERS.md's table")
+    p.add_argument("--hub", type=int, metavar="N", help=f"instead: N students at once through the local hub, "
+                   f"{HUB_LESSON} (as root)")
     args = p.parse_args()
+    if args.hub is not None:
+        if args.hub < 1:
+            raise SystemExit(f"--hub {args.hub}: give a number of students, 1 or more.")
+        figures = measure_hub(args.hub)
+        if args.guide:
+            files.write_json(HUB_RESOURCES, figures)
+            guide.write_section("class-hub", hub_table(figures))
+        return
     figures = measure(set(args.lessons))
     if args.guide:  # lessons not run this time keep their recorded figures
         kept = json.loads(RESOURCES.read_text())["lessons"] if RESOURCES.is_file() else {}

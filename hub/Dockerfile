@@ -4,7 +4,8 @@
 #   docker build -f hub/Dockerfile --build-arg PREPARE=1 -t tsnvae-lite-class .   # lesson runs inside (see LECTURERS.md)
 FROM python:3.11-slim-bookworm
 
-# The single-user server must match the major version of the hub it joins.
+# The single-user server must match the major version of the hub it joins (the chart's; the local hub of
+# hub/jupyterhub_config.py pins its own in hub/requirements.txt).
 ARG JUPYTERHUB_VERSION=5.4.3
 ARG PREPARE=0
 

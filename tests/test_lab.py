@@ -67,5 +67,6 @@ def test_the_class_image_installs_what_ci_installs_and_copies_the_kit_where_its_
     assert "-r environment.txt" in dockerfile and "--out /opt/handout" in dockerfile
     home = re.search(r"ENV HOME=(\S+) PYTHONPATH=(\S+)", dockerfile)
     start = (ROOT / "hub" / "start.sh").read_text()
-    assert home.group(2) == home.group(1) + "/tsnvae-lite" and 'cp -r /opt/handout "$HOME/tsnvae-lite"' in start
+    assert home.group(2) == home.group(1) + "/tsnvae-lite" and 'copy="$HOME/tsnvae-lite"' in start
+    assert 'cp -r "${TSNVAE_LITE_HANDOUT:-/opt/handout}" "$copy"' in start  # the image's handout unless the hub names one
     assert os.access(ROOT / "hub" / "start.sh", os.X_OK)

@@ -97,7 +97,8 @@ def lab(tmp_path_factory):
             time.sleep(0.5)
         else:
             pytest.fail(f"JupyterLab did not answer on port {port}: {log.read_text()[-2000:]}")
-        yield SimpleNamespace(port=port, token=token, root=root, folder=folder, log=log)
+        yield SimpleNamespace(port=port, token=token, root=root, folder=folder, log=log, url=f"http://127.0.0.1:{port}",
+                              query=f"&token={token}", get=lambda path: _get(port, path, token))
     finally:
         server.terminate()
         server.wait(timeout=60)
@@ -123,19 +124,22 @@ def _shoot(target, folder: Path, name: str, shots: list[Path]) -> np.ndarray:
 
 def _kernel_state(lab, lesson: str) -> str | None:
     """The execution state of ``lesson``'s kernel from the server's sessions API, or None before it has one."""
-    status, body = _get(lab.port, "/api/sessions", lab.token)
+    status, body = lab.get("/api/sessions")
     sessions = [s for s in json.loads(body) if s.get("path", "").endswith(lesson)] if status == 200 else []
     return sessions[0]["kernel"]["execution_state"] if sessions else None
 
 
 def _run_all(lab, page, lesson: str, shots: list[Path]):
-    """Open ``lesson`` by the token URL, run all cells from the Run menu, and wait until every cell has run.
+    """Open ``lesson`` (a path under the server's root) at ``lab.url`` (a JupyterLab, or a student's server
+    on the hub), run all cells from the Run menu, and wait until every cell has run."""
+    _start_run_all(lab, page, lesson)
+    return _wait_run_all(lab, page, lesson, shots)
 
-    Each lesson opens in a workspace of its own, reset, so the page does not restore (and re-save) the
-    other lesson. The wait ends early, with what the page shows, when a dialog blocks the page or the
-    kernel stays idle with cells still unrun (an error stops Run All).
-    """
-    page.goto(f"http://127.0.0.1:{lab.port}/lab/workspaces/{Path(lesson).stem}/tree/{lesson}?reset&token={lab.token}")
+
+def _start_run_all(lab, page, lesson: str) -> None:
+    """Open ``lesson`` and, once its kernel is idle, click Run All Cells. Each lesson opens in a workspace of
+    its own, reset, so the page does not restore (and re-save) another lesson."""
+    page.goto(f"{lab.url}/lab/workspaces/{Path(lesson).stem}/tree/{lesson}?reset{lab.query}")
     deadline = time.monotonic() + 120
     while _kernel_state(lab, lesson) != "idle":  # the notebook's own kernel started
         assert time.monotonic() < deadline, f"{lesson}'s kernel did not start: {lab.log.read_text()[-3000:]}"
@@ -143,6 +147,12 @@ def _run_all(lab, page, lesson: str, shots: list[Path]):
     page.wait_for_selector("#jp-main-statusbar >> text=Idle", timeout=60_000)
     page.click("li.lm-MenuBar-item >> text=Run")
     page.click("li.lm-Menu-item >> text=Run All Cells")
+
+
+def _wait_run_all(lab, page, lesson: str, shots: list[Path]):
+    """Wait until every cell of ``lesson`` has run; the page's notebook panel. The wait ends early, with what
+    the page shows, when a dialog blocks the page or the kernel stays idle with cells still unrun (an error
+    stops Run All)."""
     panel = page.locator(".jp-NotebookPanel:not(.lm-mod-hidden)")
     prompts = panel.locator(".jp-CodeCell .jp-InputArea-prompt")
     deadline, idle_since, blocked = time.monotonic() + RUN_TIMEOUT_S, None, ""
@@ -158,7 +168,7 @@ def _run_all(lab, page, lesson: str, shots: list[Path]):
         if idle_since and time.monotonic() - idle_since > 10:
             break
         time.sleep(0.5)
-    _shoot(page, lab.folder, f"{lesson}-after-run-all", shots)
+    _shoot(page, lab.folder, f"{Path(lesson).name}-after-run-all", shots)
     errors = [t for t in panel.locator(".jp-OutputArea-output").all_text_contents() if "Traceback" in t]
     assert not errors, f"{lesson} printed an error:\n{errors[0][-3000:]}"
     assert not blocked, f"a dialog blocked {lesson}: {blocked}"
@@ -184,28 +194,29 @@ def shots(request):
         print("screenshots:", *map(str, taken), sep="\n  ")
 
 
-def test_lesson_01_runs_and_its_live_view_draws_through_the_jupyter_url(lab, chromium, page, shots):
-    panel = _run_all(lab, page, LESSONS[0], shots)
+def _live_view_draws(chromium, panel, prefix: str, folder: Path, shots: list[Path]) -> str:
+    """The source of ``panel``'s live view, once its frame, loaded from ``prefix``proxy/<port>/, shows meshcat's
+    viewer with a scene drawn (its pixels differ from an empty scene's)."""
     sources = [f.get_attribute("src") for f in panel.locator("iframe[src]").all()]
-    live = [s for s in sources if s.startswith("/proxy/")]
+    live = [s for s in sources if s.startswith(f"{prefix}proxy/")]
     assert live, f"the live view is not loaded through the Jupyter server's proxy: iframe sources {sources}"
     frame = panel.locator(f'iframe[src="{live[0]}"]')
     frame.scroll_into_view_if_needed()
     try:  # meshcat's viewer, not an error page
         frame.content_frame.locator("#meshcat-pane canvas").wait_for(timeout=60_000)
     except Exception as err:
-        _shoot(frame, lab.folder, "live-view", shots)
+        _shoot(frame, folder, "live-view", shots)
         raise AssertionError(f"no meshcat viewer in the live view's frame ({live[0]})") from err
     box = frame.bounding_box()
     empty_page = chromium.new_page(viewport={"width": int(box["width"]), "height": int(box["height"])})
     empty_page.set_content(Recorder().html())  # meshcat with nothing sent: what a view that got no scene shows
     empty_page.wait_for_selector("canvas")
     time.sleep(2)
-    empty = _shoot(empty_page, lab.folder, "empty-scene", shots)
+    empty = _shoot(empty_page, folder, "empty-scene", shots)
     empty_page.close()
     changed = 0.0
     for attempt in range(30):  # the scene arrives over the websocket, through the proxy
-        drawn = _shoot(frame, lab.folder, f"live-view-{attempt}", shots)
+        drawn = _shoot(frame, folder, f"live-view-{attempt}", shots)
         size = min(drawn.shape[0], empty.shape[0]), min(drawn.shape[1], empty.shape[1])
         difference = np.abs(drawn[:size[0], :size[1]] - empty[:size[0], :size[1]]).max(axis=-1)
         changed = float((difference > 40).mean())
@@ -213,6 +224,12 @@ def test_lesson_01_runs_and_its_live_view_draws_through_the_jupyter_url(lab, chr
             break
         time.sleep(1)
     assert changed > 0.2, f"the live view looks like an empty meshcat scene ({changed:.1%} of its pixels differ)"
+    return live[0]
+
+
+def test_lesson_01_runs_and_its_live_view_draws_through_the_jupyter_url(lab, chromium, page, shots):
+    panel = _run_all(lab, page, LESSONS[0], shots)
+    _live_view_draws(chromium, panel, "/", lab.folder, shots)
 
 
 def test_lesson_02_runs_and_its_sliders_move_the_plot(lab, page, shots):

@@ -67,7 +67,7 @@ LAYERS = (
     ("sim", "data", "checkpoints", "models"),  # the cell and its sensors, the data protocol, the world models
     ("train", "baselines"),  # training the world models; the CFIL baselines
     ("insertion_trials",),  # Experiment 2, over any method
-    ("experiments", "teaching", "viz", "doctor"),  # the pipelines, the lessons' tools, the browser
+    ("experiments", "teaching", "viz", "doctor", "classhub"),  # the pipelines, the lessons' tools, the browser, the class hub
     ("cli", "__main__"),
 )
 

@@ -138,6 +138,12 @@ def _release(args: argparse.Namespace) -> int:
     return 0
 
 
+def _hub(args: argparse.Namespace) -> int:
+    from tsnvae_lite import classhub
+
+    return classhub.main(args.port)
+
+
 def _lab(args: argparse.Namespace) -> int:
     import os
     import platform
@@ -358,6 +364,13 @@ def parser() -> argparse.ArgumentParser:
                    help="first port to try (Jupyter moves up if it is taken)")
     p.add_argument("--no-browser", action="store_true", help="only print the URL, even with a desktop")
     p.set_defaults(run=_lab)
+
+    p = commands.add_parser("hub", help="for lecturers, as root: JupyterHub for a class on this machine (make hub)",
+                            description="Installs the pinned proxy if missing, lays out .hub/state (the handout, the "
+                                        "prepared runs shared read-only) and runs hub/jupyterhub_config.py until Ctrl-C.")
+    p.add_argument("--port", type=number(int, 1024, 65533), default=8000,
+                   help="the hub's port on 127.0.0.1 (its proxy's API and its own take the two above)")
+    p.set_defaults(run=_hub)
 
     p = commands.add_parser("course", help="for lecturers: an nbgrader course folder with the lessons as its source",
                             description="Writes OUT/nbgrader_config.py and OUT/source/<lesson>/<lesson>.ipynb: the "
