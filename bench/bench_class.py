@@ -261,13 +261,14 @@ def measure_hub(students: int) -> dict:
 
         alone = asyncio.run(together(names["alone"]))[0]
         crowd = asyncio.run(together(names["class"]))
-        hub_process = psutil.Process(hub.pid)
+        hub_process = psutil.Process(hub.pid)  # its children are its proxy (root's) and the students' servers
+        hub_own = [hub_process, *(p for p in hub_process.children() if p.uids().real == 0)]
         figures.update({
             "alone_s": round(alone["lesson_s"]), "alone_spawn_s": round(alone["spawn_s"], 1),
             "class_s": [round(c["lesson_s"]) for c in crowd], "class_spawn_s": [round(c["spawn_s"], 1) for c in crowd],
             "alone_memory_mib": round(alone["peak_memory_mib"]),
             "class_memory_mib": round(max(c["peak_memory_mib"] for c in crowd)),
-            "hub_memory_mib": round(peak_memory(hub_process) / MiB)})
+            "hub_memory_mib": round(sum(peak_memory(p) for p in hub_own) / MiB)})
         mean = sum(figures["class_s"]) / students
         figures["slowdown"] = round(mean / max(figures["alone_s"], 1), 2)
         print(f"hub_alone_{HUB_LESSON}: {figures['alone_s']} s (server started in {figures['alone_spawn_s']} s)")
@@ -284,16 +285,21 @@ def measure_hub(students: int) -> dict:
         shutil.rmtree(state, ignore_errors=True)
 
 
-def hub_table(figures: dict) -> str:
-    return (f"| students at once | lesson | wall time a student [s] | against one alone | peak memory a student [MiB] | hub [MiB] |\n"
-            f"|---|---|---|---|---|---|\n"
-            f"| 1 | `{figures['lesson']}` | {figures['alone_s']} | 1.0 | {figures['alone_memory_mib']} | {figures['hub_memory_mib']} |\n"
-            f"| {figures['students']} | `{figures['lesson']}` | {round(sum(figures['class_s']) / figures['students'])} "
-            f"| {figures['slowdown']} | {figures['class_memory_mib']} | {figures['hub_memory_mib']} |\n\n"
-            f"Measured by `python bench/bench_class.py --hub {figures['students']} --guide` as root "
-            f"({figures['mode']} mode, {figures['date']}, {figures['machine']}): each student a system user "
-            f"logged in through the local hub (hub/jupyterhub_config.py), running the lesson cell by cell in their "
-            f"own server's kernel; one alone first, then {figures['students']} at once.")
+def hub_table(runs: dict) -> str:
+    """LECTURERS.md's table of classes measured through the hub, one row a class size (``runs``: by size)."""
+    rows = ["| students at once | wall time a student [s] | one alone, same sitting [s] | ratio | peak memory a "
+            "student [MiB] | the hub and its proxy [MiB] | mode, date |", "|---|---|---|---|---|---|---|"]
+    for n, f in sorted(runs.items(), key=lambda item: int(item[0])):
+        hub_mib = f["hub_memory_mib"] if f.get("hub_memory_mib") is not None else "not measured"
+        rows.append(f"| {n} | {round(sum(f['class_s']) / len(f['class_s']))} ({min(f['class_s'])} to "
+                    f"{max(f['class_s'])}) | {f['alone_s']} | {f['slowdown']} | {f['class_memory_mib']} | {hub_mib} "
+                    f"| {f['mode']}, {f['date']} |")
+    last = max(runs.values(), key=lambda f: f["date"])
+    return "\n".join(rows) + (
+        f"\n\nLesson `{last['lesson']}`. Measured by `python bench/bench_class.py --hub N --guide` as root on "
+        f"{last['machine']}: each student a new system user logged in through the local hub "
+        f"(hub/jupyterhub_config.py), running the lesson cell by cell in their own server's kernel; one student "
+        f"alone first, then N at once. A student's memory is their server's, their kernel's and its children's.")
 
 
 def main() -> None:
@@ -307,9 +313,11 @@ def main() -> None:
         if args.hub < 1:
             raise SystemExit(f"--hub {args.hub}: give a number of students, 1 or more.")
         figures = measure_hub(args.hub)
-        if args.guide:
-            files.write_json(HUB_RESOURCES, figures)
-            guide.write_section("class-hub", hub_table(figures))
+        if args.guide:  # the other class sizes keep their recorded figures
+            runs = json.loads(HUB_RESOURCES.read_text())["runs"] if HUB_RESOURCES.is_file() else {}
+            runs[str(args.hub)] = figures
+            files.write_json(HUB_RESOURCES, {"runs": runs})
+            guide.write_section("class-hub", hub_table(runs))
         return
     figures = measure(set(args.lessons))
     if args.guide:  # lessons not run this time keep their recorded figures

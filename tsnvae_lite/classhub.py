@@ -79,16 +79,21 @@ def prepare(state: Path, runs: Path = paths.LESSON_RUNS) -> None:
     (state / "private").mkdir(mode=0o700, exist_ok=True)
 
 
+def _hub(state: Path, port: int) -> tuple[list[str], dict]:
+    """The command that runs the hub of hub/jupyterhub_config.py over ``state`` on ``port``, and its environment."""
+    return ([sys.executable, "-m", "jupyterhub", "-f", str(CONFIG)],
+            {**os.environ, "TSNVAE_HUB_STATE": str(state), "TSNVAE_HUB_PORT": str(port)})
+
+
 def start(state: Path, port: int, log: Path, test_mode: bool = False) -> subprocess.Popen:
     """The hub on 127.0.0.1:``port`` (and the two ports above), its students' kernels in test mode if asked,
     once it answers; its output goes to ``log``."""
-    env = {**os.environ, "TSNVAE_HUB_STATE": str(state), "TSNVAE_HUB_PORT": str(port)}
+    command, env = _hub(state, port)
     env.pop("TSNVAE_LITE_TEST", None)
     if test_mode:
         env["TSNVAE_LITE_TEST"] = "1"
     with open(log, "w") as out:
-        hub = subprocess.Popen([sys.executable, "-m", "jupyterhub", "-f", str(CONFIG)], cwd=state / "private",
-                               env=env, stdout=out, stderr=subprocess.STDOUT)
+        hub = subprocess.Popen(command, cwd=state / "private", env=env, stdout=out, stderr=subprocess.STDOUT)
     import requests
 
     deadline = time.monotonic() + 120
@@ -187,6 +192,9 @@ def main(port: int) -> int:
     prepare(state)
     print(f"JupyterHub on http://127.0.0.1:{port}/ for the members of {GROUP} (add one: useradd -m -G {GROUP} NAME "
           f"&& passwd NAME); Ctrl-C stops it.", flush=True)
-    env = {**os.environ, "TSNVAE_HUB_STATE": str(state), "TSNVAE_HUB_PORT": str(port)}
-    return subprocess.run([sys.executable, "-m", "jupyterhub", "-f", str(CONFIG)], cwd=state / "private",
-                          env=env).returncode
+    command, env = _hub(state, port)
+    hub = subprocess.Popen(command, cwd=state / "private", env=env)
+    try:
+        return hub.wait()
+    except KeyboardInterrupt:  # Ctrl-C reached the hub too: let it stop its proxy and the students' servers
+        return hub.wait()
