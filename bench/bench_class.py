@@ -83,13 +83,15 @@ def student_copy(home: Path) -> Path:
     return copy
 
 
+def own_peak_memory(process: psutil.Process) -> int:
+    """Peak resident set (VmHWM) of one process, without its children (bytes)."""
+    status = Path(f"/proc/{process.pid}/status").read_text()
+    return int(next(line.split()[1] for line in status.splitlines() if line.startswith("VmHWM"))) * 1024
+
+
 def peak_memory(process: psutil.Process) -> int:
     """Peak resident set (VmHWM) of a process and of each of its living children, added up (bytes)."""
-    total = 0
-    for p in [process, *process.children(recursive=True)]:
-        status = Path(f"/proc/{p.pid}/status").read_text()
-        total += int(next(line.split()[1] for line in status.splitlines() if line.startswith("VmHWM"))) * 1024
-    return total
+    return sum(own_peak_memory(p) for p in [process, *process.children(recursive=True)])
 
 
 def server_memory(root: Path) -> int:
@@ -246,13 +248,14 @@ def measure_hub(students: int) -> dict:
     names = {"alone": ["tsnvae-bench0"], "class": [f"tsnvae-bench{i}" for i in range(1, students + 1)]}
     passwords = {name: secrets.token_urlsafe(12) for group in names.values() for name in group}
     classhub.prepare(state)
-    for name in passwords:
-        classhub.add_student(name, passwords[name])
-    port = classhub.free_port()
-    hub = classhub.start(state, port, state / "private" / "hub.log", test_mode=runmode.is_test_mode())
+    port, hub, added = classhub.free_port(), None, []
     url = f"http://127.0.0.1:{port}"
     notebook = state / "handout" / "notebooks" / f"{HUB_LESSON}.ipynb"
     try:
+        for name in passwords:
+            classhub.add_student(name, passwords[name])
+            added.append(name)
+        hub = classhub.start(state, port, state / "private" / "hub.log", test_mode=runmode.is_test_mode())
         figures = {"mode": "test" if runmode.is_test_mode() else "full", "machine": machine(),
                    "date": datetime.date.today().isoformat(), "lesson": HUB_LESSON, "students": students}
 
@@ -268,7 +271,7 @@ def measure_hub(students: int) -> dict:
             "class_s": [round(c["lesson_s"]) for c in crowd], "class_spawn_s": [round(c["spawn_s"], 1) for c in crowd],
             "alone_memory_mib": round(alone["peak_memory_mib"]),
             "class_memory_mib": round(max(c["peak_memory_mib"] for c in crowd)),
-            "hub_memory_mib": round(sum(peak_memory(p) for p in hub_own) / MiB)})
+            "hub_memory_mib": round(sum(own_peak_memory(p) for p in hub_own) / MiB)})
         mean = sum(figures["class_s"]) / students
         figures["slowdown"] = round(mean / max(figures["alone_s"], 1), 2)
         print(f"hub_alone_{HUB_LESSON}: {figures['alone_s']} s (server started in {figures['alone_spawn_s']} s)")
@@ -280,8 +283,9 @@ def measure_hub(students: int) -> dict:
         print(f"hub_memory: {figures['hub_memory_mib']} MiB (JupyterHub and its proxy)")
         return figures
     finally:
-        classhub.stop(hub)
-        classhub.remove_students(list(passwords))
+        if hub is not None:
+            classhub.stop(hub)
+        classhub.remove_students(added)
         shutil.rmtree(state, ignore_errors=True)
 
 

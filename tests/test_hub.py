@@ -67,18 +67,19 @@ def hub():
     classhub.prepare(state, prepared)
     passwords = {name: secrets.token_urlsafe(12) for name in STUDENTS}
     classhub.remove_students([name for name in STUDENTS if _leftover(name)])
-    for name in STUDENTS:
-        classhub.add_student(name, passwords[name])
     port = classhub.free_port()
     log = state / "private" / "hub.log"
-    process = None
+    process, added = None, []
     try:
+        for name in STUDENTS:  # a user of that name who is not this test's stops it here, untouched
+            classhub.add_student(name, passwords[name])
+            added.append(name)
         process = classhub.start(state, port, log, test_mode=True)
         yield SimpleNamespace(url=f"http://127.0.0.1:{port}", state=state, log=log, passwords=passwords, seen={})
     finally:
         if process is not None:
             classhub.stop(process)
-        classhub.remove_students(list(STUDENTS))
+        classhub.remove_students(added)
         shutil.rmtree(state, ignore_errors=True)
 
 
