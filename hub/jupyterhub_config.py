@@ -25,6 +25,8 @@ import pwd
 import sys
 from pathlib import Path
 
+from tsnvae_lite import classhub
+
 c = get_config()  # noqa: F821 (jupyterhub's config loader defines it)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,21 +38,12 @@ GROUP = os.environ.get("TSNVAE_HUB_GROUP", "tsnvae-students")
 HANDOUT, SHARED_RUNS = STATE / "handout", STATE / "runs"
 
 
-def open_to_students(path: Path) -> None:
-    """Stop with what to change when the students' servers could not reach ``path`` (every folder above it
-    must be searchable by others: a kit, or a Python, under /root is not)."""
-    for folder in [path, *path.parents]:
-        if folder.exists() and not folder.stat().st_mode & 0o001:
-            raise SystemExit(f"{folder}: other users cannot enter it, so the students' servers cannot reach {path}; "
-                             f"put the kit and its Python where they can (e.g. /opt) or `chmod o+x {folder}`.")
-
-
 for needed in (PROXY, HANDOUT, STATE / "private"):
     if not needed.exists():
         raise SystemExit(f"{needed}: missing; run `make hub` in {ROOT} (it installs the proxy and builds the handout).")
-for shared in (ENVIRONMENT / "bin", Path(os.path.realpath(sys.executable)), Path(sys.base_prefix) / "lib",
-               ROOT / "hub" / "start.sh", HANDOUT):
-    open_to_students(shared)
+closed = classhub.closed_to_students([*classhub.shared_with_students(), HANDOUT])
+if closed:
+    raise SystemExit(closed)
 
 c.JupyterHub.ip = "127.0.0.1"
 c.JupyterHub.port = PORT

@@ -46,6 +46,23 @@ def free_port(count: int = 3) -> int:
     raise RuntimeError(f"no {count} free ports in a row on 127.0.0.1")
 
 
+def shared_with_students() -> list[Path]:
+    """What every student's server runs from: the kit's environment, its Python, and hub/start.sh."""
+    return [Path(sys.prefix) / "bin", Path(os.path.realpath(sys.executable)), Path(sys.base_prefix) / "lib",
+            CONFIG.parent / "start.sh"]
+
+
+def closed_to_students(needed: list[Path]) -> str:
+    """The first folder above a path of ``needed`` that other users cannot enter, in a line with the fix; "" when
+    the students' servers can reach them all (a kit, or a Python, under /root cannot be reached)."""
+    for path in needed:
+        for folder in [path, *path.parents]:
+            if folder.exists() and not folder.stat().st_mode & 0o001:
+                return (f"{folder}: other users cannot enter it, so the students' servers cannot reach {path}; put "
+                        f"the kit and its Python where they can (e.g. /opt) or `chmod o+x {folder}`.")
+    return ""
+
+
 def install() -> None:
     """JupyterHub into this environment and the proxy into .hub/, each only when missing."""
     try:
