@@ -10,7 +10,7 @@ KERNEL := tsnvae-lite
 PYTEST_ARGS ?= -n 2 --dist loadgroup --nbmake-timeout=900
 
 .DEFAULT_GOAL := help
-.PHONY: help lab test doctor notebooks bench reproduce study lessons
+.PHONY: help lab lab-lecturer test doctor notebooks bench reproduce study lessons
 
 help: ## list the commands
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -24,6 +24,9 @@ $(STAMP): environment.txt pyproject.toml
 
 lab: $(STAMP) ## open the kit in JupyterLab (127.0.0.1, with a token) at notebooks/00_start_here.ipynb
 	$(PY) -m tsnvae_lite lab
+
+lab-lecturer: $(STAMP) ## the same, with nbgrader's instructor tools (create assignment, formgrader)
+	$(PY) -m tsnvae_lite lab --lecturer
 
 # The student notebooks run where students get them: tests/test_release.py executes them inside a release.
 test: $(STAMP) ## run the unit tests and every notebook (solutions here, student ones in a release) in test mode

@@ -1,3 +1,4 @@
+import json
 import os
 import re
 import socket
@@ -6,6 +7,7 @@ import sys
 import time
 import urllib.error
 import urllib.request
+from pathlib import Path
 
 import pytest
 
@@ -69,3 +71,16 @@ def test_the_class_image_installs_what_ci_installs_and_copies_the_kit_where_its_
     start = (ROOT / "hub" / "start.sh").read_text()
     assert home.group(2) == home.group(1) + "/tsnvae-lite" and 'cp -r /opt/handout "$HOME/tsnvae-lite"' in start
     assert os.access(ROOT / "hub" / "start.sh", os.X_OK)
+
+
+def test_a_students_lab_turns_off_the_instructor_tools_that_the_lecturers_keeps():
+    from tsnvae_lite.viz import jupyter
+
+    setting = f"--LabApp.app_settings_dir={jupyter.STUDENT_SETTINGS}"
+    assert setting in jupyter.lab_command(8888, ROOT) and setting not in jupyter.lab_command(8888, ROOT, lecturer=True)
+    disabled = json.loads((jupyter.STUDENT_SETTINGS / "page_config.json").read_text())["disabledExtensions"]
+    news = json.loads((jupyter.STUDENT_SETTINGS / "overrides.json").read_text())["@jupyterlab/apputils-extension:notification"]
+    assert news["fetchNews"] == "false"
+    bundle = Path(sys.prefix, "share", "jupyter", "labextensions", "@jupyter", "nbgrader", "static")
+    plugins = set(re.findall(r'"(@jupyter/nbgrader:[\w-]+)"', "".join(p.read_text() for p in bundle.glob("*.js"))))
+    assert set(disabled) <= plugins and plugins - set(disabled) == {"@jupyter/nbgrader:validate-assignment"}, plugins

@@ -215,6 +215,19 @@ def test_lesson_01_runs_and_its_live_view_draws_through_the_jupyter_url(lab, chr
     assert changed > 0.2, f"the live view looks like an empty meshcat scene ({changed:.1%} of its pixels differ)"
 
 
+def test_a_students_lab_shows_validate_and_neither_instructor_tools_nor_the_news_prompt(lab, page, shots):
+    page.goto(f"http://127.0.0.1:{lab.port}/lab/tree/{LESSONS[1]}?token={lab.token}")
+    page.wait_for_selector("#jp-main-statusbar >> text=Idle", timeout=60_000)
+    page.get_by_text("Validate").first.wait_for(timeout=30_000)  # nbgrader's button for the student
+    time.sleep(3)  # the news prompt, where it is on, shows within a second or two of the page
+    _shoot(page, lab.folder, "student-lab", shots)
+    menus = page.locator("#jp-menu-panel .lm-MenuBar-itemLabel").all_text_contents()
+    tabs = [t.get_attribute("title") or "" for t in page.locator(".jp-SideBar .lm-TabBar-tab").all()]
+    assert "Nbgrader" not in menus and "File" in menus, menus
+    assert not [t for t in tabs if "Create Assignment" in t] and tabs, tabs
+    assert not page.locator(".Toastify__toast").all_text_contents()
+
+
 def test_lesson_02_runs_and_its_sliders_move_the_plot(lab, page, shots):
     panel = _run_all(lab, page, LESSONS[1], shots)
     widget = panel.locator(".widget-interact").first

@@ -147,7 +147,7 @@ def _lab(args: argparse.Namespace) -> int:
     headless = not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or platform.system() == "Darwin")
     # Without a desktop, Python's webbrowser may start a text browser in this terminal.
     command = jupyter.lab_command(args.port, paths.ROOT, open_browser=not (headless or args.no_browser),
-                                  as_root=hasattr(os, "getuid") and os.getuid() == 0)
+                                  as_root=hasattr(os, "getuid") and os.getuid() == 0, lecturer=args.lecturer)
     print("Starting JupyterLab on 127.0.0.1; open the URL with the token that it prints below.", flush=True)
     os.execv(sys.executable, command)
     return 0  # not reached
@@ -357,6 +357,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=number(int, 1024, 65535), default=8888,
                    help="first port to try (Jupyter moves up if it is taken)")
     p.add_argument("--no-browser", action="store_true", help="only print the URL, even with a desktop")
+    p.add_argument("--lecturer", action="store_true",
+                   help="with nbgrader's instructor tools (create assignment, formgrader); students get Validate only")
     p.set_defaults(run=_lab)
 
     p = commands.add_parser("course", help="for lecturers: an nbgrader course folder with the lessons as its source",

@@ -22,11 +22,20 @@ NO_PROXY = ("The live 3D view loads from {url}, which only a browser on this mac
             "without live=True) works everywhere.")
 
 
+# A student's JupyterLab: nbgrader's Validate button only (its instructor tools, the course list and its menu are
+# the lecturer's), and no prompt about Jupyter's news over the lesson. JupyterLab reads page_config.json and
+# overrides.json from its application settings folder.
+STUDENT_SETTINGS = Path(__file__).with_name("student_lab")
+
+
 def lab_command(port: int, root: Path, first_notebook: str = FIRST_NOTEBOOK, open_browser: bool = False,
-                as_root: bool = False) -> list[str]:
-    """The `lab` command's JupyterLab: 127.0.0.1 only, Jupyter's token, opening ``first_notebook`` under ``root``."""
+                as_root: bool = False, lecturer: bool = False) -> list[str]:
+    """The `lab` command's JupyterLab: 127.0.0.1 only, Jupyter's token, opening ``first_notebook`` under ``root``;
+    a student's (:data:`STUDENT_SETTINGS`) unless ``lecturer``, which keeps nbgrader's instructor tools."""
     command = [sys.executable, "-m", "jupyterlab", "--ServerApp.ip=127.0.0.1", f"--ServerApp.port={port}",
                f"--ServerApp.root_dir={root}", f"--LabApp.default_url=/lab/tree/{first_notebook}"]
+    if not lecturer:
+        command.append(f"--LabApp.app_settings_dir={STUDENT_SETTINGS}")
     if not open_browser:
         command.append("--no-browser")
     if as_root:  # containers often run as root; Jupyter refuses it otherwise
