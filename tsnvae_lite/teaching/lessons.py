@@ -426,7 +426,8 @@ def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True, 
 
     Runs live in runs/lessons/, one folder per settings and budget, so a notebook run again, or
     another lesson with the same model, reuses the checkpoint instead of training again. Each records
-    r on the validation episodes about a dozen times; ``report``: ``train.train``'s, e.g. a live plot.
+    r on the validation episodes about a dozen times (three in test mode; r is measured on a copy, so the
+    figures do not depend on it); ``report``: ``train.train``'s, e.g. a live plot.
     """
     from tsnvae_lite import latent_metrics, train
 
@@ -437,7 +438,7 @@ def run(config, datasets, budget: Budget, seed: int = 0, progress: bool = True, 
         if not (out / train.METRICS).is_file():
             warn_if_cores_busy()
         result = train.train(config, settings, train_data, out, val_data, progress=progress,
-                             r_every=train.r_every_for(budget.steps), report=report)
+                             r_every=train.r_every_for(budget.steps, runmode.pick(full=12, test=3)), report=report)
     model = train.load_model(out)
     return model, latent_metrics.evaluate(model, val_data), result
 
