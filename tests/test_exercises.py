@@ -44,9 +44,9 @@ def test_reference_solutions_pass_their_checks(exercise):
 def test_every_lesson_has_two_checked_exercises_the_catalogue_24_and_at_most_a_third_transcribe():
     from tsnvae_lite.teaching.catalogue import KINDS
 
-    per_lesson = {lesson: sum(e.lesson == lesson for e in exercises.EXERCISES)
-                  for lesson in ("01_the_cell", "02_gelsight_sensor_model", "03_newtonian_vae", "04_sigma_x_failure",
-                                 "05_ts_nvae", "06_control_vs_cfil", "07_beyond_full_pose")}
+    from tsnvae_lite.teaching.lessons import LESSONS
+
+    per_lesson = {lesson.stem: sum(e.lesson == lesson.stem for e in exercises.EXERCISES) for lesson in LESSONS[1:]}
     assert min(per_lesson.values()) >= 2 and len(exercises.EXERCISES) >= 24, per_lesson
     assert {e.kind for e in exercises.EXERCISES} <= set(KINDS)
     transcribed = [e.name for e in exercises.EXERCISES if e.kind == "transcribe"]

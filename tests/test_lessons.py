@@ -28,6 +28,19 @@ def test_prepare_trains_every_lesson_run_and_the_cfil_baselines_on_the_lesson_bu
     assert len(prepared) == len(expected) + len(lessons.TRIAL_LESSONS)
 
 
+def test_every_solution_notebook_is_a_declared_lesson_and_every_lesson_has_one():
+    from tsnvae_lite.paths import SOLUTIONS
+    from tsnvae_lite.teaching.catalogue import EXERCISES
+
+    assert [lesson.stem for lesson in lessons.LESSONS] == sorted(p.stem for p in SOLUTIONS.glob("*.ipynb"))
+    assert {e.lesson for e in EXERCISES} <= {lesson.stem for lesson in lessons.LESSONS}
+    for lesson in lessons.LESSONS:  # what a lesson trains, it declares whole
+        assert bool(lesson.runs) == (lesson.budget is not None), lesson.stem
+        assert not lesson.trials or lesson.trials in {label for label, _, _ in lesson.runs}, lesson.stem
+        assert not lesson.earlier or (lessons.BUDGETS[lesson.earlier] == lesson.budget and  # the same runs, trained once
+                                      all(run in lessons.WORLD_MODELS[lesson.earlier] for run in lesson.runs)), lesson.stem
+
+
 def test_every_lesson_trains_a_fixed_number_of_steps_in_either_mode(monkeypatch):
     assert set(lessons.BUDGETS) == set(lessons.WORLD_MODELS)
     for mode in ("0", "1"):
@@ -35,8 +48,6 @@ def test_every_lesson_trains_a_fixed_number_of_steps_in_either_mode(monkeypatch)
         for lesson in lessons.WORLD_MODELS:
             budget = lessons.budget(lesson)
             assert budget.steps > 0 and budget.tactile_phase_steps <= budget.steps * 3.5  # at most Table I's share
-    # lesson 06 reuses lesson 05's ts-nvae: the same variant on the same budget
-    assert lessons.BUDGETS["06_control_vs_cfil"] == lessons.BUDGETS["05_ts_nvae"]
     with pytest.raises(KeyError, match="trains no world model"):
         lessons.budget("02_gelsight_sensor_model")
 
