@@ -104,7 +104,8 @@ def _texts():
 
 
 def test_no_commit_hash_in_code_notebooks_readme_or_record():
-    found = [f"{path.name}: {match}" for path, text in _texts() for match in HASH.findall(text)]
+    digests = re.compile(r"\(sha1 [0-9a-f]{8}\)")  # the record's digests of the references it quotes, not commits
+    found = [f"{path.name}: {match}" for path, text in _texts() for match in HASH.findall(digests.sub("", text))]
     assert not found, found
 
 

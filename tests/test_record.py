@@ -1,7 +1,9 @@
-"""The scripts behind the experiments record: they start, refuse what they cannot do, and parse their changes."""
+"""The experiments record: its scripts start, refuse what they cannot do and parse their changes; its entries name
+the committed references they quote by digest, and it stays short enough to read."""
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import re
 import subprocess
@@ -240,3 +242,55 @@ def test_the_coloured_ports_give_each_tongue_its_own_colour_and_the_data_another
     tongues = model.geom_rgba[[i for i in range(model.ngeom) if np.isclose(model.geom_size[i], [0.0009, 0.0055, 0.0001]).all()]]
     assert len(tongues) == 7 and len(np.unique(tongues.round(3), axis=0)) == 7
     assert not np.isclose(tongues, hub_label.TONGUE_RGBA).all(1).any() and scene.fingerprint() != kit
+
+
+EXPERIMENTS = paths.DOCS / "experiments.md"
+READING_MINUTES = 999  # the record's reading time at 200 words a minute stays under this
+DEPENDS = re.compile(r"^Depends on: (\S+) \(sha1 ([0-9a-f]{8})\)$", re.M)
+
+
+def _entries(text: str) -> dict[str, str]:
+    return {part.split("\n", 1)[0].strip(): part for part in re.split(r"^## ", text, flags=re.M)[1:]}
+
+
+def _outdated(text: str) -> list[str]:
+    """Each entry not marked stale whose quoted reference has changed since its figures were taken."""
+    found = []
+    for name, entry in _entries(text).items():
+        for path, digest in DEPENDS.findall(entry):
+            now = hashlib.sha1((paths.ROOT / path).read_bytes()).hexdigest()[:8]
+            if now != digest and not re.search(r"^\*\*Status\.\*\* stale\b", entry, re.M):
+                found.append(f"{name}: {path} is now sha1 {now}, not the {digest} it quotes; re-measure the entry "
+                             f"(and write the new digest) or mark it **Status.** stale")
+    return found
+
+
+def test_every_entry_quotes_the_references_as_they_are_or_is_marked_stale():
+    text = EXPERIMENTS.read_text()
+    assert DEPENDS.search(text)
+    malformed = [line for line in text.splitlines() if line.startswith("Depends on") and not DEPENDS.match(line)]
+    assert not malformed, malformed
+    missing = [path for path, _ in DEPENDS.findall(text) if not (paths.ROOT / path).is_file()]
+    assert not missing, missing
+    outdated = _outdated(text)
+    assert not outdated, "\n".join(outdated)
+
+
+def test_a_changed_reference_fails_its_entry_unless_marked_stale():
+    now = hashlib.sha1((paths.DOCS / "results" / "table1.md").read_bytes()).hexdigest()[:8]
+    entry = "## tolerance\n**Claim.** c\n**Status.** {}\nDepends on: docs/results/table1.md (sha1 {})\n"
+    assert not _outdated(entry.format("record.", now))
+    assert _outdated(entry.format("record.", "00000000"))[0].startswith("tolerance: docs/results/table1.md")
+    assert not _outdated(entry.format("stale (re-measure).", "00000000"))
+
+
+def test_every_entry_says_when_its_figures_were_measured():
+    undated = [name for name, entry in _entries(EXPERIMENTS.read_text()).items()
+               if not re.search(r"^\*\*Measured\.\*\* \d{4}-\d{2}-\d{2}, kit \d+\.\d+\.\d+\.$", entry, re.M)]
+    assert not undated, undated
+
+
+def test_the_record_reads_in_under_its_bound():
+    minutes = len(EXPERIMENTS.read_text().split()) / 200
+    assert minutes < READING_MINUTES, (f"docs/experiments.md reads in {minutes:.0f} min at 200 words a minute, over "
+                                       f"{READING_MINUTES}: cut repetition, or put inline figures in tables")
