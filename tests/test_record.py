@@ -291,6 +291,7 @@ def test_every_entry_says_when_its_figures_were_measured():
 
 
 def test_the_record_reads_in_under_its_bound():
-    minutes = len(EXPERIMENTS.read_text().split()) / 200
+    words = [word for word in EXPERIMENTS.read_text().split() if re.search(r"\w", word)]  # a table's bars are not read
+    minutes = len(words) / 200
     assert minutes < READING_MINUTES, (f"docs/experiments.md reads in {minutes:.0f} min at 200 words a minute, over "
                                        f"{READING_MINUTES}: cut repetition, or put inline figures in tables")
