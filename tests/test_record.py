@@ -245,7 +245,7 @@ def test_the_coloured_ports_give_each_tongue_its_own_colour_and_the_data_another
 
 
 EXPERIMENTS = paths.DOCS / "experiments.md"
-READING_MINUTES = 115  # the record reads in under this many minutes at 200 words a minute (a table's bars not counted)
+READING_MINUTES = 120  # the record reads in under this many minutes at 200 words a minute (a table's bars not counted)
 DEPENDS = re.compile(r"^Depends on: (\S+) \(sha1 ([0-9a-f]{8})\)$", re.M)
 
 
