@@ -35,6 +35,11 @@ def warped(image: np.ndarray, homographies: np.ndarray) -> np.ndarray:
     return through_homographies(batch, torch.as_tensor(homographies)).permute(0, 2, 3, 1).numpy()
 
 
+def rms(images: np.ndarray, target: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """(N,) grey levels: each of ``images`` (N, S, S, 3) against ``target``, over the pixels ``keep`` marks."""
+    return np.sqrt(((images - target) ** 2)[:, keep].mean((1, 2)))
+
+
 def flow(cell: Cell, motion: np.ndarray, move: np.ndarray) -> np.ndarray:
     """(N, 2) px: how the move carries each pixel of the view that lies on the plane."""
     size = cell.config.camera_resolution
@@ -71,12 +76,11 @@ def main() -> None:
             robot = torch.as_tensor((before == 0).all(-1), dtype=torch.float32)[None, None]
             keep = torch.nn.functional.max_pool2d(robot, 9, stride=1, padding=4)[0, 0].numpy() == 0
             keep[:6], keep[-6:], keep[:, :6], keep[:, -6:] = False, False, False, False
-            rms = lambda images: np.sqrt(((images - after) ** 2)[:, keep].mean((1, 2)))
             planes = np.stack([np.eye(3) - move[0] * m[0] - move[1] * m[1] for m in motions.values()] + [np.eye(3)])
-            planes_error = rms(warped(before, planes))
-            for name, value in zip(list(errors)[:len(DEPTHS)] + ["no warp"], planes_error):
+            planes_error = rms(warped(before, planes), after, keep)
+            for name, value in zip(list(errors)[:len(DEPTHS)] + ["no warp"], planes_error, strict=True):
                 errors[name].append(float(value))
-            errors["best translation"].append(float(rms(warped(before, SHIFTS)).min()))
+            errors["best translation"].append(float(rms(warped(before, SHIFTS), after, keep).min()))
     for name, values in errors.items():
         print(f"{name}: {np.mean(values):.2f} grey levels RMS over {args.moves} moves")
 

@@ -38,7 +38,7 @@ def report(name: str, evaluation: latent_metrics.Evaluation, training_positions:
     centre = evaluation.insertion_true.mean(0)  # the walks start at the insertion positions
     distance = nearest_mm(frames, training_positions.reshape(-1, 2))
     error = (evaluation.reading - evaluation.position).reshape(-1, 2) * 1e3
-    for low, high in zip(BANDS_MM[:-1], BANDS_MM[1:]):
+    for low, high in zip(BANDS_MM[:-1], BANDS_MM[1:], strict=True):
         inside = (distance >= low) & (distance < high)
         rms = np.sqrt((error[inside] ** 2).mean(0)) if inside.any() else (np.nan, np.nan)
         print(f"{name} {low:g}-{high:g} mm from training: {inside.mean() * 100:.1f} % of frames, "

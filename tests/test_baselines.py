@@ -297,6 +297,6 @@ def test_ncc_maps_scores_each_template_as_ncc_map_does():
     templates = [rng.integers(0, 256, (8, 8, 3)).astype(np.uint8) for _ in range(3)] + [image[5:13, 7:15]]
     maps = tp.ncc_maps(templates, image)
     assert maps.shape == (4, 17, 17)
-    for template, scores in zip(templates, maps):
+    for template, scores in zip(templates, maps, strict=True):
         assert np.allclose(scores, tp.ncc_map(template, image), atol=1e-12)
     assert np.unravel_index(np.argmax(maps[3]), maps[3].shape) == (5, 7) and maps[3].max() > 1 - 1e-9

@@ -136,7 +136,6 @@ def test_a_killed_holders_lock_is_taken_over_at_once_and_never_named(tmp_path, c
     import signal
     import subprocess
     import sys
-    import time
 
     folder = tmp_path / "run"
     take = ("import pathlib, sys, time\nfrom tsnvae_lite import files\n"

@@ -188,7 +188,7 @@ def test_error_against_grasp_recovers_a_known_dependence():
     rng = np.random.default_rng(3)
     grasp = rng.uniform(-3, 3, size=(12, 2))
     error = np.c_[0.6 * grasp[:, 0] - 0.8, 0.1 * grasp[:, 1]]  # X: 60 % of the grasp left, 0.8 mm bias
-    trials = [{"grasp_mm": g.tolist(), "error_xy_mm": e.tolist()} for g, e in zip(grasp, error)]
+    trials = [{"grasp_mm": g.tolist(), "error_xy_mm": e.tolist()} for g, e in zip(grasp, error, strict=True)]
     fit = insertion_trials.error_against_grasp(trials)
     assert fit["X"]["per_mm_grasp_x"] == pytest.approx(0.6) and fit["X"]["bias_mm"] == pytest.approx(-0.8)
     assert fit["X"]["per_mm_grasp_y"] == pytest.approx(0.0, abs=1e-9) and fit["X"]["residual_mm"] < 1e-9

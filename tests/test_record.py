@@ -106,7 +106,7 @@ def test_pose_readout_moves_a_print_along_the_gel_with_its_offset(monkeypatch):
     images, grasps = readout.moved_prints(image[None], background, np.array([[1e-3, 2e-3, 0.1]]), range(-2, 3), 3e-4)
     assert images.shape == (5, 64, 64, 3) and np.allclose(grasps[:, 1], 2e-3 + 3e-4 * np.arange(-2, 3))
     assert np.allclose(grasps[:, [0, 2]], [1e-3, 0.1])  # only the offset along the gel moves
-    for moved, shift in zip(images, range(-2, 3)):
+    for moved, shift in zip(images, range(-2, 3), strict=True):
         columns = np.flatnonzero((moved != 100).any(axis=(0, 2)))
         assert columns.tolist() == list(range(10 + shift, 14 + shift))
     edge = image.copy()

@@ -2,12 +2,13 @@
 
 import tsnvae_lite  # noqa: F401  (first: it selects headless EGL before mujoco is imported)
 
+# isort: split
+
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from tsnvae_lite.sim import Cell, CellConfig, GraspPose, WorkspaceError, dh_forward
-from tsnvae_lite.sim import arm, scene
+from tsnvae_lite.sim import Cell, CellConfig, GraspPose, WorkspaceError, arm, dh_forward, scene
 from tsnvae_lite.sim.cell import TOOL_ROTATION
 
 # The published UR5e DH table, written out again here so the test does not trust arm.py's copy.
@@ -41,7 +42,7 @@ def test_mujoco_forward_kinematics_matches_dh():
 
 def test_joint_limits_are_the_ur5e_ones():
     model = scene.build_model()
-    for name, (low, high) in zip(arm.JOINTS, arm.JOINT_LIMITS):
+    for name, (low, high) in zip(arm.JOINTS, arm.JOINT_LIMITS, strict=True):
         joint = model.joint(name)
         assert joint.range == pytest.approx([low, high], abs=1e-3), name
 

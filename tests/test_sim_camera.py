@@ -167,9 +167,10 @@ def _wrist_pixels(cell, points):
 
 
 def test_the_plane_homography_is_how_a_move_carries_the_plane_and_beats_any_translation(cell):
+    import torch
+
     from tsnvae_lite.models.base import through_homographies
     from tsnvae_lite.sim.cell import MOTION_PLANE_DEPTH
-    import torch
 
     cell.reset(GraspPose())
     start = cell.insertion_position()

@@ -1,5 +1,7 @@
 """The GelSight-type sensor model: geometry, the seven steps, shapes, errors, seeding."""
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -261,4 +263,4 @@ def test_the_exercises_are_registered_with_the_models_functions():
         exercise = exercises.get(name)
         assert exercise.reference_function() is getattr(gelsight, name)
         reference = getattr(gelsight, name)
-        assert exercises.evaluate(lambda *a, **k: reference(*a, **k), name).passed  # the reference itself is "not yours"
+        assert exercises.evaluate(functools.partial(reference), name).passed  # the reference itself is "not yours"

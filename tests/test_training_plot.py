@@ -3,8 +3,6 @@ picked-up run from its checkpoint, and does nothing outside a notebook. On tiny 
 
 from __future__ import annotations
 
-import json
-
 import pytest
 import torch
 

@@ -23,6 +23,7 @@ import tsnvae_lite  # noqa: F401  (chooses the GL backend)
 from tsnvae_lite.gl import mujoco
 from tsnvae_lite.viz import mirror, window
 
+# isort: split
 import meshcat  # noqa: E402
 
 XML = """<mujoco><worldbody>

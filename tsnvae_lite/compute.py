@@ -20,7 +20,6 @@ import torch
 
 from tsnvae_lite.limits import cores
 
-
 DEVICES = ("auto", "cpu", "cuda")  # what training runs on ("cuda:N" names one of several GPUs)
 
 

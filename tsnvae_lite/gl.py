@@ -35,7 +35,8 @@ def choose_backend() -> str:
     if backend in ("egl", "osmesa"):
         os.environ.setdefault("PYOPENGL_PLATFORM", backend)
     if "mujoco" in sys.modules and os.environ.get("MUJOCO_GL") != backend:
-        warnings.warn("mujoco was imported before tsnvae_lite; import tsnvae_lite first for headless rendering.")
+        warnings.warn("mujoco was imported before tsnvae_lite; import tsnvae_lite first for headless rendering.",
+                      stacklevel=1)
     return backend
 
 

@@ -226,7 +226,7 @@ def inserted_from(offsets: np.ndarray, targets: np.ndarray) -> tuple[int, float]
 
     inserted, worst = 0, 0.0
     with Cell() as cell:
-        for offset, target in zip(np.asarray(offsets, float), np.asarray(targets, float).reshape(-1, 2)):
+        for offset, target in zip(np.asarray(offsets, float), np.asarray(targets, float).reshape(-1, 2), strict=True):
             cell.reset(GraspPose(*offset), start_xy=cell.socket_position[:2] + target)
             result = cell.insert()
             inserted, worst = inserted + bool(result.success), max(worst, result.error_mm)

@@ -147,8 +147,7 @@ def figures(out: Path, reports: dict[str, dict], val_data, sweep: list[dict]) ->
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from tsnvae_lite import train
-    from tsnvae_lite import latent_metrics
+    from tsnvae_lite import latent_metrics, train
 
     evaluations = {m: latent_metrics.evaluate(train.load_model(out / "runs" / m), val_data) for m in WORLD_MODELS}
     fig = latent_metrics.latent_figure(evaluations, "Latent maps on the validation episodes")

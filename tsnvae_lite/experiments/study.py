@@ -24,7 +24,8 @@ import numpy as np
 
 from tsnvae_lite import files, insertion_trials
 from tsnvae_lite.experiments.common import cached_trials, say, timing, took, train_method
-from tsnvae_lite.experiments.reproduce import ReproduceConfig, datasets as collected, machine, saved_config
+from tsnvae_lite.experiments.reproduce import ReproduceConfig, machine, saved_config
+from tsnvae_lite.experiments.reproduce import datasets as collected
 from tsnvae_lite.methods import CFIL_METHODS, MAIN_METHODS
 
 
@@ -159,7 +160,7 @@ def tables(efficiency: list[dict], seeds: dict[str, dict], data_seeds: dict, sou
     spread_of = data_seeds["spread"]
     overall = lambda name, digits: spread(spread_of[name]["mean"], spread_of[name]["std"], digits)
     per_axis = lambda name, digits: " / ".join(f"{m:.{digits}f} ± {d:.{digits}f}" for m, d in
-                                               zip(spread_of[name]["mean"], spread_of[name]["std"]))
+                                               zip(spread_of[name]["mean"], spread_of[name]["std"], strict=True))
     lines += markdown_section(
         "ts-nvae over data seeds (new training and validation episodes, new trials)",
         "Data seed k: training episodes seed s + 2k, validation s + 2k + 1, trials s + k (s: Table I's seed; k = 0 is "

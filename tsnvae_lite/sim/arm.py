@@ -44,7 +44,7 @@ class WorkspaceError(ValueError):
 def dh_forward(q: np.ndarray) -> np.ndarray:
     """4x4 pose of the flange (DH frame 6) in the base frame: prod_i Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i)."""
     pose = np.eye(4)
-    for qi, d, a, alpha in zip(q, DH_D, DH_A, DH_ALPHA):
+    for qi, d, a, alpha in zip(q, DH_D, DH_A, DH_ALPHA, strict=True):
         c, s, ca, sa = math.cos(qi), math.sin(qi), math.cos(alpha), math.sin(alpha)
         pose = pose @ np.array([[c, -s * ca, s * sa, a * c],
                                 [s, c * ca, -c * sa, a * s],

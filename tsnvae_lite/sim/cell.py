@@ -18,9 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from tsnvae_lite.control import wrapped
-from tsnvae_lite.sim import gelsight
 from tsnvae_lite.gl import mujoco
-from tsnvae_lite.sim import scene
+from tsnvae_lite.sim import gelsight, scene
 from tsnvae_lite.sim.arm import VelocityController, WorkspaceError, rotation_z
 from tsnvae_lite.sim.camera import WRIST_CAMERA, GelCamera, WristCamera, plane_motion, robot_mask, snapshot
 from tsnvae_lite.sim.config import CellConfig

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
@@ -512,9 +513,7 @@ class TactileSensor:
             return out
 
     def _last(self, *args) -> np.ndarray:
-        for _, image in self._steps(*args):
-            pass
-        return image
+        return deque(self._steps(*args), maxlen=1)[0][1]  # the last step's image; each earlier one is let go
 
     def background(self, **switches: bool) -> np.ndarray:
         """The no-contact image without noise: a flat gel under the LEDs, with falloff and distortion."""

@@ -51,7 +51,7 @@ class InsertionConfig:
     @property
     def catch_range(self) -> tuple[float, float]:
         """m per axis: the offset at which the plug's edge just meets the chamfer's outer edge."""
-        return tuple((o - p) / 2 + self.chamfer for o, p in zip(self.opening, self.plug_size))
+        return tuple((o - p) / 2 + self.chamfer for o, p in zip(self.opening, self.plug_size, strict=True))
 
     @property
     def yaw_catch_range(self) -> float:
@@ -256,7 +256,7 @@ def yaw_curve(yaw_offsets_deg: list[float], offsets_mm: list[float], trials: int
         for yaw in yaw_offsets_deg:
             angles, signs = rng.uniform(0, 2 * np.pi, size=trials), rng.choice([-1.0, 1.0], size=trials)
             wins = sum(sim.trial(offset / 1000 * np.array([math.cos(a), math.sin(a)]), math.radians(sign * yaw)).success
-                       for a, sign in zip(angles, signs))
+                       for a, sign in zip(angles, signs, strict=True))
             rows.append({"offset_mm": float(offset), "yaw_deg": float(yaw), "success_rate": wins / trials,
                          "trials": trials})
     return rows

@@ -161,7 +161,7 @@ def wood_texture(size: int = 1024, seed: int = TEXTURE_SEED) -> np.ndarray:
     warp = 0.04 * _wave_sum(rng, axis, 8, 3.0) + 0.01 * _wave_sum(rng, axis, 8, 12.0)
     along, across = 0.766 * u - 0.643 * v, 0.766 * v + 0.643 * u
     knots = np.zeros_like(u)
-    for cu, cv, radius in zip(*rng.uniform(0, 1, (2, 40)), rng.uniform(0.006, 0.02, 40)):  # 2.4 to 8 mm
+    for cu, cv, radius in zip(*rng.uniform(0, 1, (2, 40)), rng.uniform(0.006, 0.02, 40), strict=True):  # 2.4 to 8 mm
         reach = int(16 * radius * size)  # the window where the knot's influence is not negligible
         rows = slice(max(0, int(cv * size) - reach), int(cv * size) + reach)
         cols = slice(max(0, int(cu * size) - 2 * reach), int(cu * size) + 2 * reach)

@@ -92,7 +92,7 @@ def _compare(expected: Any, got: Any, exercise: Exercise) -> str | None:
     if isinstance(expected, tuple):
         if not isinstance(got, tuple) or len(got) != len(expected):
             return f"expected a tuple of {len(expected)} values, got {_short(got)}"
-        for i, (e, g) in enumerate(zip(expected, got)):
+        for i, (e, g) in enumerate(zip(expected, got, strict=True)):
             why = _compare(e, g, exercise)
             if why:
                 return f"item {i}: {why}"
@@ -186,7 +186,7 @@ def judge(exercise: Exercise, seed: int, answers: Iterable[Answer]) -> Outcome:
     """
     reference = exercise.reference_function()
     wrong, edges = "", []
-    for case, got in zip(cases(exercise, seed), answers):
+    for case, got in zip(cases(exercise, seed), answers, strict=True):
         if got.not_done:
             line = (f"[not done] {exercise.name}: not implemented yet. The rest of this notebook uses the "
                     f"library's reference, {exercise.reference}.")

@@ -22,6 +22,7 @@ from tsnvae_lite.gl import mujoco
 from tsnvae_lite.viz import jupyter, mirror
 from tsnvae_lite.viz.window import Recorder, start_server, stop_server
 
+# isort: split
 import meshcat  # noqa: E402  (tsnvae_lite.viz.window filters its import warning)
 import meshcat.animation  # noqa: E402
 

@@ -16,6 +16,7 @@ import numpy as np
 from tsnvae_lite.gl import mujoco
 from tsnvae_lite.viz import window as _window  # noqa: F401  silences pyzmq's warning before meshcat loads
 
+# isort: split
 import meshcat  # noqa: E402  (after the filter above)
 import meshcat.animation  # noqa: E402
 import meshcat.geometry as mg  # noqa: E402

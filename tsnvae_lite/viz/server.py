@@ -26,8 +26,7 @@ warnings.filterwarnings("ignore", message="zmq.eventloop.ioloop is deprecated", 
 
 import tornado.ioloop  # noqa: E402
 import tornado.web  # noqa: E402
-from meshcat.servers.zmqserver import (VIEWER_ROOT, StaticFileHandlerNoCache, WebSocketHandler,  # noqa: E402
-                                       ZMQWebSocketBridge)
+from meshcat.servers.zmqserver import VIEWER_ROOT, StaticFileHandlerNoCache, WebSocketHandler, ZMQWebSocketBridge  # noqa: E402
 
 HOST = "127.0.0.1"
 # The socket is the folder above the page's: ws://127.0.0.1:7000/<secret>/ directly,
