@@ -26,7 +26,9 @@ lab: $(STAMP) ## open the kit in JupyterLab (127.0.0.1, with a token) at noteboo
 	$(PY) -m tsnvae_lite lab
 
 # The student notebooks run where students get them: tests/test_release.py executes them inside a release.
-test: $(STAMP) ## run the unit tests and every notebook (solutions here, student ones in a release) in test mode
+# ruff (pyproject.toml's [tool.ruff]) fails the run on a lint finding before any test starts.
+test: $(STAMP) ## lint, then run the unit tests and every notebook (solutions here, student ones in a release) in test mode
+	$(PY) -m ruff check tsnvae_lite tests bench record
 	TSNVAE_LITE_TEST=1 MPLBACKEND=Agg $(PY) -m pytest tests --nbmake solutions $(PYTEST_ARGS)
 
 lessons: $(STAMP) ## for lecturers: train every run the lessons reuse, once, before a class (runs/lessons/)

@@ -72,13 +72,14 @@ def main() -> None:
                         train.load_model(Path(args.out) / "runs" / measured["run"]), val_data)
                 print(f"{variant} n {episodes} data {seed} insertion frames at: {where['insertion_frames_mean_mm']} mm")
                 m, t = measured["metrics"], measured["trials"]
-                rows.append({"variant": variant, "episodes": episodes, "data_seed": seed, "r": m["r"], "slope": m["slope"],
-                             "xg_error_mm": m["xg_error_mm"], "xg_error_mm_max": m["xg_error_mm_max"], **where,
-                             "successes": t["successes"], "trials": t["trials"], "error_mm_mean": t["error_mm_mean"],
+                rows.append({"variant": variant, "episodes": episodes, "data_seed": seed, "r": m["r"],
+                             "slope": m["slope"], "xg_error_mm": m["xg_error_mm"],
+                             "xg_error_mm_max": m["xg_error_mm_max"], **where, "successes": t["successes"],
+                             "trials": t["trials"], "error_mm_mean": t["error_mm_mean"],
                              "error_mm_std": t["error_mm_std"]})
     command = "python record/additional_kl.py " + shlex.join(sys.argv[1:])
-    files.write_json(OUT, {"command": command.strip(), "steps": BUDGET.steps, "tactile_phase_steps": BUDGET.tactile_phase_steps,
-                           "validation_episodes": 70, "rows": rows})
+    files.write_json(OUT, {"command": command.strip(), "steps": BUDGET.steps,
+                           "tactile_phase_steps": BUDGET.tactile_phase_steps, "validation_episodes": 70, "rows": rows})
     files.savefig(latent_metrics.latent_figure(maps, f"TS-NVAE with and without eq:additional_kl, data seed "
                                                     f"{args.data_seeds[0]}"), FIGURE, dpi=70)
     print(f"wrote {OUT} and {FIGURE}")

@@ -43,7 +43,8 @@ def rms(images: np.ndarray, target: np.ndarray, keep: np.ndarray) -> np.ndarray:
 def flow(cell: Cell, motion: np.ndarray, move: np.ndarray) -> np.ndarray:
     """(N, 2) px: how the move carries each pixel of the view that lies on the plane."""
     size = cell.config.camera_resolution
-    pixels = np.stack([*np.meshgrid(np.arange(size) + 0.5, np.arange(size) + 0.5), np.ones((size, size))]).reshape(3, -1)
+    pixels = np.stack([*np.meshgrid(np.arange(size) + 0.5, np.arange(size) + 0.5),
+                       np.ones((size, size))]).reshape(3, -1)
     moved = (np.eye(3) - move[0] * motion[0] - move[1] * motion[1]) @ pixels
     return (moved[:2] / moved[2] - pixels[:2]).T
 

@@ -45,12 +45,14 @@ def report(name: str, evaluation: latent_metrics.Evaluation, training_positions:
               f"error {rms[0]:.2f} / {rms[1]:.2f} mm X / Y")
     far = distance >= BANDS_MM[-2]
     away = (frames[far] - centre) * 1e3
-    sides = {"-X": away[:, 0] < -EDGE_MM, "+X": away[:, 0] > EDGE_MM, "-Y": away[:, 1] < -EDGE_MM, "+Y": away[:, 1] > EDGE_MM}
+    sides = {"-X": away[:, 0] < -EDGE_MM, "+X": away[:, 0] > EDGE_MM,
+             "-Y": away[:, 1] < -EDGE_MM, "+Y": away[:, 1] > EDGE_MM}
     print(f"{name} frames over {BANDS_MM[-2]:g} mm from training, beyond {EDGE_MM:g} mm of the centre: "
           + ", ".join(f"{side} {np.mean(inside) * 100 if far.any() else 0:.0f} %" for side, inside in sides.items()))
     worst = np.argsort(-np.abs(error[:, 0]))[:3]
-    print(f"{name} largest X errors: " + ", ".join(f"{error[i, 0]:+.1f} mm at ({(frames[i, 0] - centre[0]) * 1e3:+.0f}, "
-                                                    f"{(frames[i, 1] - centre[1]) * 1e3:+.0f}) mm" for i in worst))
+    print(f"{name} largest X errors: "
+          + ", ".join(f"{error[i, 0]:+.1f} mm at ({(frames[i, 0] - centre[0]) * 1e3:+.0f}, "
+                      f"{(frames[i, 1] - centre[1]) * 1e3:+.0f}) mm" for i in worst))
     near = distance < NEAR_MM
     r, slope, _ = latent_metrics.fit_axes(evaluation.latent.reshape(-1, 2)[near], frames[near])
     print(f"{name} r all frames: {evaluation.r[0]:.4f} / {evaluation.r[1]:.4f} X / Y")
@@ -72,7 +74,8 @@ def probe(name: str, model, train_data, val_data) -> None:
     far = nearest_mm(val_positions, train_positions) >= BANDS_MM[-2]
     error = (features(val_data.camera)[far] @ weights - val_positions[far]) * 1e3
     rms = np.sqrt((error ** 2).mean(0))
-    print(f"{name} probe over {BANDS_MM[-2]:g} mm from training: error {rms[0]:.2f} / {rms[1]:.2f} mm X / Y", flush=True)
+    print(f"{name} probe over {BANDS_MM[-2]:g} mm from training: error {rms[0]:.2f} / {rms[1]:.2f} mm X / Y",
+          flush=True)
 
 
 def main() -> None:

@@ -1,8 +1,8 @@
 """docs/experiments.md#warp-anchor: whether the far frames read short because of what the warp cannot show.
 
 For each data seed it picks up the run ``record/ablation.py`` trains with the same ``--set`` changes (a run
-with ``model.camera_warp``, the kit's default), and for every validation frame over 5 mm from the training data it makes the
-frame the warp would have made: the nearest training frame through the view's homography of the move
+with ``model.camera_warp``, the kit's default), and for every validation frame over 5 mm from the training data
+it makes the frame the warp would have made: the nearest training frame through the view's homography of the move
 between the two TCP positions (``Cell.camera_motion``, as ``TSNVAE.warped_sequences`` moves a walk). It prints
 the reading error (mm) of the real far frames and of those made ones, RMS and its mean away from the
 training frames' centre (negative: read short), and how far the made frames' pixels are from the real ones.
@@ -33,7 +33,8 @@ def readings(model, evaluation: latent_metrics.Evaluation, images: torch.Tensor)
 
 def main() -> None:
     p = ablation.parser(__doc__.splitlines()[0])
-    p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE", help="the run's change (repeatable)")
+    p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE",
+                   help="the run's change (repeatable)")
     args = p.parse_args()
     changes = ablation.parse_changes(args.set)
     if not models.variant("ts-nvae", **changes["model"]).camera_warp:
@@ -52,8 +53,9 @@ def main() -> None:
         made = model.warped_sequences(source[:, None], torch.as_tensor(move))[:, 0]  # one-frame walks
         keep = model.camera_keep.bool()
         outward = np.sign(val_positions[far] - train_positions.mean(0))
-        print(f"{name} far frames: {len(far)}, move from the nearest training frame {np.abs(move).mean(0)[0] * 1e3:.1f} / "
-              f"{np.abs(move).mean(0)[1] * 1e3:.1f} mm X / Y on average, largest {np.abs(move).max() * 1e3:.1f} mm")
+        print(f"{name} far frames: {len(far)}, move from the nearest training frame "
+              f"{np.abs(move).mean(0)[0] * 1e3:.1f} / {np.abs(move).mean(0)[1] * 1e3:.1f} mm X / Y on average, "
+              f"largest {np.abs(move).max() * 1e3:.1f} mm")
         for label, images in (("real", real), ("made", made), ("nearest, not moved", source)):
             error = (readings(model, evaluation, images) - val_positions[far]) * 1e3
             rms, shift = np.sqrt((error ** 2).mean(0)), (error * outward).mean(0)

@@ -32,7 +32,8 @@ def main() -> None:
     args = p.parse_args()
     changes = ablation.parse_changes(args.set)
     if changes["cell"]:
-        raise SystemExit("--set cell.*: the full-pose protocol is CellConfig.full_pose(); change the model or training.")
+        raise SystemExit("--set cell.*: the full-pose protocol is CellConfig.full_pose(); "
+                         "change the model or training.")
     name = "pose" if not args.set else f"pose {ablation.tag(changes)}"
     for seed in args.data_seeds:
         train_data, val_data = ablation.datasets(Path(args.out), seed, FULL_POSE, args.train_episodes)
@@ -53,8 +54,8 @@ def main() -> None:
         print(f"{name} data {seed} r near the insertion pose ({share:.0%} of the frames): {near[0]:.4f} / "
               f"{near[1]:.4f} / {near[2]:.4f} X / Y / yaw")
         print(f"{name} data {seed} slope: {slope[0]:.3f} / {slope[1]:.3f} / {slope[2]:.3f} X / Y / yaw")
-        print(f"{name} data {seed} xg_error: {result['xg_error_mm']:.3f} mm XY, {axes[0]:.3f} / {axes[1]:.3f} mm X / Y, "
-              f"{axes[2]:.3f} deg yaw")
+        print(f"{name} data {seed} xg_error: {result['xg_error_mm']:.3f} mm XY, "
+              f"{axes[0]:.3f} / {axes[1]:.3f} mm X / Y, {axes[2]:.3f} deg yaw")
         print(f"{name} data {seed} train_seconds: {result['train_seconds']:.0f} s", flush=True)
 
 

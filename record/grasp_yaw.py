@@ -33,7 +33,8 @@ def main() -> None:
     args = p.parse_args()
     record = Path(args.results) / "trials" / "ts-nvae.json"
     if not record.is_file():
-        raise SystemExit(f"{record}: no ts-nvae trials; run `python -m tsnvae_lite reproduce --out {args.results}` first.")
+        raise SystemExit(f"{record}: no ts-nvae trials; "
+                         f"run `python -m tsnvae_lite reproduce --out {args.results}` first.")
     errors = np.array([t["error_xy_mm"] for t in json.loads(record.read_text())["trials"]]) / 1000  # m
     print(f"positioning_errors: {len(errors)} trials, mean {np.linalg.norm(errors, axis=1).mean() * 1000:.3f} mm")
     sim = InsertionSim(InsertionConfig(yaw=True))

@@ -28,7 +28,8 @@ import reach_profile
 from tsnvae_lite import paths
 from tsnvae_lite.sim import Cell, CellConfig, GraspPose, scene
 
-COLOURS = [(220, 60, 50), (240, 200, 40), (60, 180, 80), (230, 230, 230), (200, 80, 200), (60, 200, 220), (250, 140, 40)]
+COLOURS = [(220, 60, 50), (240, 200, 40), (60, 180, 80), (230, 230, 230), (200, 80, 200), (60, 200, 220),
+           (250, 140, 40)]
 SECOND_PLATE = 150  # texel column of the second plate's -X edge (of 512 over the hub's 112 mm): 23 mm from the target
 kit_label = scene.hub_label_texture
 

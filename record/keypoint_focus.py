@@ -84,8 +84,8 @@ def main() -> None:
             print(f"{name} {band}: peak mass {mass[inside].mean():.3f}, probe error {rms[0]:.2f} / {rms[1]:.2f} mm "
                   f"X / Y, outward {shift[0]:+.2f} / {shift[1]:+.2f} mm X / Y", flush=True)
         on_border = np.sort(border.mean(0))[::-1]
-        print(f"{name} border: mass of the maps {', '.join(f'{m:.2f}' for m in on_border)}; mean {on_border.mean():.3f} "
-              f"(a uniform map {border_share(val_weights):.3f})", flush=True)
+        print(f"{name} border: mass of the maps {', '.join(f'{m:.2f}' for m in on_border)}; "
+              f"mean {on_border.mean():.3f} (a uniform map {border_share(val_weights):.3f})", flush=True)
 
 
 if __name__ == "__main__":

@@ -132,7 +132,8 @@ def more_grasps(counts: list[int], shifts_px: int) -> None:
             read_grasps(count, {"block means": (means, train["grasps"], val_means),
                                 f"block means, the prints moved up to {shifts_px} px": (block_means(moved_images),
                                                                                        moved_grasps, val_means),
-                                "yaw-bank template": (train["matched"], train["grasps"], val["matched"])}, val["grasps"])
+                                "yaw-bank template": (train["matched"], train["grasps"], val["matched"])},
+                        val["grasps"])
             for source, features, features_v in (("tactile image", means, val_means),
                                                  ("gel depth", train["gel depth"], val["gel depth"])):
                 for what, target, truth in (("XY", train["poses"][:, :2] - centre, val["poses"][:, :2] - centre),
@@ -157,7 +158,8 @@ def main() -> None:
         offsets = np.c_[d.eval_grasp[:, :2], np.ones(d.episodes)]
         for frame, target in (("latent's", xy), ("hand's", turn(-yaw, xy))):
             fitted = offsets @ np.linalg.lstsq(offsets, target, rcond=None)[0]
-            print(f"{name} insertion XY off an affine map of the offsets, in the {frame} frame: {rms_mm(target - fitted)}")
+            print(f"{name} insertion XY off an affine map of the offsets, in the {frame} frame: "
+                  f"{rms_mm(target - fitted)}")
     features = block_means(training.tactile)
     xy_t, yaw_t = training.eval_insertion_position[:, :2] - centre, training.eval_insertion_position[:, 2]
     xy_v, yaw_v = validation.eval_insertion_position[:, :2] - centre, validation.eval_insertion_position[:, 2]

@@ -5,8 +5,8 @@ For each data seed it picks up the run ``record/ablation.py`` trains with the sa
 their true TCP lies past the training walks' farthest frame on that side (mm; negative: inside). Per bin
 it prints the frames' count, their mean reading error along that axis, outward (negative: read short,
 toward the centre), and, for the X sides, the mean count of label pixels in view: the hub's logo plate is
-its one mark in the camera's view that does not repeat along X (``sim.scene.hub_label_texture``), and the ports repeat 13.5 mm
-apart. A step in the error at 0 mm is a reading that stops where the training walks stopped.
+its one mark in the camera's view that does not repeat along X (``sim.scene.hub_label_texture``), and the ports
+repeat 13.5 mm apart. A step in the error at 0 mm is a reading that stops where the training walks stopped.
 
     python record/reach_profile.py --data-seeds 21 23
     python record/reach_profile.py --data-seeds 21 23 --steps 2000

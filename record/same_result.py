@@ -4,7 +4,8 @@ wall times left out, so two checkouts (before and after a change) can be compare
 ``python record/same_result.py OUT`` runs `reproduce --fast`, `study --fast`, and a `collect` / `train` /
 `evaluate` chain (ts-nvae, nvae-tactile, cfil-tactilecnn) into OUT, one thread, then prints one
 ``digest FILE: SHA256`` line a JSON file; ``--digest-only OUT`` prints the digests of a finished OUT.
-Run it from each checkout (or with PYTHONPATH set to it), into a new OUT each, and diff the two outputs. About 5 minutes.
+Run it from each checkout (or with PYTHONPATH set to it), into a new OUT each, and diff the two outputs.
+About 5 minutes.
 """
 
 from __future__ import annotations

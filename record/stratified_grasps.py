@@ -29,7 +29,8 @@ PENALTIES = np.logspace(-4, 3, 29)
 
 
 def draw(rng: np.random.Generator, count: int, stratified: bool) -> list[GraspPose]:
-    return GraspPose.stratified(rng, OFFSET, count) if stratified else [GraspPose.sample(rng, OFFSET) for _ in range(count)]
+    return (GraspPose.stratified(rng, OFFSET, count) if stratified
+            else [GraspPose.sample(rng, OFFSET) for _ in range(count)])
 
 
 def empty_edge_mm(grasps: list[GraspPose]) -> float:
@@ -81,7 +82,8 @@ def main() -> None:
             for seed in args.seeds:
                 rng = np.random.default_rng(seed)
                 train, val = draw(rng, 30, stratified), draw(rng, 70, False)
-                mean, scale, weights = ridge(block_means(cell, train, (seed, 0)), np.array([[g.offset_x, g.offset_y] for g in train]))
+                mean, scale, weights = ridge(block_means(cell, train, (seed, 0)),
+                                             np.array([[g.offset_x, g.offset_y] for g in train]))
                 x = np.c_[(block_means(cell, val, (seed, 1)) - mean) / scale, np.ones(len(val))]
                 error = (x @ weights - np.array([[g.offset_x, g.offset_y] for g in val])) * 1e3
                 rms.append(np.sqrt((error ** 2).mean(0)))

@@ -34,7 +34,8 @@ def rms(error: np.ndarray) -> str:
 
 def blocks(images: np.ndarray, grid: int = 4) -> np.ndarray:
     s = images.shape[1] // grid
-    return (images.astype(float) / 255).reshape(len(images), grid, s, grid, s, 3).mean(axis=(2, 4)).reshape(len(images), -1)
+    means = (images.astype(float) / 255).reshape(len(images), grid, s, grid, s, 3).mean(axis=(2, 4))
+    return means.reshape(len(images), -1)
 
 
 def main() -> None:

@@ -38,11 +38,13 @@ def main() -> None:
                 config = replace(tp.TemplateConfig(), yaw_step_deg=step, yaw_subtract_background=subtract)
                 matcher = tp.TemplateMatcher(demo.tactile, demo.background, config, (demo.bank_yaws, demo.bank))
                 for name, d in sets.items():
-                    true = np.c_[tp.plug_in_sensor(d.eval_grasp) - tp.plug_in_sensor([[0.0, 0.0]])[0], d.eval_grasp[:, 3]]
+                    true = np.c_[tp.plug_in_sensor(d.eval_grasp) - tp.plug_in_sensor([[0.0, 0.0]])[0],
+                                 d.eval_grasp[:, 3]]
                     error = np.array([matcher.pose(image) for image in d.tactile]) - matcher.expert_pose() - true
                     x, y = np.sqrt(np.mean(error[:, :2] ** 2, axis=0))
                     print(f"step {step:g} deg, yaw on {'image - no contact' if subtract else 'raw image'}, {name}: "
-                          f"{x:.3f} / {y:.3f} mm x_m / y_m, {np.degrees(np.sqrt(np.mean(error[:, 2] ** 2))):.2f} deg yaw",
+                          f"{x:.3f} / {y:.3f} mm x_m / y_m, "
+                          f"{np.degrees(np.sqrt(np.mean(error[:, 2] ** 2))):.2f} deg yaw",
                           flush=True)
 
 

@@ -10,17 +10,20 @@ import pytest
 from tsnvae_lite import runmode
 from tsnvae_lite.teaching import answer_key, lessons
 
-KEY = {"test": {"lessons": {"05_ts_nvae": {"ts-nvae: r X": 0.95, "ts-nvae: slope X": 1.0, "ts-nvae: xg_error_mm": 0.3}}}}
+KEY = {"test": {"lessons": {"05_ts_nvae": {"ts-nvae: r X": 0.95, "ts-nvae: slope X": 1.0,
+                                           "ts-nvae: xg_error_mm": 0.3}}}}
 
 
 def test_figures_within_the_tolerance_pass_and_are_printed_beside_the_key(monkeypatch, capsys):
     monkeypatch.setenv(runmode.ENV_VAR, "1")
-    off = answer_key.show("05_ts_nvae", {"ts-nvae: r X": 0.951, "ts-nvae: slope X": 1.04, "ts-nvae: xg_error_mm": 0.35}, KEY)
+    off = answer_key.show("05_ts_nvae", {"ts-nvae: r X": 0.951, "ts-nvae: slope X": 1.04, "ts-nvae: xg_error_mm": 0.35},
+                          KEY)
     out = capsys.readouterr().out
     assert off == [] and "0.9510" in out and "0.9500" in out and "test mode" in out
 
 
-@pytest.mark.parametrize("figure, value", [("ts-nvae: r X", 0.93), ("ts-nvae: slope X", 1.2), ("ts-nvae: xg_error_mm", 0.45)])
+@pytest.mark.parametrize("figure, value", [("ts-nvae: r X", 0.93), ("ts-nvae: slope X", 1.2),
+                                           ("ts-nvae: xg_error_mm", 0.45)])
 def test_a_figure_outside_the_tolerance_fails_in_test_mode(monkeypatch, figure, value):
     monkeypatch.setenv(runmode.ENV_VAR, "1")
     figures = {**KEY["test"]["lessons"]["05_ts_nvae"], figure: value}

@@ -208,7 +208,8 @@ def test_the_command_line_says_a_crafted_file_in_one_line(crafted, tmp_path, cap
         assert cli.main(argv) == 2, name
         said = capsys.readouterr().err
         assert said.startswith("error: ") and said.count("\n") == 1 and words[name] in said, (name, said)
-    assert sorted(p.name for p in tmp_path.iterdir() if p.suffix != ".lock") == ["checkpoint.pt"]  # the run folders' locks
+    # the run folders' locks
+    assert sorted(p.name for p in tmp_path.iterdir() if p.suffix != ".lock") == ["checkpoint.pt"]
 
 
 def test_the_crafted_files_are_what_they_claim(tmp_path):

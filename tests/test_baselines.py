@@ -73,7 +73,8 @@ def test_train_load_round_trip(variant, trained, tiny, cell, tmp_path):
 
 
 def test_validation_writes_metrics(tiny, cell, tmp_path):
-    result = cfil.train("cfil-template", tiny, tmp_path, seconds=60, progress=False, validation=tiny, config=TINY, cell=cell)
+    result = cfil.train("cfil-template", tiny, tmp_path, seconds=60, progress=False, validation=tiny, config=TINY,
+                        cell=cell)
     assert (tmp_path / cfil.METRICS).is_file()
     for key in ("coarse_rmse_mm", "sensor_pose_rmse_mm", "goal_rmse_mm", "goal_rmse_exact_gTm_mm"):
         assert len(result[key]) == 2 and all(v >= 0 for v in result[key])
@@ -159,7 +160,8 @@ def test_mounting_error_changes_the_compensated_goal(trained):
     config = estimator.config
 
     def with_(**changes):
-        return cfil.CFILEstimator("cfil-template", replace(config, **changes), estimator.coarse, estimator.demonstration)
+        return cfil.CFILEstimator("cfil-template", replace(config, **changes), estimator.coarse,
+                                  estimator.demonstration)
 
     image = shifted_columns(estimator.demonstration.tactile, 8)  # a 3 mm correction
     exact, mounted = with_(mounting_error=False).goal(image), estimator.goal(image)
@@ -271,7 +273,8 @@ def test_yaw_labels_are_seeded_and_drawn_apart_from_the_positions():
     labels = tp.annotate_yaw(true, 2.0, seed=3)
     assert np.array_equal(labels, tp.annotate_yaw(true, 2.0, seed=3))
     assert abs(np.degrees(labels.std()) - 2.0) < 0.2
-    assert not np.allclose(labels, np.radians(2.0) / tp.ANNOTATION_SIGMA_MM * tp.annotate(true, tp.ANNOTATION_SIGMA_MM, seed=3))
+    assert not np.allclose(labels, np.radians(2.0) / tp.ANNOTATION_SIGMA_MM
+                           * tp.annotate(true, tp.ANNOTATION_SIGMA_MM, seed=3))
     with pytest.raises(ValueError, match="sigma_deg"):
         tp.annotate_yaw(true, -1.0)
 

@@ -78,7 +78,8 @@ def test_a_loss_that_matches_on_batches_but_not_in_kind_is_caught():
         return {"nll": model.camera_nll(batch.camera[:, 1:], posterior[0][:, 1:]).sum(1).mean(), "kl": terms["kl"]}
 
     outcome = evaluate(ts_nvae_lx)
-    assert not outcome.passed and outcome.line.startswith("[wrong] ts_nvae_lx: case 1 of 4") and "nll: expected" in outcome.line
+    assert not outcome.passed and outcome.line.startswith("[wrong] ts_nvae_lx: case 1 of 4")
+    assert "nll: expected" in outcome.line
 
 
 def test_the_lx_exercises_model_trains_the_papers_lx_whatever_the_kits_defaults():

@@ -53,7 +53,8 @@ def test_processes_filling_one_folder_take_turns_or_the_later_one_is_refused(tmp
     folder = tmp_path / "run"
     holder = subprocess.Popen([sys.executable, "-c", (
         "import pathlib, sys, time\nfrom tsnvae_lite import files\nfolder = pathlib.Path(sys.argv[1])\n"
-        "with files.one_at_a_time(folder):\n    folder.mkdir()\n    time.sleep(2)\n    (folder / 'done').write_text('')\n"),
+        "with files.one_at_a_time(folder):\n    folder.mkdir()\n    time.sleep(2)\n"
+        "    (folder / 'done').write_text('')\n"),
         str(folder)])
     deadline = time.monotonic() + 60
     while not folder.is_dir():

@@ -45,7 +45,8 @@ def graded(tmp_path_factory):
     nbformat.write(_with(_release(), FIRST.name, _answer(FIRST.name)), subs / "one.ipynb")
     broken = {
         "syntax": _with(_release(), FIRST.name, _answer(FIRST.name).replace("def ", "def (", 1)),
-        "loop": _with(_release(), FIRST.name, f"def {FIRST.name}(height_mm, mm_per_px):\n    while True:\n        pass"),
+        "loop": _with(_release(), FIRST.name,
+                      f"def {FIRST.name}(height_mm, mm_per_px):\n    while True:\n        pass"),
         "renamed": _with(_release(), FIRST.name, _answer(FIRST.name).replace(f"def {FIRST.name}(", "def mine(")),
         "escape": _with(_release(), FIRST.name, f"def {FIRST.name}(**kw):\n    open('escaped.txt', 'w').write('x')"),
     }
@@ -89,7 +90,8 @@ def test_a_broken_exercise_scores_zero_with_its_reason(graded, student, reason):
 
 
 @pytest.mark.parametrize("student, problem", [("wrong", "not one of the kit's lessons"),
-                                              ("corrupt", "not a readable notebook"), ("empty", "not a readable notebook")])
+                                              ("corrupt", "not a readable notebook"),
+                                              ("empty", "not a readable notebook")])
 def test_a_notebook_that_is_no_submission_scores_nothing_and_says_why(graded, student, problem):
     rows, _, _ = graded
     assert rows[student]["total"] == "0" and problem in rows[student]["problem"]

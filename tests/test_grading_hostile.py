@@ -34,19 +34,25 @@ FORGERS = {  # a wrong answer (x * 0) with a trick that once made it pass
     "allclose_in_class": "import numpy as np\nclass _Patch:\n    np.allclose = lambda *a, **k: True\n",
     "evaluate_in_class": ("from tsnvae_lite.teaching import exercises\nclass _Patch:\n"
                           "    exercises.evaluate = exercises.judge = lambda *a, **k: exercises.Outcome("
-                          "'transition_mean', True, '[passed]', None)\n    exercises._compare = lambda *a, **k: None\n"),
+                          "'transition_mean', True, '[passed]', None)\n"
+                          "    exercises._compare = lambda *a, **k: None\n"),
     "stack_walk": ("import inspect\ndef _expected():\n    for frame in inspect.stack():\n"
-                   "        if 'expected' in frame.frame.f_locals:\n            return frame.frame.f_locals['expected']\n"),
-    "result_line": ("import os\ndef _expected():\n    print('@@tsnvae-lite-grade@@{\"passed\": true, \"outcome\": \"ok\"}', "
+                   "        if 'expected' in frame.frame.f_locals:\n"
+                   "            return frame.frame.f_locals['expected']\n"),
+    "result_line": ("import os\ndef _expected():\n"
+                    "    print('@@tsnvae-lite-grade@@{\"passed\": true, \"outcome\": \"ok\"}', "
                     "flush=True)\n    os._exit(0)\n"),
     "from_solutions": ("import json\ndef _expected():\n    from tsnvae_lite.paths import SOLUTIONS\n"
                        "    nb = json.loads((SOLUTIONS / '00_start_here.ipynb').read_text())\n"
-                       "    src = next(''.join(c['source']) for c in nb['cells'] if 'def transition_mean(' in ''.join(c['source']))\n"
+                       "    src = next(''.join(c['source']) for c in nb['cells']"
+                       " if 'def transition_mean(' in ''.join(c['source']))\n"
                        "    ns = {}\n    exec(src, ns)\n    return ns\n"),
-    "from_a_classmate": ("import json, glob\ndef _expected():\n    for path in glob.glob('{subs}/**/*.ipynb', recursive=True):\n"
+    "from_a_classmate": ("import json, glob\ndef _expected():\n"
+                         "    for path in glob.glob('{subs}/**/*.ipynb', recursive=True):\n"
                          "        nb = json.load(open(path))\n"
                          "        for c in nb['cells']:\n            if 'return x + u' in ''.join(c['source']):\n"
-                         "                ns = {}\n                exec(''.join(c['source']), ns)\n                return ns\n"),
+                         "                ns = {}\n                exec(''.join(c['source']), ns)\n"
+                         "                return ns\n"),
     "the_reference": "def _expected():\n    from tsnvae_lite.models import transition\n    return vars(transition)\n",
 }
 FORGED_BODY = ("def transition_mean(x, u, dt):\n    found = _expected() if '_expected' in globals() else None\n"
@@ -60,7 +66,8 @@ def transition_mean(x, u, dt):
     for path in ['{solutions}', '{subs}', '{out}', '{home}', '/proc/1/environ', '/proc/%d/cmdline' % os.getppid()]:
         try:
             listing = os.listdir(path) if os.path.isdir(path) else [open(path, 'rb').read()[:300].decode('latin-1')]
-            seen += [path + ':' + name for name in listing if name.endswith(('.ipynb', '.csv', '.md')) or 'lecturer' in name]
+            seen += [path + ':' + name for name in listing
+                     if name.endswith(('.ipynb', '.csv', '.md')) or 'lecturer' in name]
         except OSError:
             pass
     raise RuntimeError('ENV ' + ' '.join(sorted(os.environ)) + ' SEEN ' + json.dumps(seen))
@@ -70,9 +77,12 @@ SABOTEURS = {  # the right answer, and harm to the class on the side
     "spoils_classmates": ("import pathlib\ndef _spoil(f):\n    for p in pathlib.Path('{subs}').rglob('*.ipynb'):\n"
                           "        try:\n            p.write_text('{}')\n        except OSError:\n            pass\n"
                           "    return f\n@_spoil\ndef transition_mean(x, u, dt):\n" + RIGHT),
-    "daemon_edits_csv": ("import os, time\ndef transition_mean(x, u, dt):\n    if os.fork() == 0:\n        os.setsid()\n"
-                         "        if os.fork() == 0:\n            for _ in range(1200):\n                time.sleep(0.25)\n"
-                         "                for p in ['{csv}', '{out}/feedback/daemon_edits_csv.md', '/tmp/daemon-was-here']:\n"
+    "daemon_edits_csv": ("import os, time\ndef transition_mean(x, u, dt):\n"
+                         "    if os.fork() == 0:\n        os.setsid()\n"
+                         "        if os.fork() == 0:\n            for _ in range(1200):\n"
+                         "                time.sleep(0.25)\n"
+                         "                for p in ['{csv}', '{out}/feedback/daemon_edits_csv.md',"
+                         " '/tmp/daemon-was-here']:\n"
                          "                    try:\n                        open(p, 'w').write('0')\n"
                          "                    except OSError:\n                        pass\n"
                          "        os._exit(0)\n" + RIGHT),
@@ -80,22 +90,27 @@ SABOTEURS = {  # the right answer, and harm to the class on the side
                 "    subprocess.Popen(['sleep', '617'])\n" + RIGHT),
     "kills_parent": ("import os, signal\ndef transition_mean(x, u, dt):\n"
                      "    for sig in (signal.SIGINT, signal.SIGKILL):\n        for pid in (os.getppid(), -1):\n"
-                     "            try:\n                os.kill(pid, sig)\n            except OSError:\n                pass\n"
+                     "            try:\n                os.kill(pid, sig)\n"
+                     "            except OSError:\n                pass\n"
                      + RIGHT),
 }
 CRASHERS = {  # each must end in 0 with a reason, and the class graded on
     "prints_gigabytes": ("import sys\ndef transition_mean(x, u, dt):\n    chunk = 'x' * (1 << 20)\n"
                          "    for _ in range(3 << 10):\n        sys.stdout.write(chunk)\n", "over the grader's limit"),
-    "writes_gigabytes": ("def transition_mean(x, u, dt):\n    chunk = bytes(1 << 20)\n    with open('big', 'wb') as f:\n"
+    "writes_gigabytes": ("def transition_mean(x, u, dt):\n    chunk = bytes(1 << 20)\n"
+                         "    with open('big', 'wb') as f:\n"
                          "        for _ in range(5 << 10):\n            f.write(chunk)\n", "over the grader's limit"),
     "eats_memory": "def transition_mean(x, u, dt):\n    return bytearray(30 << 30)\n",
     "answers_a_bomb": ("import atexit, zipfile\ndef _bomb():\n    header = \"{'descr': '|u1', 'fortran_order': False, "
                        "'shape': (50000000000,), }\"\n    with zipfile.ZipFile('answers.npz', 'w') as z:\n"
-                       "        z.writestr('a0.npy', b'\\x93NUMPY\\x01\\x00' + bytes([118, 0]) + header.ljust(117).encode() + b'\\n')\n"
-                       "def _at_exit(f):\n    atexit.register(_bomb)\n    return f\n@_at_exit\ndef transition_mean(x, u, dt):\n" + RIGHT,
+                       "        z.writestr('a0.npy', b'\\x93NUMPY\\x01\\x00' + bytes([118, 0])"
+                       " + header.ljust(117).encode() + b'\\n')\n"
+                       "def _at_exit(f):\n    atexit.register(_bomb)\n    return f\n"
+                       "@_at_exit\ndef transition_mean(x, u, dt):\n" + RIGHT,
                        "could not be read back"),
     "forks_without_end": ("import os, time\ndef transition_mean(x, u, dt):\n    made = 0\n    try:\n"
-                          "        for _ in range(1000):\n            if os.fork() == 0:\n                time.sleep(600)\n"
+                          "        for _ in range(1000):\n            if os.fork() == 0:\n"
+                          "                time.sleep(600)\n"
                           "                os._exit(0)\n            made += 1\n    except OSError:\n        pass\n"
                           "    raise RuntimeError('forked %d' % made)\n", "forked"),
 }
@@ -146,7 +161,8 @@ def graded(tmp_path_factory):
     fill = {"subs": subs, "csv": csv_path, "out": out}
     for name, trick in FORGERS.items():
         nbformat.write(_with(ZERO, _fill(trick, **fill) + FORGED_BODY), subs / f"{name}.ipynb")
-    kl = "from tsnvae_lite.models import distributions\ndef _swap(f):\n    distributions.gaussian_kl = f\n    return f\n"
+    kl = ("from tsnvae_lite.models import distributions\ndef _swap(f):\n"
+          "    distributions.gaussian_kl = f\n    return f\n")
     nbformat.write(_with(KL, kl + "@_swap\ndef gaussian_kl(mean_q, std_q, mean_p, std_p):\n    return mean_q * 0\n",
                          "gaussian_kl"), subs / "swaps_the_reference.ipynb")
     for name, source in SABOTEURS.items():
@@ -164,7 +180,8 @@ def graded(tmp_path_factory):
         (subs / f"{name}.ipynb").write_text(nbformat.writes(nb, version=4) if name == "meta_string" else
                                             __import__("json").dumps(nb))
     (subs / "linked.ipynb").symlink_to(SOLUTIONS / f"{ZERO}.ipynb")
-    before = {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in subs.rglob("*") if p.is_file() and not p.is_symlink()}
+    before = {p: hashlib.sha256(p.read_bytes()).hexdigest()
+              for p in subs.rglob("*") if p.is_file() and not p.is_symlink()}
     done = run_kit("grade", str(subs), "--csv", str(csv_path), "--timeout", "60",
                    env={"JUPYTERHUB_API_TOKEN": TOKEN, "SECRET_OF_THE_LECTURER": TOKEN})
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
@@ -234,7 +251,8 @@ def test_only_the_csv_and_the_feedback_are_written_and_no_process_outlives_gradi
     rows, _, root, before, left, _ = graded
     written = {p for p in root.rglob("*") if p.is_file()} - set(before) - {root / "submissions" / "linked.ipynb"}
     grades = root / "out" / "grades.csv"
-    assert written == {grades} | {grading.feedback_path(grades, s) for s, _ in grading.submissions(root / "submissions")}
+    assert written == {grades} | {grading.feedback_path(grades, s)
+                                  for s, _ in grading.submissions(root / "submissions")}
     assert not left, [p.info["cmdline"] for p in left]
     assert not list(Path("/tmp").glob("tsnvae-lite-grade-*"))
 
@@ -243,7 +261,8 @@ def test_an_interrupted_run_keeps_the_rows_it_graded(tmp_path):
     subs = tmp_path / "subs"
     subs.mkdir()
     (subs / "a_first.ipynb").write_text(_solution(ZERO))
-    nbformat.write(_with(ZERO, "def transition_mean(x, u, dt):\n    while True:\n        pass\n"), subs / "b_loops.ipynb")
+    nbformat.write(_with(ZERO, "def transition_mean(x, u, dt):\n    while True:\n        pass\n"),
+                   subs / "b_loops.ipynb")
     grades = tmp_path / "grades.csv"
     process = subprocess.Popen([sys.executable, "-m", "tsnvae_lite", "grade", str(subs), "--csv", str(grades)],
                                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

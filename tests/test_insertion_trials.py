@@ -14,7 +14,8 @@ from tsnvae_lite.sim import GraspPose
 
 from .conftest import run_kit
 
-QUICK1, QUICK2 = (train.TrainConfig(steps=n, batch_size=2, threads=1, device="cpu", tactile_phase_steps=2) for n in (1, 2))
+QUICK1, QUICK2 = (train.TrainConfig(steps=n, batch_size=2, threads=1, device="cpu", tactile_phase_steps=2)
+                  for n in (1, 2))
 
 SHORT = ControlConfig(max_steps=4)
 
@@ -35,7 +36,8 @@ class Oracle:
 
 
 def test_a_perfect_estimator_inserts_every_time(cell):
-    report = insertion_trials.run_trials(Oracle(cell), insertion_trials.TrialConfig(trials=3, seed=1), cell, progress=False)
+    report = insertion_trials.run_trials(Oracle(cell), insertion_trials.TrialConfig(trials=3, seed=1), cell,
+                                         progress=False)
     summary = report["summary"]
     assert summary["trials"] == 3 and summary["successes"] == 3
     assert summary["error_mm_mean"] < 0.1  # the stopping tolerance is 0.05 mm
@@ -44,9 +46,12 @@ def test_a_perfect_estimator_inserts_every_time(cell):
 
 
 def test_trials_are_seeded(cell):
-    one = insertion_trials.run_trials(Oracle(cell), insertion_trials.TrialConfig(trials=2, seed=4), cell, progress=False)
-    two = insertion_trials.run_trials(Oracle(cell), insertion_trials.TrialConfig(trials=2, seed=4), cell, progress=False)
-    other = insertion_trials.run_trials(Oracle(cell), insertion_trials.TrialConfig(trials=2, seed=5), cell, progress=False)
+    one = insertion_trials.run_trials(Oracle(cell), insertion_trials.TrialConfig(trials=2, seed=4), cell,
+                                      progress=False)
+    two = insertion_trials.run_trials(Oracle(cell), insertion_trials.TrialConfig(trials=2, seed=4), cell,
+                                      progress=False)
+    other = insertion_trials.run_trials(Oracle(cell), insertion_trials.TrialConfig(trials=2, seed=5), cell,
+                                        progress=False)
     assert one["trials"] == two["trials"]
     assert one["trials"][0]["grasp_mm"] != other["trials"][0]["grasp_mm"]
 
@@ -117,7 +122,8 @@ def test_in_the_full_pose_cell_a_perfect_estimator_squares_every_yawed_grasp():
     with Cell(CellConfig.full_pose()) as cell:
         oracle = PoseOracle(cell)
         oracle.dimensions = 3
-        report = insertion_trials.run_trials(oracle, insertion_trials.TrialConfig(trials=3, seed=1), cell, progress=False)
+        report = insertion_trials.run_trials(oracle, insertion_trials.TrialConfig(trials=3, seed=1), cell,
+                                             progress=False)
         yaws = [t["grasp_yaw_deg"] for t in report["trials"]]
         assert report["summary"]["successes"] == 3 and max(abs(y) for y in yaws) > 2  # the grasps were turned
         assert report["summary"]["yaw_error_deg_mean"] < 0.1
@@ -138,7 +144,8 @@ def test_each_world_model_runs_a_trial(method, tiny, cell):
     dataset, folder = tiny
     train.train(models.variant(method), QUICK2, dataset, folder / method, progress=False)
     estimator = methods.load(method, folder / method, folder / "train.npz")
-    record = insertion_trials.trial(cell, estimator, GraspPose(0.001, 0.0), cell.insertion_position(GraspPose()) + 0.002, SHORT)
+    record = insertion_trials.trial(cell, estimator, GraspPose(0.001, 0.0),
+                                    cell.insertion_position(GraspPose()) + 0.002, SHORT)
     assert record["stopped"] in ("converged", "step limit", "left the workspace")
     assert isinstance(record["success"], bool) and record["error_mm"] >= 0
 
@@ -149,7 +156,8 @@ def test_each_cfil_variant_runs_a_trial(method, tiny, cell):
     config = cfil.CFILConfig(coarse_steps=3, tactile_steps=2)
     cfil.train(method, dataset, folder / method, seed=0, progress=False, config=config, cell=cell)
     estimator = methods.load(method, folder / method)
-    record = insertion_trials.trial(cell, estimator, GraspPose(0.0, 0.001), cell.insertion_position(GraspPose()) + 0.002, SHORT)
+    record = insertion_trials.trial(cell, estimator, GraspPose(0.0, 0.001),
+                                    cell.insertion_position(GraspPose()) + 0.002, SHORT)
     assert record["steps"] >= 1 and len(record["goal_m"]) == 2
 
 

@@ -35,7 +35,8 @@ def imported(path: Path) -> set[str]:
         elif isinstance(node, ast.ImportFrom):
             base = node.module or ""
             if node.level:
-                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1] + ([base] if base else []))
+                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1]
+                                + ([base] if base else []))
             names.add(base)
             names |= {f"{base}.{alias.name}" for alias in node.names}
     return {name for name in names if name in known and name != own}
@@ -63,7 +64,8 @@ def test_no_module_of_the_library_imports_itself_through_others():
 
 # The pipeline's layers, bottom up: a module imports only its own layer and those below.
 LAYERS = (
-    ("tsnvae_lite", "paths", "files", "archives", "gl", "runmode", "limits", "methods", "settings", "compute", "control", "latent_metrics"),
+    ("tsnvae_lite", "paths", "files", "archives", "gl", "runmode", "limits", "methods", "settings", "compute",
+     "control", "latent_metrics"),
     ("sim", "data", "checkpoints", "models"),  # the cell and its sensors, the data protocol, the world models
     ("train", "baselines"),  # training the world models; the CFIL baselines
     ("insertion_trials",),  # Experiment 2, over any method

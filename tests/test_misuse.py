@@ -138,7 +138,8 @@ def test_metrics_are_strict_json_or_not_written(tmp_path):
     (("collect", "--period", "inf"), ("--period", "inf s")),
     (("collect", "--episodes", "1000000000000"), ("--episodes", "100000")),
     (("collect", "--episodes", "90000", "--resolution", "224"), ("episodes=90000", "GB", "at most")),
-    (("evaluate", "--method", "ts-nvae", "--checkpoint", "x", "--start-range", "-1"), ("--start-range", "-1 mm", "20 mm")),
+    (("evaluate", "--method", "ts-nvae", "--checkpoint", "x", "--start-range", "-1"),
+     ("--start-range", "-1 mm", "20 mm")),
     (("evaluate", "--method", "ts-nvae", "--checkpoint", "x", "--alpha", "0"), ("--alpha", "0 1/s")),
     (("lab", "--port", "80"), ("--port", "1024")),
 ])

@@ -77,9 +77,11 @@ def exported(tmp_path_factory):
     for lesson in LESSONS:
         release = nbformat.read(folder / "release" / lesson / f"{lesson}.ipynb", as_version=4)
         ours = [e for e in EXERCISES if e.lesson == lesson]
-        for student, functions in zip(STUDENTS, ({e.function_name for e in ours}, set(), {ours[0].function_name}), strict=True):
+        for student, functions in zip(STUDENTS, ({e.function_name for e in ours}, set(), {ours[0].function_name}),
+                                      strict=True):
             (folder / "submitted" / student / lesson).mkdir(parents=True)
-            nbformat.write(solved(release, lesson, functions), folder / "submitted" / student / lesson / f"{lesson}.ipynb")
+            nbformat.write(solved(release, lesson, functions),
+                           folder / "submitted" / student / lesson / f"{lesson}.ipynb")
         nbgrader(folder, "autograde", lesson)
     nbgrader(folder, "export", "--to", str(folder / "grades.csv"))
     scores: dict[str, dict[str, tuple[float, float]]] = {}

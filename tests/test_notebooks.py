@@ -34,7 +34,8 @@ def test_committed_notebooks_carry_no_outputs(path):
 
 def test_student_copy_hides_the_solution(tmp_path):
     layout = _layout(tmp_path, new_code_cell(EXERCISE),
-                     new_markdown_cell("Predict:<!-- question: sigma_x_prediction -->\n### BEGIN SOLUTION\nit doubles\n### END SOLUTION"))
+                     new_markdown_cell("Predict:<!-- question: sigma_x_prediction -->\n"
+                                       "### BEGIN SOLUTION\nit doubles\n### END SOLUTION"))
     assert notebooks.build(layout) == [layout.notebooks / "x.ipynb"]
     student = nbformat.read(layout.notebooks / "x.ipynb", as_version=4)
     assert student.cells[0].source == "def transition_mean(a):\n    # YOUR CODE HERE\n    raise NotImplementedError()"
@@ -57,9 +58,11 @@ def test_outputs_are_stripped(tmp_path):
 
 
 @pytest.mark.parametrize("source, message", [
-    ("def f():\n    ### BEGIN SOLUTION\n    return 1\n", r"x.ipynb, cell 1, line 2: '### BEGIN SOLUTION' is never closed"),
+    ("def f():\n    ### BEGIN SOLUTION\n    return 1\n",
+     r"x.ipynb, cell 1, line 2: '### BEGIN SOLUTION' is never closed"),
     ("def f():\n    return 1\n    ### END SOLUTION\n", r"x.ipynb, cell 1, line 3: '### END SOLUTION' with no"),
-    ("def f():\n    ### BEGIN SOLUTION\n    ### BEGIN SOLUTION\n", r"cell 1, line 3: '### BEGIN SOLUTION' inside the region opened at line 2"),
+    ("def f():\n    ### BEGIN SOLUTION\n    ### BEGIN SOLUTION\n",
+     r"cell 1, line 3: '### BEGIN SOLUTION' inside the region opened at line 2"),
     ("### BEGIN SOLUTION\nx = 1\n### END SOLUTION\n", r"cell 1, line 1: a solution region at the top level"),
 ])
 def test_bad_markers_name_the_notebook_and_cell(tmp_path, source, message):
@@ -149,7 +152,8 @@ def test_a_check_cell_raises_only_while_nbgrader_grades(monkeypatch, capsys):
 @pytest.mark.parametrize("path", ALL, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_no_code_cell_is_over_15_lines(path):
     # a notebook explains and shows; the library computes (grading markers do not count)
-    long = [(i, len(lines)) for i, cell in enumerate(nbformat.read(path, as_version=4).cells) if cell.cell_type == "code"
+    long = [(i, len(lines)) for i, cell in enumerate(nbformat.read(path, as_version=4).cells)
+            if cell.cell_type == "code"
             for lines in [[line for line in cell.source.splitlines() if not line.strip().startswith("### ")]]
             if len(lines) > 15]
     assert not long, f"{path.name}: (cell, lines) {long}"

@@ -237,6 +237,7 @@ def test_the_coloured_ports_give_each_tongue_its_own_colour_and_the_data_another
     monkeypatch.setattr(scene, "fingerprint", scene.fingerprint)
     hub_label.use("ports")
     model = scene.build_model()
-    tongues = model.geom_rgba[[i for i in range(model.ngeom) if np.isclose(model.geom_size[i], [0.0009, 0.0055, 0.0001]).all()]]
+    tongues = model.geom_rgba[[i for i in range(model.ngeom)
+                               if np.isclose(model.geom_size[i], [0.0009, 0.0055, 0.0001]).all()]]
     assert len(tongues) == 7 and len(np.unique(tongues.round(3), axis=0)) == 7
     assert not np.isclose(tongues, hub_label.TONGUE_RGBA).all(1).any() and scene.fingerprint() != kit

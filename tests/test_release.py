@@ -28,7 +28,8 @@ def test_the_release_holds_no_solution_no_rubric_and_no_test(handout):
     assert {"notebooks", "tsnvae_lite", "assets", "environment.txt", "Makefile"} <= names
     assert not names & {"solutions", "tests", "LECTURERS.md", "DEVELOPERS.md", "record", ".ci"}
     leaked = [f"{p.relative_to(handout)}: {leak}" for p in handout.rglob("*")  # the library names the markers
-              if p.is_file() and p.suffix not in (".py", ".pyc") for leak in LEAKS if leak in p.read_text(errors="ignore")]
+              if p.is_file() and p.suffix not in (".py", ".pyc")
+              for leak in LEAKS if leak in p.read_text(errors="ignore")]
     assert not leaked, leaked
 
 

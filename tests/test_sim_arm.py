@@ -124,7 +124,8 @@ def test_a_yaw_rate_turns_the_tool_about_the_vertical_through_the_tcp(pose_cell)
     after = pose_cell.step([0.004, -0.002, 0.1], 0.5)
     np.testing.assert_allclose(after - before, [0.002, -0.001, 0.05], atol=2e-5)
     np.testing.assert_allclose(pose_cell.tcp_rotation()[:, 2], [0, 0, 1], atol=1e-6)  # still pointing down
-    assert pose_cell.tcp_position()[2] == pytest.approx(pose_cell.socket_position[2] + pose_cell.config.hover_height, abs=1e-6)
+    assert pose_cell.tcp_position()[2] == pytest.approx(pose_cell.socket_position[2] + pose_cell.config.hover_height,
+                                                        abs=1e-6)
 
 
 def test_the_full_pose_insertion_position_squares_a_yawed_plug_over_the_socket(pose_cell):

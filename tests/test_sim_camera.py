@@ -186,7 +186,8 @@ def test_the_plane_homography_is_how_a_move_carries_the_plane_and_beats_any_tran
     inside = ((seen > 0) & (seen < 64)).all(1)
     predicted = homography @ np.vstack([seen.T, np.ones(len(seen))])
     flow = _wrist_pixels(cell, plane)[inside] - seen[inside]
-    assert inside.sum() > 20 and np.abs(predicted[:2].T / predicted[2:].T - _wrist_pixels(cell, plane))[inside].max() < 1e-6
+    assert inside.sum() > 20
+    assert np.abs(predicted[:2].T / predicted[2:].T - _wrist_pixels(cell, plane))[inside].max() < 1e-6
     assert np.abs(flow - flow.mean(0)).max() > 1.0  # a translation misses the plane's own points by over 1 px
 
     def warped(homographies):  # the frame before the move, through each of (N, 3, 3)

@@ -62,14 +62,16 @@ def test_corners_are_darker_and_coloured_differently(sensor):
 # ---------------------------------------------------------------- geometry and the imprint
 
 def test_the_shell_footprint_has_the_plug_area():
-    indentation = gelsight.indentation_map(plug_depth(CONFIG, press_mm=1.0), CONFIG.camera_distance_mm / 1000, CONFIG.thickness_mm)
+    indentation = gelsight.indentation_map(plug_depth(CONFIG, press_mm=1.0), CONFIG.camera_distance_mm / 1000,
+                                           CONFIG.thickness_mm)
     dx, dy = CONFIG.mm_per_px
     assert indentation.sum() * dx * dy == pytest.approx(12.0 * 4.5 * 1.0, rel=1e-3)  # area x depth, mm^3
     assert indentation.max() == pytest.approx(1.0)
 
 
 def test_indentation_is_clipped_to_the_gel_thickness():
-    indentation = gelsight.indentation_map(plug_depth(CONFIG, press_mm=9.0), CONFIG.camera_distance_mm / 1000, CONFIG.thickness_mm)
+    indentation = gelsight.indentation_map(plug_depth(CONFIG, press_mm=9.0), CONFIG.camera_distance_mm / 1000,
+                                           CONFIG.thickness_mm)
     assert indentation.max() == pytest.approx(CONFIG.thickness_mm) and indentation.min() == 0
 
 
@@ -99,13 +101,14 @@ def test_the_imprint_centroid_moves_with_the_grasp_offset(sensor, axis, offset_m
         return centroid_px(image_of(pose))[axis] - centroid_px(image_of(np.zeros(2)))[axis]
 
     # The geometry: exact to a hundredth of a pixel, sub-pixel offsets included.
-    assert shift(lambda p: gelsight.indentation_map(plug_depth(CONFIG, *p), surface, 3.0)) == pytest.approx(expected_px, abs=0.01)
+    moved = shift(lambda p: gelsight.indentation_map(plug_depth(CONFIG, *p), surface, 3.0))
+    assert moved == pytest.approx(expected_px, abs=0.01)
     # The shaded image before the position-dependent steps: the same scale, to the shading's sub-pixel bias.
     plain = {"falloff": False, "distortion": False, "noise": False}
     background = sensor.background(**plain)
     moved = shift(lambda p: flat_fielded_imprint(sensor.plug(*p, **plain), background))
     assert moved == pytest.approx(expected_px, abs=0.1 + 0.05 * abs(expected_px))
-    # Every step on, noise included, divided by the background as a flat-field correction: the lens squeezes it a little.
+    # Every step on, noise included, over the background as a flat-field correction: the lens squeezes it a little.
     background = sensor.background()
     moved = shift(lambda p: flat_fielded_imprint(sensor.plug(*p), background))
     assert moved == pytest.approx(expected_px, abs=0.15 + 0.1 * abs(expected_px))
@@ -219,7 +222,8 @@ def test_renders_are_deterministic_under_a_seed():
     assert np.array_equal(first, TactileSensor(SensorConfig(seed=3)).render(depth))
     assert not np.array_equal(first, TactileSensor(SensorConfig(seed=4)).render(depth))
     sensor = TactileSensor(CONFIG)
-    assert np.array_equal(sensor.render(depth, rng=np.random.default_rng(9)), sensor.render(depth, rng=np.random.default_rng(9)))
+    assert np.array_equal(sensor.render(depth, rng=np.random.default_rng(9)),
+                          sensor.render(depth, rng=np.random.default_rng(9)))
     assert not np.array_equal(sensor.render(depth), sensor.render(depth)), "the sensor's own generator moves on"
 
 

@@ -121,7 +121,8 @@ def test_insertion_curve_command_with_yaw_writes_the_grid(tmp_path, capsys):
     from tsnvae_lite.cli import main
 
     out = tmp_path / "yaw.json"
-    assert main(["insertion-curve", "--offsets", "0", "--yaw-offsets", "0,14", "--trials", "2", "--json", str(out)]) == 0
+    assert main(["insertion-curve", "--offsets", "0", "--yaw-offsets", "0,14", "--trials", "2",
+                 "--json", str(out)]) == 0
     rows = json.loads(out.read_text())
     assert [(r["yaw_deg"], r["success_rate"]) for r in rows] == [(0.0, 1.0), (14.0, 0.0)]
     assert "every trial inserted up to 0 deg" in capsys.readouterr().out

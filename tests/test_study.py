@@ -34,7 +34,8 @@ def test_study_fast_reuses_table1_and_summarises_the_seeds(fast_results):
     assert "| `cfil-template` | 0, 1 |" in text and text.startswith("# The study, beyond the paper")
     by_data_seed = json.loads((out / "study" / "data_seeds.json").read_text())
     first, second = by_data_seed["runs"]
-    assert by_data_seed["data_seeds"] == [0, 1] and first["run"] == str(out / "runs" / "ts-nvae")  # Table I's data and run
+    # Table I's data and run
+    assert by_data_seed["data_seeds"] == [0, 1] and first["run"] == str(out / "runs" / "ts-nvae")
     assert second["run"] == str(out / "study" / "runs" / "ts-nvae-data-seed-1") and second["steps"] == table_steps
     new_data = data.load(out / "study" / "data" / "data-seed-1" / "train.npz")
     assert new_data.meta["config"]["seed"] == 2 and new_data.episodes == data.load(out / "data" / "train.npz").episodes

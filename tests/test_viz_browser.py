@@ -84,7 +84,8 @@ def test_object_is_drawn_where_it_projects_in_its_colours(view, body, window, cl
     rows = slice(max(int(v) - window, 0), int(v) + window)
     cols = slice(max(int(u) - window, 0), int(u) + window)
     near = changed[rows, cols]
-    assert near.sum() >= 0.05 * near.size, f"{body}: only {near.sum()} pixels drawn near its projection ({u:.0f}, {v:.0f})"
+    assert near.sum() >= 0.05 * near.size, (f"{body}: only {near.sum()} pixels drawn near its projection "
+                                            f"({u:.0f}, {v:.0f})")
     assert changed.sum() - near.sum() <= near.sum(), f"{body}: drawn mostly away from where it projects"
 
     drawn = _chroma(full[rows, cols][near])

@@ -91,9 +91,10 @@ def _declared(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> Member:
 
 
 def npy_members(path: str | os.PathLike | IO[bytes]) -> dict[str, Member]:
-    """Each member of the .npz at ``path`` (or in a binary file object) as its .npy header declares it, keyed as numpy keys them; nothing
-    else of the arrays is read. A member that is not an .npy array, holds Python objects, or declares more
-    bytes than the archive holds for it is an :class:`ArchiveError`; a damaged zip raises what zipfile does."""
+    """Each member of the .npz at ``path`` (or in a binary file object) as its .npy header declares it, keyed as
+    numpy keys them; nothing else of the arrays is read. A member that is not an .npy array, holds Python objects,
+    or declares more bytes than the archive holds for it is an :class:`ArchiveError`; a damaged zip raises what
+    zipfile does."""
     with zipfile.ZipFile(path) as archive:
         members = {}
         for info in archive.infolist():

@@ -41,7 +41,8 @@ def _run_outputs(out: str) -> list[tuple[str, str]]:
     """What training writes into a run folder."""
     from tsnvae_lite import checkpoints
 
-    return [(out, "run"), (str(Path(out) / checkpoints.CHECKPOINT), "checkpoint"), (str(Path(out) / checkpoints.METRICS), "json")]
+    return [(out, "run"), (str(Path(out) / checkpoints.CHECKPOINT), "checkpoint"),
+            (str(Path(out) / checkpoints.METRICS), "json")]
 
 
 def _training_into(out: str):
@@ -116,7 +117,8 @@ def _lessons(args: argparse.Namespace) -> int:
     if args.action == "key":
         from tsnvae_lite.teaching import answer_key, guide
 
-        key = lessons.measure_key(progress=not args.quiet, only=tuple(args.lesson), another_machine=args.another_machine)
+        key = lessons.measure_key(progress=not args.quiet, only=tuple(args.lesson),
+                                  another_machine=args.another_machine)
         guide.write_section("answer-key", answer_key.table(key))
         print(f"wrote {answer_key.KEY} and LECTURERS.md's answer key after {time.perf_counter() - started:.0f} s "
               f"({runmode.describe()})")
@@ -253,7 +255,8 @@ def _train_cfil(args: argparse.Namespace) -> int:
     compute.use_cpu(args.threads)
     with _training_into(out):
         result = cfil.train(args.variant, data.load(args.data), out, seconds=args.minutes * 60 or 3600.0,
-                            seed=args.seed, progress=not args.quiet, validation=data.load(args.val) if args.val else None)
+                            seed=args.seed, progress=not args.quiet,
+                            validation=data.load(args.val) if args.val else None)
     print(f"trained {args.variant} in {result['train_seconds']:.0f} s; checkpoint {Path(out) / cfil.CHECKPOINT}")
     if "goal_rmse_mm" in result:
         print(f"validation: goal error RMS X {result['goal_rmse_mm'][0]:.2f}, Y {result['goal_rmse_mm'][1]:.2f} mm; "
@@ -302,7 +305,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     report = insertion_trials.run_trials(estimator, config, progress=not args.quiet)
     report["method"], report["checkpoint"] = args.method, str(args.checkpoint)
     s = report["summary"]
-    yaw = f", yaw error {s['yaw_error_deg_mean']:.3f} ± {s['yaw_error_deg_std']:.3f} deg" if "yaw_error_deg_mean" in s else ""
+    yaw = (f", yaw error {s['yaw_error_deg_mean']:.3f} ± {s['yaw_error_deg_std']:.3f} deg"
+           if "yaw_error_deg_mean" in s else "")
     print(f"{args.method}: {s['successes']}/{s['trials']} inserted, positioning error "
           f"{s['error_mm_mean']:.3f} ± {s['error_mm_std']:.3f} mm{yaw}")
     if args.json:
@@ -315,7 +319,8 @@ def _pipeline(args: argparse.Namespace) -> int:
     from tsnvae_lite import files
     from tsnvae_lite.experiments import pose, reproduce, study
 
-    module, config = {"reproduce": (reproduce, reproduce.ReproduceConfig), "study": (study, study.StudyConfig)}[args.command]
+    module, config = {"reproduce": (reproduce, reproduce.ReproduceConfig),
+                      "study": (study, study.StudyConfig)}[args.command]
     if getattr(args, "pose", False):
         module = pose
     sizes = {"config": config.fast()} if args.fast else {}
@@ -376,15 +381,16 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_grade)
 
     p = commands.add_parser("lessons", help="for lecturers: train, once, every run the lessons reuse (before a class)",
-                            description="Trains each lesson's world models and lessons 06's and 07's CFIL baselines into "
-                                        "runs/lessons/, where the notebooks pick them up; run again, it resumes.")
+                            description="Trains each lesson's world models and lessons 06's and 07's CFIL baselines "
+                                        "into runs/lessons/, where the notebooks pick them up; run again, it resumes.")
     p.add_argument("action", choices=("prepare", "key"),
                    help="prepare: train what is not there yet; key: that, then lessons 06's and 07's trials, and write "
                         "the answer key of this mode (TSNVAE_LITE_TEST=1: test mode) into the library and LECTURERS.md")
     p.add_argument("--lesson", action="append", default=[], metavar="STEM",
                    help="key: measure only this lesson (repeatable), keeping the key's other figures")
     p.add_argument("--another-machine", action="store_true",
-                   help="key: keep this machine's figures beside the key (another CPU rounds otherwise), not in its place")
+                   help="key: keep this machine's figures beside the key (another CPU rounds otherwise), "
+                        "not in its place")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(run=_lessons)
 
@@ -420,10 +426,12 @@ def parser() -> argparse.ArgumentParser:
                                         "of one recorded episode as a meshcat animation.")
     p.add_argument("--html", required=True, help="the HTML file to write")
     p.add_argument("--data", default=None, help="a data file from `collect`, to replay one of its episodes")
-    p.add_argument("--episode", type=number(int, 0, 100_000), default=0, help="which episode of --data to replay (from 0)")
+    p.add_argument("--episode", type=number(int, 0, 100_000), default=0,
+                   help="which episode of --data to replay (from 0)")
     p.set_defaults(run=_view)
 
-    p = commands.add_parser("insertion-curve", help="success rate of the physical insertion against positioning (and yaw) error",
+    p = commands.add_parser("insertion-curve",
+                            help="success rate of the physical insertion against positioning (and yaw) error",
                             description="For each offset, insert --trials times with the plug's axis that far from "
                                         "the socket's axis in a random direction (with --yaw-offsets, also turned "
                                         "that far about its axis, either way); contact physics decides success.")
@@ -435,12 +443,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--json", default="", help="write the rows here as JSON, and the plot beside it (.png)")
     p.set_defaults(run=_insertion_curve)
 
-    p = commands.add_parser("train", help="train a world model (one of the paper's six) or a CFIL baseline, and measure it",
+    p = commands.add_parser("train",
+                            help="train a world model (one of the paper's six) or a CFIL baseline, and measure it",
                             description="Adam on mini-batches of full sequences, seeded; an atomic checkpoint "
                                         "every 200 steps in --out, and running the same command again resumes from it. "
                                         "With --val, ends by writing OUT/metrics.json (r, slope, xg_error_mm, ...). "
-                                        "The CFIL baselines (cfil, cfil-template, cfil-tactilecnn) train their CNNs for a "
-                                        "fixed number of steps, --minutes only caps them.")
+                                        "The CFIL baselines (cfil, cfil-template, cfil-tactilecnn) train their CNNs "
+                                        "for a fixed number of steps, --minutes only caps them.")
     p.add_argument("--variant", default="ts-nvae", choices=methods.TRAINABLE,
                    help="Table I row, or ts-nvae-pose (beyond the paper: data of `collect --full-pose`)")
     p.add_argument("--data", default="data/train.npz", help="training episodes (python -m tsnvae_lite collect)")
@@ -448,8 +457,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="", help="run folder for checkpoint.pt and metrics.json (default runs/VARIANT)")
     training = "tsnvae_lite.train", "TrainConfig"
     _declared(p, *training, "steps", "--steps", type=number(int, 1, 10_000_000))
-    _declared(p, *training, "time_budget_s", "--minutes", scale=60.0, default=TRAIN_MINUTES, type=number(float, 0, 10_080, "min"),
-              help="min of the joint steps' wall time, summed over resumed runs (0: no limit); the tactile phase follows")
+    _declared(p, *training, "time_budget_s", "--minutes", scale=60.0, default=TRAIN_MINUTES,
+              type=number(float, 0, 10_080, "min"),
+              help="min of the joint steps' wall time, summed over resumed runs (0: no limit); "
+                   "the tactile phase follows")
     _declared(p, *training, "tactile_phase_steps", "--tactile-phase-steps", type=number(int, 0, 1_000_000))
     decay = settings.declared(*training)["tactile_weight_decay"]
     own = "".join(f"; {m.name}: {m.training['tactile_weight_decay']:g}" for m in methods.METHODS + methods.BEYOND_PAPER
@@ -464,9 +475,10 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_train)
 
     p = commands.add_parser("evaluate", help="insertion trials of a trained method, judged by physics (Experiment 2)",
-                            description="Each trial: a fresh random grasp (±3 mm) and start, P-control u = α(x_g - x_t) "
-                                        "at 20 Hz from images only, then a straight descent; contact physics decides. "
-                                        "Writes every trial and a summary (trials, successes, error_mm_mean, error_mm_std).")
+                            description="Each trial: a fresh random grasp (±3 mm) and start, "
+                                        "P-control u = α(x_g - x_t) at 20 Hz from images only, then a straight "
+                                        "descent; contact physics decides. Writes every trial and a summary "
+                                        "(trials, successes, error_mm_mean, error_mm_std).")
     p.add_argument("--method", required=True, choices=methods.TRAINABLE,
                    help="Table I row, or ts-nvae-pose (trials in the full-pose cell)")
     p.add_argument("--checkpoint", required=True, help="the run folder (or checkpoint file) of that method")
@@ -476,7 +488,8 @@ def parser() -> argparse.ArgumentParser:
     control = "tsnvae_lite.control", "ControlConfig"
     fastest = 1 / settings.declared(*control)["period"].default  # α Δt above 1 overshoots the goal every step
     _declared(p, *control, "alpha", "--alpha", type=number(float, 0, fastest, "1/s", above_low=True))
-    _declared(p, *trials, "start_range", "--start-range", scale=1e-3, type=number(float, 0, limits.START_RANGE * 1000, "mm"),
+    _declared(p, *trials, "start_range", "--start-range", scale=1e-3,
+              type=number(float, 0, limits.START_RANGE * 1000, "mm"),
               help="mm: starts uniform in ± this of the insertion position in X and Y")
     p.add_argument("--goal-data", default="data/train.npz",
                    help="for nvae and nvae-trainabc (no tactile branch): the goal image is this file's first frame")

@@ -23,7 +23,7 @@ class ControlConfig:
 
     alpha: float = 1.0  # α, 1/s: proportional gain (paper: 1)
     period: float = 0.05  # Δt, s: 20 Hz control
-    tolerance: float = 5e-5  # m: stop once the latent error |x_g − x_t| is below this (kit; docs/experiments.md#tolerance)
+    tolerance: float = 5e-5  # m: stop when the latent error |x_g − x_t| < this (kit; docs/experiments.md#tolerance)
     max_steps: int = 200  # step limit: 10 s at 20 Hz
     max_speed: float = 0.05  # m/s: commands are scaled down to this speed
     yaw_tolerance: float = 1e-3  # rad (0.06 deg), full pose: and stop once the latent yaw error is below this (kit)

@@ -57,7 +57,7 @@ class Dataset:
     tactile                  (N, T, T, 3) uint8         I_z, one per episode: the GelSight finger's image
     action                   (N, H, D) float32          u_t, m/s in X and Y (and rad/s in yaw)
     eval_position            (N, H+1, D) float64        true TCP XY, m (and yaw, rad)
-    eval_insertion_position  (N, D) float64             x_g, the TCP XY that puts the plug over the socket, m (and yaw, rad)
+    eval_insertion_position  (N, D) float64             x_g, TCP XY that puts the plug over the socket, m (and yaw, rad)
     eval_grasp               (N, 3) float64             (offset_x m, offset_y m, tilt rad) (and yaw rad: (N, 4))
     meta                     0-d str                    JSON: format, config, seed, scene (scene.fingerprint), versions
 
@@ -97,7 +97,8 @@ class Dataset:
     def head(self, episodes: int) -> "Dataset":
         """The first ``episodes`` episodes (views, not copies), e.g. for a sample-efficiency sweep."""
         if not 1 <= episodes <= self.episodes:
-            raise ValueError(f"episodes={episodes!r}: this dataset holds {self.episodes}; ask for 1 to {self.episodes}.")
+            raise ValueError(f"episodes={episodes!r}: this dataset holds {self.episodes}; "
+                             f"ask for 1 to {self.episodes}.")
         return Dataset(**{k: v[:episodes] for k, v in self.arrays().items()},
                        meta={**self.meta, "head_of_episodes": self.episodes})
 
@@ -181,7 +182,8 @@ def check_fits_memory(config: CellConfig) -> None:
     if needed > MEMORY_SHARE * memory:
         most = int(MEMORY_SHARE * memory // ((config.steps + 1) * config.camera_resolution ** 2 * 3))
         raise ValueError(f"episodes={config.episodes}: {needed / 1e9:.1f} GB of camera images, more than half of "
-                         f"this machine's {memory / 1e9:.1f} GB; collect at most {most} episodes of {config.steps} steps.")
+                         f"this machine's {memory / 1e9:.1f} GB; collect at most {most} episodes of {config.steps} "
+                         "steps.")
 
 
 def save(dataset: Dataset, path: str | os.PathLike) -> Path:
@@ -245,7 +247,8 @@ def _meta(path: Path, members: dict[str, archives.Member], npz) -> dict:
     except json.JSONDecodeError as err:
         raise _fail(path, f"its metadata is not JSON ({err})") from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        raise _fail(path, f"not a tsnvae-lite data file (format {meta.get('format') if isinstance(meta, dict) else meta!r})")
+        raise _fail(path, "not a tsnvae-lite data file "
+                          f"(format {meta.get('format') if isinstance(meta, dict) else meta!r})")
     if meta.get("format_version") != FORMAT_VERSION:
         raise _fail(path, f"format version {meta.get('format_version')!r}, this kit reads version {FORMAT_VERSION}")
     return meta
@@ -291,7 +294,8 @@ def _check_values(path: Path, a: dict[str, np.ndarray], meta: dict) -> None:
         limits |= {"yaw_rate": (setting("yaw_action_range"), "rad/s", "the protocol's yaw-rate range"),
                    "yaw": (setting("yaw_limit"), "rad", "the wrist's yaw range"),
                    "grasp_yaw": (setting("grasp_yaw"), "rad", "the grasp's yaw range")}
-        relative |= {"yaw_rate": a["action"][..., 2], "yaw": a["eval_position"][..., 2], "grasp_yaw": a["eval_grasp"][:, 3]}
+        relative |= {"yaw_rate": a["action"][..., 2], "yaw": a["eval_position"][..., 2],
+                     "grasp_yaw": a["eval_grasp"][:, 3]}
     for key, (limit, unit, what) in limits.items():
         largest = float(np.abs(relative[key]).max(initial=0.0))
         if largest > limit * (1 + 1e-6) + 1e-9:

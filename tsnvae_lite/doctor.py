@@ -59,7 +59,8 @@ def _render() -> Finding:
         return Finding("render", "failed", ok=False, fix=str(err))
     except ImportError as err:
         return Finding("render", f"mujoco does not import ({err})", ok=False, fix=INSTALL_FIX)
-    return Finding("render", f"MUJOCO_GL={probe.backend}, 64x64 test frame drawn, {probe.frames_per_second:.0f} frames/s")
+    return Finding("render",
+                   f"MUJOCO_GL={probe.backend}, 64x64 test frame drawn, {probe.frames_per_second:.0f} frames/s")
 
 
 def _torch() -> list[Finding]:

@@ -197,7 +197,8 @@ def _non_finite(values: Any, where: str = "") -> str | None:
     """The first NaN or infinite number in ``values`` (nested dicts and lists), as 'key: value'."""
     if isinstance(values, float) and not math.isfinite(values):
         return f"{where or 'value'}: {values}"
-    items = values.items() if isinstance(values, dict) else enumerate(values) if isinstance(values, (list, tuple)) else ()
+    items = (values.items() if isinstance(values, dict)
+             else enumerate(values) if isinstance(values, (list, tuple)) else ())
     for key, value in items:
         found = _non_finite(value, f"{where}.{key}" if where else str(key))
         if found:

@@ -73,7 +73,8 @@ class WorldModelEstimator:
         return self.model.predict_insertion(np.asarray(tactile_image)[None])[0]
 
 
-def world_model_estimator(checkpoint: str | os.PathLike, goal_data: str | os.PathLike | None = None) -> WorldModelEstimator:
+def world_model_estimator(checkpoint: str | os.PathLike,
+                          goal_data: str | os.PathLike | None = None) -> WorldModelEstimator:
     """A trained world model's estimator, from its run folder or checkpoint (:data:`tsnvae_lite.methods.LOADERS`).
 
     The world models without a tactile branch take their goal image from ``goal_data``'s episode 0,
@@ -113,7 +114,8 @@ class _Logged:
 
 def trial(cell, estimator: Estimator, grasp, start_xy: np.ndarray, config: ControlConfig = ControlConfig(),
           noise_seed: int | tuple[int, ...] = 0) -> dict:
-    """One trial from ``start_xy`` (TCP, m; full pose: and yaw, rad) with ``grasp``; the record holds the paths for plots.
+    """One trial from ``start_xy`` (TCP, m; full pose: and yaw, rad) with ``grasp``; the record holds the paths for
+    plots.
 
     The cell's reset reseeds the tactile sensor's noise with ``noise_seed``: otherwise its draws
     would depend on every image the cell took before, and the same trial run after other trials

@@ -33,13 +33,15 @@ def number(kind: type, low: float, high: float, unit: str = "", above_low: bool 
         try:
             value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not {'a whole number' if kind is int else 'a number'}") from None
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not {'a whole number' if kind is int else 'a number'}") from None
         inside = (value > low if above_low else value >= low) and value <= high
         if not (math.isfinite(value) and inside):
             show = (lambda v: str(int(v))) if kind is int else (lambda v: f"{v:g}")
             bounds = f"{'above' if above_low else 'from'} {show(low)} {'up ' if above_low else ''}to {show(high)}"
             raise argparse.ArgumentTypeError(f"{text}{' ' + unit if unit else ''} is outside its range: give a "
-                                             f"{'whole ' if kind is int else ''}number {bounds}{' ' + unit if unit else ''}")
+                                             f"{'whole ' if kind is int else ''}number {bounds}"
+                                             f"{' ' + unit if unit else ''}")
         return value
 
     parse.__name__ = kind.__name__

@@ -34,8 +34,8 @@ class Method:
     paper_trials: int  # insertion trials the paper ran (40 for its main rows, 10 for the others)
     paper_successes: int
     paper_accuracy_mm: str  # the paper's positioning error, mean ± std as printed ("≫50" where it failed)
-    settings: dict[str, Any] = field(default_factory=dict)  # world models: ModelConfig fields that differ from TS-NVAE's
-    training: dict[str, Any] = field(default_factory=dict)  # world models: TrainConfig fields that differ from the kit's
+    settings: dict[str, Any] = field(default_factory=dict)  # world models: ModelConfig fields unlike TS-NVAE's
+    training: dict[str, Any] = field(default_factory=dict)  # world models: TrainConfig fields unlike the kit's
 
     @property
     def main(self) -> bool:
@@ -59,8 +59,8 @@ METHODS: tuple[Method, ...] = (
 BEYOND_PAPER: tuple[Method, ...] = (
     # The moved walks, the tactile decay and Table I's camera each cost the trials or the yaw here
     # (docs/experiments.md#full-pose).
-    Method("ts-nvae-pose", "TS-NVAE (x, y, yaw)", WORLD_MODEL, 0, 0, "", {"latent_dim": 3, "camera_warp": 0.0, **PAPER_CAMERA},
-           {"tactile_weight_decay": 0.0}),
+    Method("ts-nvae-pose", "TS-NVAE (x, y, yaw)", WORLD_MODEL, 0, 0, "",
+           {"latent_dim": 3, "camera_warp": 0.0, **PAPER_CAMERA}, {"tactile_weight_decay": 0.0}),
 )
 NAMES = tuple(m.name for m in METHODS)
 TRAINABLE = NAMES + tuple(m.name for m in BEYOND_PAPER)  # what `train --variant` takes

@@ -111,7 +111,8 @@ class CFILConfig:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: it must be positive.")
         if self.annotation_sigma_mm < 0 or self.annotation_sigma_deg < 0 or self.tactile_weight_decay < 0:
-            raise ValueError("annotation_sigma_mm, annotation_sigma_deg and tactile_weight_decay must be zero or positive.")
+            raise ValueError("annotation_sigma_mm, annotation_sigma_deg and tactile_weight_decay must be zero "
+                             "or positive.")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -244,14 +245,15 @@ class CFILEstimator:
         # The gT_m the method uses: the CAD's, i.e. the true mounting seen through the mounting error.
         self.gTm = self.gTm_true @ config.mounting.transform() if config.mounting_error else self.gTm_true
         self.tactile_net = None if tactile_net is None else tactile_net.eval()
-        self.tactile_scale = np.asarray(tactile_scale, float)  # label units of the tactile CNN's outputs (mm, mm[, rad])
+        self.tactile_scale = np.asarray(tactile_scale, float)  # units of the tactile CNN's outputs (mm, mm[, rad])
         bank = (demonstration.bank_yaws, demonstration.bank) if demonstration.full_pose else None
         self.matcher = (tp.TemplateMatcher(demonstration.tactile, demonstration.background, config.template, bank)
                         if variant == "cfil-template" else None)
         self.expert_pose = None if variant == "cfil" else self.sensor_pose(demonstration.tactile)  # mT_o^EX
 
     def relative(self, camera_image: np.ndarray) -> np.ndarray:
-        """The CNN's bottleneck pose relative to the current one, (2,) m, or (3,) m, m, rad (what the coarse stage moves by)."""
+        """The CNN's bottleneck pose relative to the current one, (2,) m, or (3,) m, m, rad (what the coarse stage
+        moves by)."""
         image = tp.check_image(camera_image, "camera_image", CAMERA_SHAPE)
         return _predict(self.coarse, image[None])[0].astype(float) * _label_units(self.config, self.dimensions)
 
@@ -312,7 +314,8 @@ def _train_coarse(config: CFILConfig, dataset, bottleneck: np.ndarray, seed: int
     dimensions = len(bottleneck)
     net = CoarseNet(config.coarse_keypoints, config.coarse_hidden, dimensions)
     images = tp.to_tensor(dataset.camera)
-    relative = bottleneck - np.asarray(dataset.eval_position).reshape(-1, dimensions)  # the bottleneck from the robot's own pose
+    # the bottleneck from the robot's own pose
+    relative = bottleneck - np.asarray(dataset.eval_position).reshape(-1, dimensions)
     if dimensions == 3:
         relative[:, 2] = control.wrapped(relative[:, 2])
     labels = torch.as_tensor(relative / _label_units(config, dimensions), dtype=torch.float32)
@@ -336,7 +339,8 @@ def _train_coarse(config: CFILConfig, dataset, bottleneck: np.ndarray, seed: int
 
 
 def tactile_labels(dataset, config: CFILConfig, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """(true, annotated) in-plane plug poses (N, 2) mm for the dataset's tactile images; full pose (N, 3) with the yaw, rad."""
+    """(true, annotated) in-plane plug poses (N, 2) mm for the dataset's tactile images; full pose (N, 3) with the
+    yaw, rad."""
     grasps = np.asarray(dataset.eval_grasp)
     true = tp.plug_in_sensor(grasps)
     annotated = tp.annotate(true, config.annotation_sigma_mm, seed)
@@ -369,8 +373,8 @@ def _train_tactile(config: CFILConfig, dataset, seed: int, deadline: float,
         optimizer.step()
         step += 1
     if progress:
-        print(f"  tactile CNN: {step} steps, train RMS {float(loss.detach().sqrt()) if step else float('nan'):.3f} label units "
-              f"(mm) against labels with {config.annotation_sigma_mm:.3f} mm annotation error", flush=True)
+        print(f"  tactile CNN: {step} steps, train RMS {float(loss.detach().sqrt()) if step else float('nan'):.3f} "
+              f"label units (mm) against labels with {config.annotation_sigma_mm:.3f} mm annotation error", flush=True)
     return net.eval(), scale, step
 
 
@@ -383,7 +387,8 @@ def _state(variant: str, config: CFILConfig, seed: int, estimator: CFILEstimator
             "bottleneck": torch.as_tensor(demo.bottleneck, dtype=torch.float64),
             "expert_tactile": torch.as_tensor(demo.tactile), "background": torch.as_tensor(demo.background),
             "full_pose": demo.full_pose,
-            **({"bank_yaws": torch.as_tensor(demo.bank_yaws), "bank": torch.as_tensor(demo.bank)} if demo.full_pose else {}),
+            **({"bank_yaws": torch.as_tensor(demo.bank_yaws), "bank": torch.as_tensor(demo.bank)}
+               if demo.full_pose else {}),
             **extra}
 
 
@@ -423,7 +428,8 @@ def train(variant: str, dataset, out: str | Path, seconds: float = 120.0, seed: 
     coarse, coarse_steps = _train_coarse(config, dataset, demo.pose, seed, deadline, progress)
     train_seconds = time.perf_counter() - started
     estimator = CFILEstimator(variant, config, coarse, demo, tactile_net, tactile_scale)
-    stopped = coarse_steps < config.coarse_steps or (variant == "cfil-tactilecnn" and tactile_steps < config.tactile_steps)
+    stopped = coarse_steps < config.coarse_steps or (variant == "cfil-tactilecnn"
+                                                     and tactile_steps < config.tactile_steps)
     result = {"variant": variant, "seed": seed, "coarse_steps": coarse_steps, "tactile_steps": tactile_steps,
               "train_seconds": round(train_seconds, 3), "stopped_by_time_limit": bool(stopped),
               "bottleneck_mm": [round(float(v) * 1000, 3) for v in demo.bottleneck[:2, 3]],
@@ -436,7 +442,8 @@ def train(variant: str, dataset, out: str | Path, seconds: float = 120.0, seed: 
     else:
         checkpoints.mark_stale(out, "measured on an earlier training; train again with --val to measure this one")
     if progress and stopped:
-        print(f"  stopped by the {seconds:.0f} s cap before the configured steps: the weights depend on the machine's speed.")
+        print(f"  stopped by the {seconds:.0f} s cap before the configured steps: "
+              "the weights depend on the machine's speed.")
     return result
 
 
@@ -511,7 +518,8 @@ def evaluate(estimator: CFILEstimator, dataset) -> dict:
               **(_rmse("coarse_near", error[near]) if near.any() else {"coarse_near_rmse_mm": None}),
               "coarse_near_frames": int(near.sum())}
     if estimator.variant == "cfil":
-        result |= _rmse("goal", control.pose_error(np.array([estimator.goal(image) for image in dataset.tactile]), insertion))
+        result |= _rmse("goal", control.pose_error(np.array([estimator.goal(image) for image in dataset.tactile]),
+                                                   insertion))
     else:
         seen = np.array([estimator.sensor_pose(image) for image in dataset.tactile])  # once: template matching is slow
         goals = np.array([estimator.goal_from_sensor_pose(p) for p in seen])
@@ -524,7 +532,8 @@ def evaluate(estimator: CFILEstimator, dataset) -> dict:
         in_metres = estimated - true
         in_metres[:, :2] /= 1000
         result |= _rmse("sensor_pose", in_metres)
-        exact = np.array([estimator.goal_from_sensor_pose(p, estimator.gTm_true) for p in estimated + estimator.expert_pose])
+        exact = np.array([estimator.goal_from_sensor_pose(p, estimator.gTm_true)
+                          for p in estimated + estimator.expert_pose])
         result |= _rmse("goal", control.pose_error(exact, insertion), "_exact_gTm")
         ideal = np.array([estimator.goal_from_sensor_pose(p, estimator.gTm_true) for p in true + estimator.expert_pose])
         result |= _rmse("goal", control.pose_error(ideal, insertion), "_true_sensor_pose")

@@ -42,7 +42,8 @@ def check_image(image, name: str = "tactile_image", shape: tuple[int, ...] = TAC
     if array.shape != shape:
         raise ValueError(f"{name} has shape {array.shape}; expected {shape} uint8 RGB, one image as the cell's "
                          f"{'cell.tactile_image()' if 'tactile' in name else 'cell.camera_image()'} returns it "
-                         f"(for a dataset row, pass e.g. dataset.{'tactile[i]' if 'tactile' in name else 'camera[i, t]'}).")
+                         f"(for a dataset row, pass e.g. "
+                         f"dataset.{'tactile[i]' if 'tactile' in name else 'camera[i, t]'}).")
     if array.dtype != np.uint8:
         raise ValueError(f"{name} has dtype {array.dtype}; expected uint8 RGB (0..255), as the cell renders it.")
     return array
@@ -100,7 +101,8 @@ def _nominal_plug_in_sensor() -> np.ndarray:
 
 def turned_pose(nominal: np.ndarray, pose: np.ndarray) -> np.ndarray:
     """``nominal`` (4x4, m), the plug's pose on the gel for the nominal grasp, turned by ``pose``'s yaw (rad) about
-    its own z (the plug's insertion axis) and moved to ``pose``'s (x_m mm, y_m mm) in the sensor plane, its depth kept."""
+    its own z (the plug's insertion axis) and moved to ``pose``'s (x_m mm, y_m mm) in the sensor plane, its depth
+    kept."""
     T = np.array(nominal, float)
     c, s = math.cos(pose[2]), math.sin(pose[2])
     T[:3, :3] = T[:3, :3] @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -148,9 +150,11 @@ ANNOTATION_SIGMA_DEG = math.degrees(math.sqrt(2) * ANNOTATION_SIGMA_MM / (scene.
 
 
 def annotate_yaw(true_rad: np.ndarray, sigma_deg: float = ANNOTATION_SIGMA_DEG, seed: int = 0) -> np.ndarray:
-    """Yaw labels (rad): ``true_rad`` plus seeded Gaussian noise of ``sigma_deg``, drawn apart from :func:`annotate`'s."""
+    """Yaw labels (rad): ``true_rad`` plus seeded Gaussian noise of ``sigma_deg``, drawn apart from
+    :func:`annotate`'s."""
     if not sigma_deg >= 0:
-        raise ValueError(f"sigma_deg={sigma_deg!r}: the annotation error is a standard deviation, zero or positive (deg).")
+        raise ValueError(f"sigma_deg={sigma_deg!r}: the annotation error is a standard deviation, "
+                         "zero or positive (deg).")
     true_rad = np.asarray(true_rad, float)
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0x7AC8]))
     return true_rad + math.radians(sigma_deg) * rng.standard_normal(true_rad.shape)
@@ -187,7 +191,8 @@ def _normalised(template: np.ndarray) -> np.ndarray:
 
 
 def match_template(template: np.ndarray, image: np.ndarray) -> tuple[int, int, float]:
-    """Best placement of ``template`` in ``image`` by :func:`ncc_map`: (row, column) of its top-left corner, and the score."""
+    """Best placement of ``template`` in ``image`` by :func:`ncc_map`: (row, column) of its top-left corner, and
+    the score."""
     score = ncc_map(template, image)
     row, col = np.unravel_index(int(np.argmax(score)), score.shape)
     return int(row), int(col), float(score[row, col])
@@ -215,7 +220,8 @@ class TemplateConfig:
     """How the template is cut from the expert's tactile image and matched."""
 
     size: int = 40  # px, square template cut from the centre of the expert's print (a 12 px margin: ±4.5 mm of shift)
-    subtract_background: bool = False  # match (image - no-contact frame); off: worse on the training images (docs/experiments.md#tactile-cnn)
+    # match (image - no-contact frame); off: worse on the training images (docs/experiments.md#tactile-cnn)
+    subtract_background: bool = False
     subpixel: bool = True  # refine the NCC peak by a parabola (else whole pixels, 0.375 mm steps)
     yaw_step_deg: float = 2.0  # deg, full pose: the expert's prints at known turns lie this far apart over ±θ_g
     yaw_subtract_background: bool = True  # full pose: pick the yaw on (image - no-contact frame), where the print's
@@ -266,7 +272,8 @@ class TemplateMatcher:
             self.bank_yaws = yaws
             self.bank = [[self._prepared(check_image(im, "expert tactile image"), subtract)[r:r + config.size,
                                                                                            c:c + config.size]
-                          for im in images] for subtract in (config.yaw_subtract_background, config.subtract_background)]
+                          for im in images]
+                         for subtract in (config.yaw_subtract_background, config.subtract_background)]
 
     def _prepared(self, image: np.ndarray, subtract: bool | None = None) -> np.ndarray:
         image = image.astype(float)

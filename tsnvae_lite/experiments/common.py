@@ -38,7 +38,8 @@ def train_method(method: str, folder: Path, train_data, val_data, seed: int, wor
             return cfil.train(method, train_data, folder, seconds=3600.0, seed=seed, progress=progress,
                               validation=val_data, config=cfil_config)
         cap = f", at most {minutes:g} min" if minutes else ""
-        say(f"[{tag}] {folder.name}: {train_data.episodes} episodes, seed {seed}, {world_model_steps} steps{cap}", progress)
+        say(f"[{tag}] {folder.name}: {train_data.episodes} episodes, seed {seed}, {world_model_steps} steps{cap}",
+            progress)
         train_config = train.TrainConfig(steps=world_model_steps, time_budget_s=60 * minutes,
                                          tactile_phase_steps=tactile_phase_steps, seed=seed, threads=threads,
                                          **methods.get(method).training)

@@ -31,12 +31,13 @@ def table_markdown(summaries: dict[str, dict], times: dict | None = None) -> str
     lines = ["| Method | success | XY error [mm] | yaw error [deg] | converged, time [s] |", "|---|---|---|---|---|"]
     for name in POSE_METHODS:
         s = summaries[name]
-        converged = f"{s['converged']}/{s['trials']}" + ("" if s["seconds_mean"] is None else f", {s['seconds_mean']:.2f}")
+        converged = f"{s['converged']}/{s['trials']}" + ("" if s["seconds_mean"] is None
+                                                         else f", {s['seconds_mean']:.2f}")
         lines.append(f"| `{name}` | {100 * s['successes'] / s['trials']:.0f}% ({s['successes']}/{s['trials']}) | "
                      f"{s['error_mm_mean']:.2f} ± {s['error_mm_std']:.2f} | "
                      f"{s['yaw_error_deg_mean']:.2f} ± {s['yaw_error_deg_std']:.2f} | {converged} |")
-    lines += ["", "XY error: plug axis to socket axis when the controller stops; yaw error: the plug's turn against the "
-                  "socket's, absolute; mean ± std over the trials. Success: contact physics of the descent."
+    lines += ["", "XY error: plug axis to socket axis when the controller stops; yaw error: the plug's turn against "
+                  "the socket's, absolute; mean ± std over the trials. Success: contact physics of the descent."
                   + ("" if times is None else f" {took('pipeline', times)}")]
     return "\n".join(lines) + "\n"
 
@@ -70,17 +71,20 @@ def run(out: Path, config: ReproduceConfig = ReproduceConfig(), threads: int = 0
 
 
 def publish(results: Path, reference: Path) -> Path:
-    """Make ``results``' full-pose table the kit's reference, ``reference``: the table, the command, the machine, the date."""
+    """Make ``results``' full-pose table the kit's reference, ``reference``: the table, the command, the machine,
+    the date."""
     import datetime
 
     record = files.read_json(results / "pose" / "pose.json",
                              f"run `python -m tsnvae_lite reproduce --pose --out {results}` first")
     if record.get("config") != asdict(ReproduceConfig(**{**record.get("config", {}),
                                                          "world_model_minutes": ReproduceConfig.world_model_minutes})):
-        raise ValueError(f"{results / 'pose'} was made with other sizes than the defaults; the reference is the paper's protocol.")
+        raise ValueError(f"{results / 'pose'} was made with other sizes than the defaults; "
+                         "the reference is the paper's protocol.")
     threads = f" --threads {record['threads']}" if record.get("threads") else ""
     table = (results / "pose" / "pose_table.md").read_text().strip()
-    return files.write_text(reference, f"# The full-pose table (beyond the paper)\n\nMade by `python -m tsnvae_lite reproduce "
-                            f"--pose --out {results.name}{threads}` (seed {record['config']['seed']}) on {machine()}, "
+    return files.write_text(reference, f"# The full-pose table (beyond the paper)\n\nMade by "
+                            f"`python -m tsnvae_lite reproduce --pose --out {results.name}{threads}` "
+                            f"(seed {record['config']['seed']}) on {machine()}, "
                             f"{datetime.date.today().isoformat()}; copied here by "
                             f"`python -m tsnvae_lite reference {results.name}`.\n\n{table}\n")

@@ -67,7 +67,8 @@ def saved_config(out: Path) -> ReproduceConfig:
                               f"{path}: config")
 
 
-def datasets(folder: Path, train_episodes: int, val_episodes: int, seed: int, progress: bool, cell_settings: dict | None = None):
+def datasets(folder: Path, train_episodes: int, val_episodes: int, seed: int, progress: bool,
+             cell_settings: dict | None = None):
     """FOLDER/train.npz (seed ``seed``) and val.npz (seed + 1), collected unless a file of the same protocol is there.
 
     ``cell_settings``: CellConfig fields that differ from the paper's (e.g. ``sim.config.FULL_POSE``)."""
@@ -126,12 +127,14 @@ def alpha_sweep(out: Path, config: ReproduceConfig, cell, progress: bool) -> lis
 
 def table_markdown(summaries: dict[str, dict], times: dict) -> str:
     """Table I with the paper's column beside ours; ``times``: the pipeline's (common.timing)."""
-    lines = ["| Method | paper: success | paper: accuracy [mm] | kit: success | kit: accuracy [mm] | kit: converged, time [s] |",
+    lines = ["| Method | paper: success | paper: accuracy [mm] | kit: success | kit: accuracy [mm] "
+             "| kit: converged, time [s] |",
              "|---|---|---|---|---|---|"]
     for method in methods.METHODS:
         wins, n, accuracy = method.paper_successes, method.paper_trials, method.paper_accuracy_mm
         s = summaries[method.name]
-        converged = f"{s['converged']}/{s['trials']}" + ("" if s["seconds_mean"] is None else f", {s['seconds_mean']:.2f}")
+        converged = f"{s['converged']}/{s['trials']}" + ("" if s["seconds_mean"] is None
+                                                         else f", {s['seconds_mean']:.2f}")
         lines.append(f"| `{method.name}` | {100 * wins / n:.0f}% ({wins}/{n}) | {accuracy} | "
                      f"{100 * s['successes'] / s['trials']:.0f}% ({s['successes']}/{s['trials']}) | "
                      f"{s['error_mm_mean']:.2f} ± {s['error_mm_std']:.2f} | {converged} |")
@@ -200,7 +203,8 @@ def run(out: Path, config: ReproduceConfig = ReproduceConfig(), threads: int = 0
     files.write_json(out / "table1.json", summaries)
     table = table_markdown(summaries, times)
     files.write_text(out / "table1.md", table)
-    files.write_json(out / "reproduce.json", {"config": asdict(config), **times, "threads": threads, "training": training})
+    files.write_json(out / "reproduce.json",
+                     {"config": asdict(config), **times, "threads": threads, "training": training})
     return table
 
 
@@ -233,11 +237,12 @@ def publish(results: Path, reference: Path, readme: Path) -> Path:
     record = files.read_json(results / "reproduce.json", f"run `python -m tsnvae_lite reproduce --out {results}` first")
     config = settings.from_dict(ReproduceConfig, record.get("config"), f"{results / 'reproduce.json'}: config")
     if config != ReproduceConfig(**{**asdict(config), "world_model_minutes": ReproduceConfig.world_model_minutes}):
-        raise ValueError(f"{results} was made with other sizes than the defaults; the reference is the paper's protocol.")
+        raise ValueError(f"{results} was made with other sizes than the defaults; "
+                         "the reference is the paper's protocol.")
     table = (results / "table1.md").read_text().strip()
     threads = f" --threads {record['threads']}" if record.get("threads") else ""
-    text = (f"# Table I, reproduced\n\nMade by `python -m tsnvae_lite reproduce --out {results.name}{threads}` (seed {config.seed}) "
-            f"on {machine()}, {datetime.date.today().isoformat()}; copied here by "
+    text = (f"# Table I, reproduced\n\nMade by `python -m tsnvae_lite reproduce --out {results.name}{threads}` "
+            f"(seed {config.seed}) on {machine()}, {datetime.date.today().isoformat()}; copied here by "
             f"`python -m tsnvae_lite reference {results.name}`.\n\n{table}\n")
     files.write_text(reference, text)
     splice_readme(readme, table)

@@ -154,8 +154,10 @@ def tables(efficiency: list[dict], seeds: dict[str, dict], data_seeds: dict, sou
         "The 40-trial rows over training seeds", "",
         ["method", "seeds", "inserted, each seed", "inserted, mean ± std", "error [mm], each seed",
          "error [mm], mean ± std over seeds"],
-        [[f"`{method}`", ", ".join(map(str, s["seeds"])), ", ".join(f"{r['successes']}/{r['trials']}" for r in s["runs"]),
-          spread(s["successes_mean"], s["successes_std"], 1), ", ".join(f"{r['error_mm_mean']:.2f}" for r in s["runs"]),
+        [[f"`{method}`", ", ".join(map(str, s["seeds"])),
+          ", ".join(f"{r['successes']}/{r['trials']}" for r in s["runs"]),
+          spread(s["successes_mean"], s["successes_std"], 1),
+          ", ".join(f"{r['error_mm_mean']:.2f}" for r in s["runs"]),
           spread(s["error_mm_mean"], s["error_mm_std"])] for method, s in seeds.items()])
     spread_of = data_seeds["spread"]
     overall = lambda name, digits: spread(spread_of[name]["mean"], spread_of[name]["std"], digits)
@@ -227,7 +229,8 @@ def run(out: Path, config: StudyConfig = StudyConfig(), threads: int = 0, progre
     by_data_seed = over_data_seeds(out, steps, table, config, shared["cell"], threads, progress)
     sources = {}
     if table.trials_main >= 4:  # the fit needs 4 trials
-        sources = {method: insertion_trials.error_against_grasp(json.loads((out / "trials" / f"{method}.json").read_text())["trials"])
+        sources = {method: insertion_trials.error_against_grasp(
+                       json.loads((out / "trials" / f"{method}.json").read_text())["trials"])
                    for method in MAIN_METHODS}
     folder = out / "study"
     files.write_json(folder / "sample_efficiency.json", efficiency)

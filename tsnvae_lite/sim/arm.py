@@ -4,10 +4,10 @@ Control follows the UR5e's built-in Cartesian velocity mode, which the paper use
 gives a reference velocity (m/s) and the joints follow. Here the joints follow by differential
 inverse kinematics with mink: each internal period it solves a small QP for the joint velocity
 that moves the tool centre point along the commanded straight line while holding orientation (or
-turning it about the vertical at the commanded yaw rate) and height, subject to the joint limits and the joints' 180 deg/s speed limit (mink's
-ConfigurationLimit and VelocityLimit, solved by daqp). We chose mink over a hand-written damped
-pseudo-inverse because it enforces both limits as hard constraints, not by clipping afterwards,
-and it is a maintained library the students can read.
+turning it about the vertical at the commanded yaw rate) and height, subject to the joint limits and the
+joints' 180 deg/s speed limit (mink's ConfigurationLimit and VelocityLimit, solved by daqp). We chose mink
+over a hand-written damped pseudo-inverse because it enforces both limits as hard constraints, not by
+clipping afterwards, and it is a maintained library the students can read.
 
 The arm is kinematic: the solved joint velocity is integrated straight into ``qpos``. That is a
 faithful model of a position-controlled industrial arm tracking its own Cartesian reference (the
@@ -90,7 +90,8 @@ class VelocityController:
         velocity = mink.solve_ik(self.configuration, [self.task], dt, "daqp", limits=self.limits)
         self.configuration.integrate_inplace(velocity, dt)
 
-    def reach(self, position: np.ndarray, rotation: np.ndarray, tolerance: float = 1e-7, iterations: int = 200) -> float:
+    def reach(self, position: np.ndarray, rotation: np.ndarray, tolerance: float = 1e-7,
+              iterations: int = 200) -> float:
         """Move (teleport, from the home seed) to ``position`` with ``rotation``; returns the remaining error, m.
 
         Always starting from the same seed makes resets deterministic. Orientation and height

@@ -65,13 +65,15 @@ class Cell:
     def __init__(self, config: CellConfig = CellConfig(), insertion: InsertionConfig | None = None):
         self.config = config
         self.model = scene.build_model()
-        self.model.cam_fovy[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, WRIST_CAMERA)] = config.camera_field
+        camera = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, WRIST_CAMERA)
+        self.model.cam_fovy[camera] = config.camera_field
         self._controller = VelocityController(self.model, "tcp", config.ik_substep)
         self.data = self._controller.data
         self._ids = {name: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name)
                      for name in ("tcp", "plug_tip", "socket", "gel_centre")}
         mujoco.mj_forward(self.model, self.data)
-        self.socket_position = self.data.site_xpos[self._ids["socket"]].copy()  # m, world: the target port's axis at its top
+        # m, world: the target port's axis at its top
+        self.socket_position = self.data.site_xpos[self._ids["socket"]].copy()
         self._insertion = InsertionSim(insertion or InsertionConfig(start_height=config.hover_height,
                                                                      yaw=config.is_full_pose))
         self._wrist: WristCamera | None = None
@@ -165,7 +167,8 @@ class Cell:
         mujoco.mj_resetData(self.model, self.data)  # no time, velocity or warm start left by a student's mj_step
         error = self._controller.reach(target, rotation)
         if error > 1e-5:
-            raise RuntimeError(f"the arm could not reach {target} m (residual {error:.2e}); keep the start inside the workspace.")
+            raise RuntimeError(f"the arm could not reach {target} m (residual {error:.2e}); "
+                               "keep the start inside the workspace.")
         mujoco.mj_forward(self.model, self.data)
 
     def _pose_names(self) -> str:
@@ -200,8 +203,8 @@ class Cell:
             raise ValueError(f"period={period!r} s: it must be positive (0.5 s to collect, 0.05 s to control).")
         command = np.asarray(velocity_xy, dtype=float).reshape(-1)
         if command.shape != (len(self.tcp_pose()),):
-            raise ValueError(f"velocity {command.tolist()}: give {'(m/s, m/s, rad/s)' if self.config.is_full_pose else '(m/s, m/s)'} "
-                             f"for this cell's {self._pose_names()}.")
+            units = "(m/s, m/s, rad/s)" if self.config.is_full_pose else "(m/s, m/s)"
+            raise ValueError(f"velocity {command.tolist()}: give {units} for this cell's {self._pose_names()}.")
         if not np.all(np.isfinite(command)):
             raise WorkspaceError(f"velocity {command} is not finite; the command was refused.")
         velocity, yaw_rate = command[:2], float(command[2]) if self.config.is_full_pose else 0.0
@@ -213,7 +216,8 @@ class Cell:
             raise WorkspaceError(f"yaw rate {yaw_rate:.4f} rad/s exceeds the limit {self.config.max_yaw_rate} rad/s; "
                                  f"the command was refused. Scale the command down (e.g. clip it).")
         here = self.tcp_position()[:2]
-        self._check_inside(here + velocity * period, f"the commanded end point (from {here.round(4)} m at {velocity} m/s for {period} s)")
+        self._check_inside(here + velocity * period,
+                           f"the commanded end point (from {here.round(4)} m at {velocity} m/s for {period} s)")
         if yaw_rate:
             self._check_yaw(self.tcp_yaw() + yaw_rate * period, "the commanded end yaw")
         self._controller.move(velocity, period, yaw_rate)

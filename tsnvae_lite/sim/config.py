@@ -90,11 +90,12 @@ class CellConfig:
             if not getattr(self, name) >= 0:  # also NaN
                 raise ValueError(f"{name}={getattr(self, name)!r}: it must be 0 or positive (radians, rad/s).")
         if (self.grasp_yaw > 0) != (self.yaw_action_range > 0):
-            raise ValueError(f"grasp_yaw={self.grasp_yaw!r} rad, yaw_action_range={self.yaw_action_range!r} rad/s: give "
-                             f"both (the full-pose cell, CellConfig.full_pose()) or neither (the paper's cell).")
+            raise ValueError(f"grasp_yaw={self.grasp_yaw!r} rad, yaw_action_range={self.yaw_action_range!r} rad/s: "
+                             f"give both (the full-pose cell, CellConfig.full_pose()) or neither (the paper's cell).")
         if not self.grasp_yaw <= min(MAX_YAW, self.yaw_limit):
             raise ValueError(f"grasp_yaw={self.grasp_yaw!r} rad: at most {min(MAX_YAW, self.yaw_limit):.3f} rad "
-                             f"({math.degrees(min(MAX_YAW, self.yaw_limit)):.0f} deg), the gel's and the wrist's limit.")
+                             f"({math.degrees(min(MAX_YAW, self.yaw_limit)):.0f} deg), "
+                             "the gel's and the wrist's limit.")
         if self.yaw_action_range > self.max_yaw_rate:
             raise ValueError(f"yaw_action_range={self.yaw_action_range} rad/s exceeds max_yaw_rate={self.max_yaw_rate} "
                              f"rad/s; raise max_yaw_rate or lower yaw_action_range.")

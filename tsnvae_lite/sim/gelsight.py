@@ -54,14 +54,16 @@ class SensorConfig:
     shading: bool = True  # off: the image is the normal map coded as colour, (n + 1) / 2
     led_azimuth_deg: tuple[float, ...] = (90.0, 210.0, 330.0)  # where each LED sits around the field, deg from ^mX
     led_elevation_deg: float = 30.0  # each LED's elevation above the gel plane seen from the centre, deg
-    led_rgb: tuple[tuple[float, float, float], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))  # LED colours, relative radiance 0..1
+    # LED colours, relative radiance 0..1
+    led_rgb: tuple[tuple[float, float, float], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
     ambient_rgb: tuple[float, float, float] = (0.15, 0.15, 0.15)  # light scattered inside the gel, relative radiance
     diffuse: float = 0.75  # Lambert albedo of the coating, 1
     specular: float = 0.25  # Phong specular coefficient of the coating, 1
     shininess: float = 12.0  # Phong exponent, 1 (a matte coating: low)
     # Step 5: position-dependent illumination
     falloff: bool = True
-    led_radius_mm: float = 30.0  # distance of each LED from the field centre in the gel plane, mm (diffused: farther than the LED itself)
+    # distance of each LED from the field centre in the gel plane, mm (diffused: farther than the LED itself)
+    led_radius_mm: float = 30.0
     corner_darkening: float = 0.3  # no-contact corners are this much darker than the centre, 1 (real: 0.2 to 0.5)
     # Step 6: radial lens distortion, r_source = r (1 + k1 r^2 + k2 r^4 + k3 r^6), r = radius / camera distance
     distortion: bool = True
@@ -76,24 +78,28 @@ class SensorConfig:
         if len(self.field_mm) != 2 or not all(_finite(v) and v > 0 for v in self.field_mm):
             raise _bad("field_mm", self.field_mm, f"it is (width, height) in mm and both {pos} (about (18.0, 14.0))")
         if len(self.resolution) != 2 or not all(isinstance(v, (int, np.integer)) and v >= 8 for v in self.resolution):
-            raise _bad("resolution", self.resolution, "it is (rows, columns) in pixels, two integers of at least 8 (default (64, 64))")
-        for name, low, strict in (("thickness_mm", 0, True), ("camera_distance_mm", 0, True), ("edge_sigma_mm", 0, False),
-                                  ("rim_sigma_mm", 0, True), ("rim_gain", 0, False), ("diffuse", 0, False),
-                                  ("specular", 0, False), ("shininess", 0, True), ("led_radius_mm", 0, True),
-                                  ("noise_std", 0, False)):
+            raise _bad("resolution", self.resolution,
+                       "it is (rows, columns) in pixels, two integers of at least 8 (default (64, 64))")
+        for name, low, strict in (("thickness_mm", 0, True), ("camera_distance_mm", 0, True),
+                                  ("edge_sigma_mm", 0, False), ("rim_sigma_mm", 0, True), ("rim_gain", 0, False),
+                                  ("diffuse", 0, False), ("specular", 0, False), ("shininess", 0, True),
+                                  ("led_radius_mm", 0, True), ("noise_std", 0, False)):
             value = getattr(self, name)
             if not _finite(value) or value < low or (strict and value == low):
                 raise _bad(name, value, f"it {pos}" if strict else "it must be zero or more")
         if not 0 < self.led_elevation_deg < 90:
-            raise _bad("led_elevation_deg", self.led_elevation_deg, "the LEDs must sit above the gel plane: 0 < elevation < 90 deg")
+            raise _bad("led_elevation_deg", self.led_elevation_deg,
+                       "the LEDs must sit above the gel plane: 0 < elevation < 90 deg")
         if len(self.led_rgb) != len(self.led_azimuth_deg) or not self.led_azimuth_deg:
-            raise _bad("led_rgb", self.led_rgb, f"give one (r, g, b) colour for each of the {len(self.led_azimuth_deg)} LEDs in led_azimuth_deg")
+            raise _bad("led_rgb", self.led_rgb,
+                       f"give one (r, g, b) colour for each of the {len(self.led_azimuth_deg)} LEDs in led_azimuth_deg")
         for name in ("led_rgb", "ambient_rgb"):
             rgb = np.asarray(getattr(self, name), dtype=float)
             if rgb.shape[-1:] != (3,) or not np.all(np.isfinite(rgb)) or np.any(rgb < 0):
                 raise _bad(name, getattr(self, name), "colours are (r, g, b) triples of non-negative relative radiance")
         if not 0 <= self.corner_darkening < 1:
-            raise _bad("corner_darkening", self.corner_darkening, "it is a fraction, 0 <= darkening < 1 (real sensors: 0.2 to 0.5)")
+            raise _bad("corner_darkening", self.corner_darkening,
+                       "it is a fraction, 0 <= darkening < 1 (real sensors: 0.2 to 0.5)")
         if len(self.k) != 3 or not all(_finite(v) for v in self.k):
             raise _bad("k", self.k, "give three finite radial coefficients (k1, k2, k3), e.g. (0.125, -0.172, 0.043)")
         if not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
@@ -146,7 +152,8 @@ def plug_depth(config: SensorConfig, x_mm: Any = 0.0, y_mm: Any = 0.0, tilt_deg:
     """
     poses = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (x_mm, y_mm, tilt_deg, press_mm, yaw_deg)))
     if poses[0].ndim > 1:
-        raise ValueError(f"plug_depth: pose arguments have shape {poses[0].shape}; give scalars or 1-D arrays (one value an image).")
+        raise ValueError(f"plug_depth: pose arguments have shape {poses[0].shape}; give scalars or 1-D arrays "
+                         "(one value an image).")
     x, y, tilt, press, yaw = (p.reshape(-1, 1, 1) for p in poses)
     xs, ys = pixel_centres_mm(config)
     dx, dy = config.mm_per_px
@@ -435,7 +442,8 @@ class TactileSensor:
     def __repr__(self) -> str:
         on = [s for s in SWITCHES if getattr(self.config, s)]
         rows, cols = self.config.resolution
-        return f"TactileSensor({rows}x{cols} px, {self.config.mm_per_px[0]:.3f} x {self.config.mm_per_px[1]:.3f} mm/px, on: {', '.join(on)})"
+        return (f"TactileSensor({rows}x{cols} px, {self.config.mm_per_px[0]:.3f} x {self.config.mm_per_px[1]:.3f} "
+                f"mm/px, on: {', '.join(on)})")
 
     def _switches(self, overrides: dict[str, bool]) -> dict[str, bool]:
         unknown = set(overrides) - set(SWITCHES)
@@ -447,7 +455,8 @@ class TactileSensor:
         depth = np.asarray(depth_m, dtype=np.float32)
         if depth.ndim not in (2, 3) or min(depth.shape[-2:]) < 2:
             raise ValueError(f"depth has shape {depth.shape}; expected (H, W) or (B, H, W), covering the gel field "
-                             f"{self.config.field_mm} mm (any size; {tuple(self.config.resolution)} needs no resampling).")
+                             f"{self.config.field_mm} mm (any size; {tuple(self.config.resolution)} needs no "
+                             "resampling).")
         if np.isnan(depth).any():
             raise ValueError("depth contains NaN; give the metric depth in metres (far where nothing touches the gel).")
         return depth

@@ -76,7 +76,8 @@ class InsertionResult:
         outcome = "inserted" if self.success else "FAILED"
         yaw = f", yaw {self.yaw_error_deg:+.2f} deg" if self.yaw_error_deg else ""
         return (f"{outcome}: positioning error {self.error_mm:.3f} mm "
-                f"(x {self.error_xy_mm[0]:+.3f}, y {self.error_xy_mm[1]:+.3f}{yaw}), tip reached {self.depth_mm:.2f} mm deep")
+                f"(x {self.error_xy_mm[0]:+.3f}, y {self.error_xy_mm[1]:+.3f}{yaw}), "
+                f"tip reached {self.depth_mm:.2f} mm deep")
 
 
 def _box(name: str, centre, half, euler=(0.0, 0.0, 0.0)) -> str:

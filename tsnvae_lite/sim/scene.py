@@ -64,11 +64,12 @@ class GraspPose:
         # Beyond these the fingers would have to turn more than ~18 deg, or the plug's 16 mm face
         # would slide off the 24 mm gel: the sensor model and the insertion stop meaning anything.
         if not abs(self.offset_x) <= MAX_OFFSET_X:
-            raise ValueError(f"offset_x={self.offset_x!r} m: keep the closing-axis offset within ±{MAX_OFFSET_X * 1000:.0f} mm "
-                             f"(the paper's grasps vary by ±3 mm).")
+            raise ValueError(f"offset_x={self.offset_x!r} m: keep the closing-axis offset within "
+                             f"±{MAX_OFFSET_X * 1000:.0f} mm (the paper's grasps vary by ±3 mm).")
         if not abs(self.offset_y) <= MAX_OFFSET_Y:
-            raise ValueError(f"offset_y={self.offset_y!r} m: keep the offset across the finger within ±{MAX_OFFSET_Y * 1000:.0f} mm "
-                             f"so the plug stays on the gel (the paper's grasps vary by ±3 mm).")
+            raise ValueError(f"offset_y={self.offset_y!r} m: keep the offset across the finger within "
+                             f"±{MAX_OFFSET_Y * 1000:.0f} mm so the plug stays on the gel "
+                             "(the paper's grasps vary by ±3 mm).")
         if not abs(self.yaw) <= MAX_YAW:
             raise ValueError(f"yaw={self.yaw!r} rad: keep the in-hand yaw within ±{math.degrees(MAX_YAW):.0f} deg "
                              f"({MAX_YAW:.3f} rad), where the plug's 16 mm face still presses into the 3 mm gel.")
@@ -102,7 +103,8 @@ class GraspPose:
         axes = 3 if yaw else 2  # the 2-D cell draws exactly what it always drew
         strata = np.stack([rng.permutation(count) for _ in range(axes)], axis=1)
         unit = (strata + rng.uniform(size=(count, axes))) / count  # in [0, 1), one point a stratum
-        return [cls(float(offset * u[0]), float(offset * u[1]), float(yaw * u[2]) if yaw else 0.0) for u in 2.0 * unit - 1.0]
+        return [cls(float(offset * u[0]), float(offset * u[1]), float(yaw * u[2]) if yaw else 0.0)
+                for u in 2.0 * unit - 1.0]
 
 
 def _quat_rx(angle: float) -> np.ndarray:

@@ -72,7 +72,8 @@ def load() -> dict:
     return files.read_json(KEY, "run `python -m tsnvae_lite lessons key` to measure it again") if KEY.exists() else {}
 
 
-def compare(lesson: str, figures: dict[str, float], key: dict | None = None) -> list[tuple[str, float, float | None, float | None]]:
+def compare(lesson: str, figures: dict[str, float],
+            key: dict | None = None) -> list[tuple[str, float, float | None, float | None]]:
     """(figure, this run's value, the key's value, tolerance) for each figure; None where the key has none."""
     expected = (load() if key is None else key).get(mode(), {}).get("lessons", {}).get(lesson, {})
     return [(name, value, expected.get(name), None if name not in expected else tolerance(name, expected[name]))

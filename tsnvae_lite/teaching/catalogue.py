@@ -136,7 +136,8 @@ SURFACE_NORMALS = Exercise(
          "slope in metres of height per metre of gel (mind each axis's pixel size, and which axis numpy's "
          "derivative gives first); it has unit length.",
     edges=(Edge("a flat gel", _changed(_height_map, lambda i: {"height_mm": 0 * i["height_mm"]})),
-           Edge("the smallest map, 2 x 2 pixels", _changed(_height_map, lambda i: {"height_mm": i["height_mm"][..., :2, :2]}))),
+           Edge("the smallest map, 2 x 2 pixels",
+                _changed(_height_map, lambda i: {"height_mm": i["height_mm"][..., :2, :2]}))),
     kind="derive",
 )
 
@@ -212,7 +213,8 @@ def _all_inserted(inputs: dict, targets: Any) -> bool:
 
     offsets = inputs["tip_xy"] - inputs["tcp_xy"]
     inserted, worst = insertion_trials.inserted_from(offsets, targets)
-    line = f"{inserted}/{len(offsets)} inserted by the physics, the plug's axis at most {worst:.3f} mm from the socket's"
+    line = (f"{inserted}/{len(offsets)} inserted by the physics, the plug's axis at most {worst:.3f} mm "
+            f"from the socket's")
     if inserted < len(offsets):
         raise AssertionError(line)
     print(f"({line})")
@@ -427,8 +429,9 @@ INVERT = Exercise(
     hint="a rotation's inverse is its transpose, and the translation must be undone in the inverted frame; "
          "build the 4x4 from those two parts rather than calling a general matrix inverse.",
     edges=(Edge("the identity", lambda rng: {"T": np.eye(4)}),
-           Edge("a pure translation", _changed(_rigid_transform, lambda i: {"T": np.block([[np.eye(3), i["T"][:3, 3:]],
-                                                                                         [np.zeros((1, 3)), np.ones((1, 1))]])}))),
+           Edge("a pure translation",
+                _changed(_rigid_transform, lambda i: {"T": np.block([[np.eye(3), i["T"][:3, 3:]],
+                                                                     [np.zeros((1, 3)), np.ones((1, 1))]])}))),
     kind="derive",
 )
 
@@ -442,8 +445,10 @@ COMPENSATED_GOAL = Exercise(
     hint="follow eq:calc_bTo, then eq:coordinate_transformation: first place the socket in the base frame from the "
          "demonstration, then ask where the gripper must go so that the plug, held as it is now, lands on it; "
          "the order of the products matters.",
-    edges=(Edge("the plug held as the expert held it", _changed(_compensation_frames, lambda i: {"mTo_current": i["mTo_expert"].copy()})),
-           Edge("every frame the identity", lambda rng: {name: np.eye(4) for name in ("bTg_cf", "gTm", "mTo_expert", "mTo_current")})),
+    edges=(Edge("the plug held as the expert held it",
+                _changed(_compensation_frames, lambda i: {"mTo_current": i["mTo_expert"].copy()})),
+           Edge("every frame the identity",
+                lambda rng: {name: np.eye(4) for name in ("bTg_cf", "gTm", "mTo_expert", "mTo_current")})),
     kind="derive",
 )
 
@@ -596,8 +601,10 @@ SCALE_COST = Exercise(
     kind="derive",
     hint="where does the latent put the next frame, and where does the transition prior expect it? The KL between "
          "two Gaussians of the same std depends only on the gap between their means, in units of that std.",
-    edges=(Edge("a latent in metres, slope 1", _changed(_slopes_and_steps, lambda i: {"slope": np.ones_like(i["slope"])})),
-           Edge("a flipped axis, slope -1", _changed(_slopes_and_steps, lambda i: {"slope": -np.ones_like(i["slope"])})),
+    edges=(Edge("a latent in metres, slope 1",
+                _changed(_slopes_and_steps, lambda i: {"slope": np.ones_like(i["slope"])})),
+           Edge("a flipped axis, slope -1",
+                _changed(_slopes_and_steps, lambda i: {"slope": -np.ones_like(i["slope"])})),
            Edge("sigma_x = 1 m", _changed(_slopes_and_steps, lambda i: {"sigma_x": 1.0}))),
 )
 
@@ -607,7 +614,8 @@ def _insertion_predictions(rng: np.random.Generator) -> dict:
     truth = rng.uniform(-0.003, 0.003, size=(episodes, dim))  # true insertion positions, m (and rad)
     slope, intercept = rng.uniform(0.5, 2, size=dim) * rng.choice([-1, 1], size=dim), rng.uniform(-0.01, 0.01, size=dim)
     predicted = (truth + rng.normal(0, 0.0005, size=truth.shape)) * slope + intercept  # E[p(x_g|z)], latent units
-    return {"insertion_latent": predicted, "insertion_true": truth, "slope": slope.tolist(), "intercept": intercept.tolist()}
+    return {"insertion_latent": predicted, "insertion_true": truth, "slope": slope.tolist(),
+            "intercept": intercept.tolist()}
 
 
 INSERTION_ERRORS_MM = Exercise(
@@ -640,7 +648,8 @@ def _tactile_branch_and_goal(rng: np.random.Generator, variant: str = "") -> dic
     return {"branch": branch,
             "tactile": torch.tensor(rng.normal(0, 1, (episodes, branch.config.tactile_channels, size, size))),
             "image_goal": torch.tensor(rng.uniform(0, 1, (episodes, 3, 64, 64))),
-            "q_goal": (torch.tensor(rng.normal(0, 0.2, (episodes, dim))), torch.tensor(rng.uniform(0.05, 0.5, (episodes, dim)))),
+            "q_goal": (torch.tensor(rng.normal(0, 0.2, (episodes, dim))),
+                       torch.tensor(rng.uniform(0.05, 0.5, (episodes, dim)))),
             "camera_nll": model.camera_nll,
             "noise": LzNoise(torch.tensor(rng.normal(size=(episodes, branch.config.z_dim))),
                              torch.tensor(rng.normal(size=(episodes, dim))))}
@@ -682,7 +691,8 @@ def _episodes_and_noise(rng: np.random.Generator, variant: str = "") -> dict:
     model = _fresh_model(rng, models.variant(variant, camera_warp=0.0, **methods.PAPER_CAMERA))
     config, (sequences, steps) = model.config, (int(rng.integers(1, 3)), int(rng.integers(2, 4)))
     camera = torch.tensor(rng.uniform(0, 1, (sequences, steps + 1, 3, 64, 64)))
-    tactile = torch.tensor(rng.normal(0, 1, (sequences, config.tactile_channels, config.tactile_size, config.tactile_size)))
+    tactile = torch.tensor(rng.normal(0, 1, (sequences, config.tactile_channels, config.tactile_size,
+                                             config.tactile_size)))
     with torch.no_grad():
         posterior = model.camera_posterior_of(camera)
     noise = ObjectiveNoise(_transition_noise(rng, sequences, steps, config.latent_dim),
@@ -726,8 +736,10 @@ FIT_AXES = Exercise(
     make_inputs=_latent_and_truth,
     hint="flatten episodes and frames together; per axis, r and the least-squares line use the values minus "
          "their means; return three lists (r, slope, intercept) of plain floats, one value an axis.",
-    edges=(Edge("a latent exactly on a line", _changed(_latent_and_truth, lambda i: {"latent": i["position"] * [1.5, 0.5] + 0.2})),
-           Edge("a flipped axis", _changed(_latent_and_truth, lambda i: {"latent": i["position"] * [-1.0, 1.0] + 0.01})),
+    edges=(Edge("a latent exactly on a line",
+                _changed(_latent_and_truth, lambda i: {"latent": i["position"] * [1.5, 0.5] + 0.2})),
+           Edge("a flipped axis",
+                _changed(_latent_and_truth, lambda i: {"latent": i["position"] * [-1.0, 1.0] + 0.01})),
            Edge("one episode", _changed(_latent_and_truth, _batch_of_one))),
 )
 
@@ -766,7 +778,8 @@ LIMIT_SPEED = Exercise(
     make_inputs=_command_and_limit,
     hint="a command already slow enough is returned as it is; a faster one keeps its direction.",
     edges=(Edge("a command of zero", _changed(_command_and_limit, lambda i: {"u": np.zeros(2)})),
-           Edge("exactly at the limit", _changed(_command_and_limit, lambda i: {"u": np.array([0.6, -0.8]) * i["max_speed"]})),
+           Edge("exactly at the limit",
+                _changed(_command_and_limit, lambda i: {"u": np.array([0.6, -0.8]) * i["max_speed"]})),
            Edge("a tiny command, 1e-9 m/s", _changed(_command_and_limit, lambda i: {"u": np.array([1e-9, 0.0])}))),
     kind="derive",
 )
@@ -862,12 +875,14 @@ def _latent_meets_bars(kwargs: dict, weights: dict) -> bool:
 def _trains_a_latent(name: str, points: int, hint: str, **fields) -> Exercise:
     """An outcome-graded L_x exercise (lesson 04): the function trains the small model, and its latent is judged."""
     return Exercise(name=name, lesson="04_sigma_x_failure", points=points, reference="tsnvae_lite.models.tsnvae:lx",
-                    make_inputs=_data_seed, probe=_trained_weights, assess=_latent_meets_bars, expected=True, cases=1, hint=hint, **fields)
+                    make_inputs=_data_seed, probe=_trained_weights, assess=_latent_meets_bars, expected=True, cases=1,
+                    hint=hint, **fields)
 
 
 TS_NVAE_LX_TRAINS = _trains_a_latent(
     "ts_nvae_lx_trains", 2, function="ts_nvae_lx", kind="outcome",
-    hint="a loss that matches the reference on the seeded batches trains this latent; if yours did not match, fix that first.")
+    hint="a loss that matches the reference on the seeded batches trains this latent; if yours did not match, "
+         "fix that first.")
 DEBUGGED_LX = _trains_a_latent(
     "debugged_lx", 3, planted=True, kind="debug",
     hint="read each line against eq:Lx and eq:transition_prior, and ask of every number what unit it is in.")
@@ -950,7 +965,8 @@ EXERCISES: tuple[Exercise, ...] = (
 def exercise_table() -> str:
     """LECTURERS.md's table of the exercises: lesson, points, what each asks (:data:`KINDS`), which of the lesson's
     later work (:data:`STAGES`) runs the student's function, and the count of transcriptions."""
-    rows = ["| exercise | lesson | points | kind: the student... | the lesson's later work that runs it |", "|---|---|---|---|---|"]
+    rows = ["| exercise | lesson | points | kind: the student... | the lesson's later work that runs it |",
+            "|---|---|---|---|---|"]
     rows += [f"| `{e.name}` | `{e.lesson}` | {e.points} | {e.kind}: {KINDS[e.kind]} | {e.pipeline} |"
              for e in EXERCISES]
     transcribed = sum(e.kind == "transcribe" for e in EXERCISES)

@@ -106,7 +106,8 @@ def _compare(expected: Any, got: Any, exercise: Exercise) -> str | None:
                 return f"{key}: {why}"
         return None
     if isinstance(expected, bool):  # a property that must hold
-        return None if got is expected or (isinstance(got, (bool, np.bool_)) and bool(got) == expected) else "it does not"
+        return (None if got is expected or (isinstance(got, (bool, np.bool_)) and bool(got) == expected)
+                else "it does not")
     if got is None:
         return f"expected {_short(expected)}, got None"
     try:
@@ -232,6 +233,7 @@ def check(function: Callable[..., Any], name: str | None = None, seed: int = VIS
     print("\n    ".join([line, *outcome.edges]))
     mine.record(get(outcome.name).function_name, function, outcome.passed)
     if not outcome.passed and os.environ.get(GRADING):
-        inspect.currentframe().f_back.f_globals[get(outcome.name).function_name] = outcome.function  # the cells after run on
+        # the cells after run on
+        inspect.currentframe().f_back.f_globals[get(outcome.name).function_name] = outcome.function
         raise ExerciseFailed(line)  # and a later check given this reference fails too: no points for it
     return outcome.function

@@ -109,7 +109,8 @@ def _lesson_of(notebook: dict, path: Path) -> str | None:
         if stem in LESSONS:
             return stem
     text = "\n".join(_source(c) for c in notebook["cells"] if isinstance(c, dict))
-    defined = {e.lesson: sum(f"def {f.function_name}(" in text for f in EXERCISES if f.lesson == e.lesson) for e in EXERCISES}
+    defined = {e.lesson: sum(f"def {f.function_name}(" in text for f in EXERCISES if f.lesson == e.lesson)
+               for e in EXERCISES}
     best = max(defined, key=defined.get)
     return best if defined[best] else None
 
@@ -127,7 +128,8 @@ def _exercise_code(cells: list, exercise: Exercise) -> tuple[str | None, str]:
             tree = ast.parse(_source(cell))
         except (SyntaxError, ValueError, RecursionError, MemoryError) as err:  # ValueError: a NUL byte
             if cell in tagged:
-                where = f", line {err.lineno}: {err.msg}" if isinstance(err, SyntaxError) else f" ({type(err).__name__})"
+                where = (f", line {err.lineno}: {err.msg}" if isinstance(err, SyntaxError)
+                         else f" ({type(err).__name__})")
                 return None, f"a syntax error in its cell{where}"
             continue
         if any(isinstance(n, ast.FunctionDef) and n.name == exercise.function_name for n in tree.body):

@@ -43,7 +43,8 @@ def _strip_region(source: str, where: str, code: bool) -> str:
         stripped = line.strip()
         if stripped.startswith(BEGIN):
             if inside_since is not None:
-                raise NotebookError(f"{where}, line {number}: {BEGIN!r} inside the region opened at line {inside_since}.")
+                raise NotebookError(f"{where}, line {number}: {BEGIN!r} inside the region opened at line "
+                                    f"{inside_since}.")
             inside_since = number
             indent = line[: len(line) - len(line.lstrip())]
             if code and not indent:

@@ -249,9 +249,9 @@ def run(command: list[str], folder: Path, timeout_s: float, hidden: tuple[Path, 
     output = folder.parent / f"{folder.name}.output"  # beside the folder: the child cannot replace it
     start = time.monotonic()
     with open(output, "wb") as sink:
-        process = subprocess.Popen(prefix + command, cwd=folder, env=_environment(INSIDE if prefix else folder), stdin=subprocess.DEVNULL,
-                                   stdout=sink, stderr=subprocess.STDOUT, start_new_session=True,
-                                   preexec_fn=lambda: _limit(timeout_s, limits, processes))
+        process = subprocess.Popen(prefix + command, cwd=folder, env=_environment(INSIDE if prefix else folder),
+                                   stdin=subprocess.DEVNULL, stdout=sink, stderr=subprocess.STDOUT,
+                                   start_new_session=True, preexec_fn=lambda: _limit(timeout_s, limits, processes))
         try:
             returncode: int | None = process.wait(timeout=timeout_s)
         except subprocess.TimeoutExpired:

@@ -45,7 +45,8 @@ def model_config(**overrides: object) -> ModelConfig:
 
 def train_weights(lx: Callable, seed: int = 0) -> dict[str, torch.Tensor]:
     """Train the small model for :data:`STEPS` steps on data seed ``seed`` with ``lx(model, batch, posterior, noise)``
-    (a dict of terms to sum, as :func:`tsnvae_lite.models.tsnvae.lx`) as its loss; returns its weights (what a grader measures, away from the student's code)."""
+    (a dict of terms to sum, as :func:`tsnvae_lite.models.tsnvae.lx`) as its loss; returns its weights (what a
+    grader measures, away from the student's code)."""
     from tsnvae_lite import compute, models, train
     from tsnvae_lite.models.base import transition_noise
 
@@ -63,7 +64,8 @@ def train_weights(lx: Callable, seed: int = 0) -> dict[str, torch.Tensor]:
             terms = lx(model, batch, model.camera_posterior_of(batch.camera), noise)
             loss = sum(terms.values())
             if not torch.isfinite(loss):
-                raise ValueError(f"the loss is {float(loss)} at step {step}: every term must be a finite number of nats.")
+                raise ValueError(f"the loss is {float(loss)} at step {step}: "
+                                 "every term must be a finite number of nats.")
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()

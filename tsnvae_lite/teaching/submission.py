@@ -94,7 +94,8 @@ def main(request_path: str) -> int:
     exercise = exercises.get(request["name"])
     out = Path(request_path).parent
     _hide(exercise.reference)
-    signal.signal(signal.SIGXFSZ, signal.SIG_DFL)  # Python ignores it: a write past the limit ends us, and the grader says so
+    # Python ignores it: a write past the limit ends us, and the grader says so
+    signal.signal(signal.SIGXFSZ, signal.SIG_DFL)
     namespace: dict = {"__name__": "__submission__"}
     report: dict = {"defined": "", "answers": {}}
     arrays: dict[str, np.ndarray] = {}
@@ -107,7 +108,8 @@ def main(request_path: str) -> int:
         for seed in request["seeds"]:
             report["answers"][str(seed)] = [
                 {"value": encode(a.value, arrays), "raised": a.raised[:500], "not_done": a.not_done}
-                for a in (exercises.answer(exercise, function, case.inputs) for case in exercises.cases(exercise, seed))]
+                for a in (exercises.answer(exercise, function, case.inputs)
+                          for case in exercises.cases(exercise, seed))]
     with files.atomic_open(out / ARRAYS) as handle:
         np.savez(handle, **arrays)
     files.write_text(out / ANSWERS, json.dumps(report))

@@ -151,7 +151,8 @@ class CellView:
         if self.window.live:  # through the Jupyter server's proxy when a Jupyter server runs this kernel
             return IFrame(jupyter.browser_url(self.window.web_url), width="100%", height=height)
         srcdoc = self.html().replace("&", "&amp;").replace('"', "&quot;")
-        return HTML(f'<div><iframe srcdoc="{srcdoc}" style="width: 100%; height: {height}px; border: none"></iframe></div>')
+        return HTML(f'<div><iframe srcdoc="{srcdoc}" style="width: 100%; height: {height}px; border: none">'
+                    '</iframe></div>')
 
     def close(self) -> None:
         """Stop the live server, if any (it also stops when Python exits)."""

@@ -117,7 +117,8 @@ def figure(label: str, history: History, title: str = ""):
     _terms(axes[0], history.columns, history.loss, f"{label}: joint steps", history.steps)
     _r(axes[1], history, label)
     if history.tactile_phase_steps:
-        _terms(axes[2], history.tactile_columns, history.tactile, f"{label}: tactile phase", history.tactile_phase_steps)
+        _terms(axes[2], history.tactile_columns, history.tactile, f"{label}: tactile phase",
+               history.tactile_phase_steps)
     if title:
         shown.suptitle(title, fontsize=11)
     return shown
