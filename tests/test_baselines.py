@@ -73,7 +73,8 @@ def test_train_load_round_trip(variant, trained, tiny, cell, tmp_path):
 
 
 def test_validation_writes_metrics(tiny, cell, tmp_path):
-    result = cfil.train("cfil-template", tiny, tmp_path, seconds=60, progress=False, validation=tiny, config=TINY, cell=cell)
+    result = cfil.train("cfil-template", tiny, tmp_path, seconds=60, progress=False, validation=tiny, config=TINY,
+                        cell=cell)
     assert (tmp_path / cfil.METRICS).is_file()
     for key in ("coarse_rmse_mm", "sensor_pose_rmse_mm", "goal_rmse_mm", "goal_rmse_exact_gTm_mm"):
         assert len(result[key]) == 2 and all(v >= 0 for v in result[key])
@@ -159,7 +160,8 @@ def test_mounting_error_changes_the_compensated_goal(trained):
     config = estimator.config
 
     def with_(**changes):
-        return cfil.CFILEstimator("cfil-template", replace(config, **changes), estimator.coarse, estimator.demonstration)
+        return cfil.CFILEstimator("cfil-template", replace(config, **changes), estimator.coarse,
+                                  estimator.demonstration)
 
     image = shifted_columns(estimator.demonstration.tactile, 8)  # a 3 mm correction
     exact, mounted = with_(mounting_error=False).goal(image), estimator.goal(image)
@@ -271,7 +273,8 @@ def test_yaw_labels_are_seeded_and_drawn_apart_from_the_positions():
     labels = tp.annotate_yaw(true, 2.0, seed=3)
     assert np.array_equal(labels, tp.annotate_yaw(true, 2.0, seed=3))
     assert abs(np.degrees(labels.std()) - 2.0) < 0.2
-    assert not np.allclose(labels, np.radians(2.0) / tp.ANNOTATION_SIGMA_MM * tp.annotate(true, tp.ANNOTATION_SIGMA_MM, seed=3))
+    assert not np.allclose(labels, np.radians(2.0) / tp.ANNOTATION_SIGMA_MM
+                           * tp.annotate(true, tp.ANNOTATION_SIGMA_MM, seed=3))
     with pytest.raises(ValueError, match="sigma_deg"):
         tp.annotate_yaw(true, -1.0)
 
@@ -297,6 +300,6 @@ def test_ncc_maps_scores_each_template_as_ncc_map_does():
     templates = [rng.integers(0, 256, (8, 8, 3)).astype(np.uint8) for _ in range(3)] + [image[5:13, 7:15]]
     maps = tp.ncc_maps(templates, image)
     assert maps.shape == (4, 17, 17)
-    for template, scores in zip(templates, maps):
+    for template, scores in zip(templates, maps, strict=True):
         assert np.allclose(scores, tp.ncc_map(template, image), atol=1e-12)
     assert np.unravel_index(np.argmax(maps[3]), maps[3].shape) == (5, 7) and maps[3].max() > 1 - 1e-9

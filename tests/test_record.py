@@ -108,7 +108,7 @@ def test_pose_readout_moves_a_print_along_the_gel_with_its_offset(monkeypatch):
     images, grasps = readout.moved_prints(image[None], background, np.array([[1e-3, 2e-3, 0.1]]), range(-2, 3), 3e-4)
     assert images.shape == (5, 64, 64, 3) and np.allclose(grasps[:, 1], 2e-3 + 3e-4 * np.arange(-2, 3))
     assert np.allclose(grasps[:, [0, 2]], [1e-3, 0.1])  # only the offset along the gel moves
-    for moved, shift in zip(images, range(-2, 3)):
+    for moved, shift in zip(images, range(-2, 3), strict=True):
         columns = np.flatnonzero((moved != 100).any(axis=(0, 2)))
         assert columns.tolist() == list(range(10 + shift, 14 + shift))
     edge = image.copy()
@@ -239,7 +239,8 @@ def test_the_coloured_ports_give_each_tongue_its_own_colour_and_the_data_another
     monkeypatch.setattr(scene, "fingerprint", scene.fingerprint)
     hub_label.use("ports")
     model = scene.build_model()
-    tongues = model.geom_rgba[[i for i in range(model.ngeom) if np.isclose(model.geom_size[i], [0.0009, 0.0055, 0.0001]).all()]]
+    tongues = model.geom_rgba[[i for i in range(model.ngeom)
+                               if np.isclose(model.geom_size[i], [0.0009, 0.0055, 0.0001]).all()]]
     assert len(tongues) == 7 and len(np.unique(tongues.round(3), axis=0)) == 7
     assert not np.isclose(tongues, hub_label.TONGUE_RGBA).all(1).any() and scene.fingerprint() != kit
 

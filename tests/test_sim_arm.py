@@ -2,12 +2,13 @@
 
 import tsnvae_lite  # noqa: F401  (first: it selects headless EGL before mujoco is imported)
 
+# isort: split
+
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from tsnvae_lite.sim import Cell, CellConfig, GraspPose, WorkspaceError, dh_forward
-from tsnvae_lite.sim import arm, scene
+from tsnvae_lite.sim import Cell, CellConfig, GraspPose, WorkspaceError, arm, dh_forward, scene
 from tsnvae_lite.sim.cell import TOOL_ROTATION
 
 # The published UR5e DH table, written out again here so the test does not trust arm.py's copy.
@@ -41,7 +42,7 @@ def test_mujoco_forward_kinematics_matches_dh():
 
 def test_joint_limits_are_the_ur5e_ones():
     model = scene.build_model()
-    for name, (low, high) in zip(arm.JOINTS, arm.JOINT_LIMITS):
+    for name, (low, high) in zip(arm.JOINTS, arm.JOINT_LIMITS, strict=True):
         joint = model.joint(name)
         assert joint.range == pytest.approx([low, high], abs=1e-3), name
 
@@ -123,7 +124,8 @@ def test_a_yaw_rate_turns_the_tool_about_the_vertical_through_the_tcp(pose_cell)
     after = pose_cell.step([0.004, -0.002, 0.1], 0.5)
     np.testing.assert_allclose(after - before, [0.002, -0.001, 0.05], atol=2e-5)
     np.testing.assert_allclose(pose_cell.tcp_rotation()[:, 2], [0, 0, 1], atol=1e-6)  # still pointing down
-    assert pose_cell.tcp_position()[2] == pytest.approx(pose_cell.socket_position[2] + pose_cell.config.hover_height, abs=1e-6)
+    assert pose_cell.tcp_position()[2] == pytest.approx(pose_cell.socket_position[2] + pose_cell.config.hover_height,
+                                                        abs=1e-6)
 
 
 def test_the_full_pose_insertion_position_squares_a_yawed_plug_over_the_socket(pose_cell):
