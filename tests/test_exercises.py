@@ -43,7 +43,6 @@ def test_reference_solutions_pass_their_checks(exercise):
 
 def test_every_lesson_has_two_checked_exercises_the_catalogue_24_and_at_most_a_third_transcribe():
     from tsnvae_lite.teaching.catalogue import KINDS
-
     from tsnvae_lite.teaching.lessons import LESSONS
 
     per_lesson = {lesson.stem: sum(e.lesson == lesson.stem for e in exercises.EXERCISES) for lesson in LESSONS[1:]}

@@ -79,7 +79,8 @@ def test_a_students_lab_turns_off_the_instructor_tools_that_the_lecturers_keeps(
     setting = f"--LabApp.app_settings_dir={jupyter.STUDENT_SETTINGS}"
     assert setting in jupyter.lab_command(8888, ROOT) and setting not in jupyter.lab_command(8888, ROOT, lecturer=True)
     disabled = json.loads((jupyter.STUDENT_SETTINGS / "page_config.json").read_text())["disabledExtensions"]
-    news = json.loads((jupyter.STUDENT_SETTINGS / "overrides.json").read_text())["@jupyterlab/apputils-extension:notification"]
+    overrides = json.loads((jupyter.STUDENT_SETTINGS / "overrides.json").read_text())
+    news = overrides["@jupyterlab/apputils-extension:notification"]
     assert news["fetchNews"] == "false"
     bundle = Path(sys.prefix, "share", "jupyter", "labextensions", "@jupyter", "nbgrader", "static")
     plugins = set(re.findall(r'"(@jupyter/nbgrader:[\w-]+)"', "".join(p.read_text() for p in bundle.glob("*.js"))))

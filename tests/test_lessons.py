@@ -17,14 +17,16 @@ def test_prepare_trains_every_lesson_run_and_the_cfil_baselines_on_the_lesson_bu
     trained, cfil = [], []
     data_of = lambda lesson: ("pose train", "pose val") if lesson in lessons.FULL_POSE_LESSONS else ("train", "val")
     monkeypatch.setattr(lessons, "lesson_datasets", data_of)
-    monkeypatch.setattr(lessons, "run", lambda config, data, budget, progress, yours, report: trained.append((config, budget, data)))
+    monkeypatch.setattr(lessons, "run",
+                        lambda config, data, budget, progress, yours, report: trained.append((config, budget, data)))
     monkeypatch.setattr(lessons, "train_cfil", lambda data, progress: cfil.append(data) or {"cfil": None})
     prepared = lessons.prepare(progress=False)
     expected = [(models.variant(v, **settings), lessons.budget(lesson), data_of(lesson))
                 for lesson, runs in lessons.WORLD_MODELS.items() for _, v, settings in runs]
     assert trained == expected
     assert ("pose train", "pose val") in {data for *_, data in trained}  # lesson 07 trains on the full pose
-    assert cfil == [data_of(lesson) for lesson in lessons.TRIAL_LESSONS] == [("train", "val"), ("pose train", "pose val")]
+    assert cfil == [data_of(lesson) for lesson in lessons.TRIAL_LESSONS] == [("train", "val"),
+                                                                             ("pose train", "pose val")]
     assert len(prepared) == len(expected) + len(lessons.TRIAL_LESSONS)
 
 
@@ -37,8 +39,8 @@ def test_every_solution_notebook_is_a_declared_lesson_and_every_lesson_has_one()
     for lesson in lessons.LESSONS:  # what a lesson trains, it declares whole
         assert bool(lesson.runs) == (lesson.budget is not None), lesson.stem
         assert not lesson.trials or lesson.trials in {label for label, _, _ in lesson.runs}, lesson.stem
-        assert not lesson.earlier or (lessons.BUDGETS[lesson.earlier] == lesson.budget and  # the same runs, trained once
-                                      all(run in lessons.WORLD_MODELS[lesson.earlier] for run in lesson.runs)), lesson.stem
+        same_runs = all(run in lessons.WORLD_MODELS.get(lesson.earlier, ()) for run in lesson.runs)  # trained once
+        assert not lesson.earlier or (lessons.BUDGETS[lesson.earlier] == lesson.budget and same_runs), lesson.stem
 
 
 def test_every_lesson_trains_a_fixed_number_of_steps_in_either_mode(monkeypatch):
@@ -101,7 +103,8 @@ def test_the_lessons_data_are_collected_once_and_again_when_the_collecting_code_
     first = lessons.datasets(2, 1)
     again = lessons.datasets(2, 1)
     assert [(c.episodes, c.seed) for c in collected] == [(2, 0), (1, 1)]  # the second call reads the files
-    assert all(np.array_equal(a.camera, b.camera) and np.array_equal(a.action, b.action) for a, b in zip(first, again))
+    assert all(np.array_equal(a.camera, b.camera) and np.array_equal(a.action, b.action)
+               for a, b in zip(first, again, strict=True))
     pose = lessons.datasets(2, 1, full_pose=True)
     assert len(collected) == 4 and pose[0].action.shape[-1] == 3  # the full pose keeps its own files
     monkeypatch.setattr(lessons, "source_digest", lambda *sources: "changed")  # as if the simulator were edited

@@ -10,13 +10,16 @@ import hashlib
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
 from tsnvae_lite import files, limits, methods, paths, runmode
 from tsnvae_lite.experiments.reproduce import ReproduceConfig
 from tsnvae_lite.teaching import answer_key, mine
+
+if TYPE_CHECKING:
+    from tsnvae_lite import train
 
 SIGMA_SWEEP = (1.0, 1e-2, 1e-4)  # σ_x, m: lesson 04's sweep, from NewtonianVAE's 1 to the paper's 1e-4
 # The lessons teach the paper's objective and networks: without the moved walks and the wider, border-repeating
@@ -77,16 +80,18 @@ LESSONS = (
     Lesson("02_gelsight_sensor_model", "The GelSight sensor model", "from the plug pressed into the gel to a tactile "
            "image", figures=_corner_darkening),
     Lesson("03_newtonian_vae", "The NewtonianVAE baseline", "a latent space with Newtonian dynamics, and what goes "
-           "wrong on this task", runs=(("nvae", "nvae", PAPER_SETTINGS), ("nvae-trainabc", "nvae-trainabc", PAPER_SETTINGS)),
+           "wrong on this task",
+           runs=(("nvae", "nvae", PAPER_SETTINGS), ("nvae-trainabc", "nvae-trainabc", PAPER_SETTINGS)),
            budget=Budget(1200, 0)),
     Lesson("04_sigma_x_failure", "Why sigma_x = 1 fails", "the transition uncertainty pins the latent to metres",
-           runs=tuple((f"sigma_x = {s:g} m", "ts-nvae-sigma1" if s == 1.0 else "ts-nvae", {"sigma_x": s, **PAPER_SETTINGS})
-                      for s in SIGMA_SWEEP),
+           runs=tuple((f"sigma_x = {s:g} m", "ts-nvae-sigma1" if s == 1.0 else "ts-nvae",
+                       {"sigma_x": s, **PAPER_SETTINGS}) for s in SIGMA_SWEEP),
            budget=Budget(800, 800)),  # three runs; the latent's scale shows long before the paper's budget
     Lesson("05_ts_nvae", "TS-NVAE", "the tactile branch and the domain-knowledge KLs",
            runs=_TS_NVAE + (("ts-nvae-noaddkl", "ts-nvae-noaddkl", PAPER_SETTINGS),), budget=Budget(1200, 1750)),
     Lesson("06_control_vs_cfil", "Proportional control versus CFIL", "positioning in the latent space, judged by "
-           "insertion; Table I regenerated", runs=_TS_NVAE, budget=Budget(1200, 1750), trials="ts-nvae", earlier="05_ts_nvae"),
+           "insertion; Table I regenerated", runs=_TS_NVAE, budget=Budget(1200, 1750), trials="ts-nvae",
+           earlier="05_ts_nvae"),
     Lesson("07_beyond_full_pose", "Beyond the paper: full pose", "the grasp's yaw, a 3-D latent (x, y, θ), P-control "
            "and CFIL in full pose", runs=(("ts-nvae-pose", "ts-nvae-pose", {}),),
            budget=Budget(TABLE_ONE.world_model_steps, TABLE_ONE.tactile_phase_steps),  # docs/experiments.md#full-pose
@@ -116,7 +121,8 @@ def datasets(train_episodes: int = 30, val_episodes: int = 70, full_pose: bool =
     from tsnvae_lite.experiments import reproduce
     from tsnvae_lite.sim.config import FULL_POSE
 
-    digest = source_digest(paths.LIBRARY / "data.py", paths.LIBRARY / "sim")  # a changed sensor, arm or walk collects again
+    # a changed sensor, arm or walk collects again
+    digest = source_digest(paths.LIBRARY / "data.py", paths.LIBRARY / "sim")
     folder = paths.LESSON_RUNS / "data" / f"{'pose-' if full_pose else ''}{train_episodes}-{val_episodes}-{digest}"
     with files.one_at_a_time(folder):
         return reproduce.datasets(folder, train_episodes, val_episodes, seed=0, progress=False,
@@ -149,7 +155,8 @@ def budget(lesson: str) -> Budget:
 def threads() -> int:
     """Torch threads of every lesson run, fixed because sums split over another count round otherwise and the
     answer key holds for one count: two in the full setting (one on a single core); one in test mode, where
-    CI runs two notebooks at once and two threads each would fight over the cores (docs/experiments.md#thread-choice)."""
+    CI runs two notebooks at once and two threads each would fight over the cores
+    (docs/experiments.md#thread-choice)."""
     return runmode.pick(full=min(2, limits.cores()), test=1)
 
 
@@ -232,8 +239,8 @@ def earlier_line(lesson: str, datasets) -> str:
             functions = files.read_json(kept, "run that lesson's training cell again")["functions"]
             lines.append(f"{label}: your run of lesson {EARLIER[lesson][:2]}, trained with your {', '.join(functions)}")
         else:
-            lines.append(f"{label}: the library's run of lesson {EARLIER[lesson][:2]}; pass that lesson's checks and run "
-                         f"its training, and this lesson goes on with your model")
+            lines.append(f"{label}: the library's run of lesson {EARLIER[lesson][:2]}; pass that lesson's checks and "
+                         f"run its training, and this lesson goes on with your model")
     return "; ".join(lines)
 
 
@@ -245,7 +252,8 @@ def outcome_line(lesson: str, runs: dict[str, tuple]) -> str:
     learnt = []
     for label, (_, e, _) in runs.items():
         errors = e.xg_errors_mm
-        learnt.append(f"{label}: r {' / '.join(f'{r:.3f}' for r in e.r)}, slope {' / '.join(f'{s:.2f}' for s in e.slope)}"
+        learnt.append(f"{label}: r {' / '.join(f'{r:.3f}' for r in e.r)}, "
+                      f"slope {' / '.join(f'{s:.2f}' for s in e.slope)}"
                       + ("" if errors is None else f", insertion error {errors.mean():.2f} mm"))
     return f"{whose} ({mine.line(names)}) trained {'; '.join(learnt)}."
 
@@ -271,7 +279,8 @@ def cfil_config():
 
 
 def train_cfil(datasets, cell=None, progress: bool = True) -> dict[str, Path]:
-    """Train (or pick up) the three CFIL baselines on a lesson's data (06's, or 07's full pose): {variant: run folder}."""
+    """Train (or pick up) the three CFIL baselines on a lesson's data (06's, or 07's full pose): {variant: run
+    folder}."""
     from tsnvae_lite import compute
     from tsnvae_lite.baselines import cfil
 
@@ -298,7 +307,8 @@ def trials(estimators: dict, cell, progress: bool = True, yours: tuple[str, ...]
     from tsnvae_lite import insertion_trials
     from tsnvae_lite.baselines import cfil
 
-    config = insertion_trials.TrialConfig(trials=runmode.pick(full=insertion_trials.TrialConfig().trials, test=4), seed=0)
+    trials = runmode.pick(full=insertion_trials.TrialConfig().trials, test=4)
+    config = insertion_trials.TrialConfig(trials=trials, seed=0)
     reports = {}
     for name, estimator in estimators.items():
         with mine.installed(() if name in cfil.VARIANTS else yours):
@@ -327,7 +337,8 @@ def lesson_trials(lesson: str, datasets, progress: bool = True) -> dict[str, dic
     with Cell(CellConfig.full_pose() if lesson in FULL_POSE_LESSONS else CellConfig()) as cell:
         estimators = {label: insertion_trials.WorldModelEstimator(train_lesson(lesson, datasets, progress,
                                                                                earlier=False)[label][0]),
-                      **{variant: cfil.load(folder) for variant, folder in train_cfil(datasets, cell, progress).items()}}
+                      **{variant: cfil.load(folder)
+                         for variant, folder in train_cfil(datasets, cell, progress).items()}}
         return trials(estimators, cell, progress, yours=pipeline(lesson, "trials"))
 
 
@@ -347,12 +358,14 @@ def measure_key(progress: bool = True, only: tuple[str, ...] = (), another_machi
             figures[lesson.stem] = lesson.figures()
         if lesson.runs:
             data = lesson_datasets(lesson.stem)
-            figures[lesson.stem] = answer_key.world_model_figures(train_lesson(lesson.stem, data, progress, earlier=False))
+            runs = train_lesson(lesson.stem, data, progress, earlier=False)
+            figures[lesson.stem] = answer_key.world_model_figures(runs)
         if lesson.trials:
             figures[lesson.stem].update(answer_key.trial_figures(lesson_trials(lesson.stem, data, progress)))
     if another_machine and only:
         raise ValueError("--another-machine measures every lesson: leave out --lesson.")
-    return answer_key.record(figures, {lesson: asdict(budget(lesson)) for lesson in BUDGETS}, machine(), keep=bool(only),
+    budgets = {lesson: asdict(budget(lesson)) for lesson in BUDGETS}
+    return answer_key.record(figures, budgets, machine(), keep=bool(only),
                              another_machine=another_machine)
 
 
@@ -408,7 +421,8 @@ def run_folder(config, train_data, budget: Budget, seed: int = 0, yours: str = "
                                      sort_keys=True).encode())
     for array in (train_data.camera, train_data.tactile, train_data.action):
         digest.update(np.ascontiguousarray(array).data)
-    return paths.LESSON_RUNS / f"{config.variant}-sigma_x{config.sigma_x:g}-{f'yours-{yours}-' * bool(yours)}{digest.hexdigest()[:8]}"
+    yours_part = f"yours-{yours}-" if yours else ""
+    return paths.LESSON_RUNS / f"{config.variant}-sigma_x{config.sigma_x:g}-{yours_part}{digest.hexdigest()[:8]}"
 
 
 def train_config(budget: Budget, seed: int = 0):
@@ -453,7 +467,7 @@ def rendering_difference(sensor, depths: list[np.ndarray]) -> int:
     library = images()
     with mine.installed(pipeline("02_gelsight_sensor_model", "rendering")):
         yours = images()
-    return max(int(np.abs(a - b).max()) for a, b in zip(yours, library))
+    return max(int(np.abs(a - b).max()) for a, b in zip(yours, library, strict=True))
 
 
 def rendering_line(sensor, depths: list[np.ndarray]) -> str:
@@ -471,6 +485,7 @@ def controller_line(report: dict, method: str, names: tuple[str, ...]) -> str:
     drove ``method``'s trials (:func:`insertion_trials.run_trials`'s ``report``), and how they ended."""
     s = report["summary"]
     whose = "your" if any(mine.is_yours(name) for name in names) else "the library's"
-    yaw = f", yaw error {s['yaw_error_deg_mean']:.2f} ± {s['yaw_error_deg_std']:.2f} deg" if "yaw_error_deg_mean" in s else ""
+    yaw = (f", yaw error {s['yaw_error_deg_mean']:.2f} ± {s['yaw_error_deg_std']:.2f} deg"
+           if "yaw_error_deg_mean" in s else "")
     return (f"{whose} controller ({mine.line(names)}) inserted {s['successes']}/{s['trials']} with {method}, "
             f"positioning error {s['error_mm_mean']:.2f} ± {s['error_mm_std']:.2f} mm{yaw}")
