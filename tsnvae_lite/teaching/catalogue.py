@@ -633,26 +633,44 @@ INSERTION_ERRORS_MM = Exercise(
 )
 
 
+def _fresh_ts_nvae(rng: np.random.Generator, variant: str = ""):
+    """A fresh TS-NVAE in float64 (:func:`_fresh_model`): ``variant``, else with the additional KL or without."""
+    from tsnvae_lite import methods, models
+
+    variant = variant or ("ts-nvae" if rng.random() < 0.6 else "ts-nvae-noaddkl")
+    return _fresh_model(rng, models.variant(variant, camera_warp=0.0, **methods.PAPER_CAMERA))
+
+
+def _tactile_images(rng: np.random.Generator, config, episodes: int):
+    import torch
+
+    return torch.tensor(rng.normal(0, 1, (episodes, config.tactile_channels, config.tactile_size, config.tactile_size)))
+
+
+def _lz_noise(rng: np.random.Generator, config, episodes: int):
+    """The noise of eq:Lz's two draws: z from q(z|I_z), then x_g from p(x_g|z)."""
+    import torch
+
+    from tsnvae_lite.models.tactile import LzNoise
+
+    return LzNoise(torch.tensor(rng.normal(size=(episodes, config.z_dim))),
+                   torch.tensor(rng.normal(size=(episodes, config.latent_dim))))
+
+
 def _tactile_branch_and_goal(rng: np.random.Generator, variant: str = "") -> dict:
     """A fresh TS-NVAE's tactile branch (with the additional KL or without), random tactile and goal images, a
     camera reading q(x_g|I_g) and the noise of eq:Lz's two draws, all in float64."""
     import torch
 
-    from tsnvae_lite import methods, models
-    from tsnvae_lite.models.tactile import LzNoise
-
-    variant = variant or ("ts-nvae" if rng.random() < 0.6 else "ts-nvae-noaddkl")
-    model = _fresh_model(rng, models.variant(variant, camera_warp=0.0, **methods.PAPER_CAMERA))
-    branch, episodes = model.tactile_branch, int(rng.integers(1, 4))
-    size, dim = branch.config.tactile_size, branch.config.latent_dim
-    return {"branch": branch,
-            "tactile": torch.tensor(rng.normal(0, 1, (episodes, branch.config.tactile_channels, size, size))),
+    model = _fresh_ts_nvae(rng, variant)
+    config, episodes = model.config, int(rng.integers(1, 4))
+    return {"branch": model.tactile_branch,
+            "tactile": _tactile_images(rng, config, episodes),
             "image_goal": torch.tensor(rng.uniform(0, 1, (episodes, 3, 64, 64))),
-            "q_goal": (torch.tensor(rng.normal(0, 0.2, (episodes, dim))),
-                       torch.tensor(rng.uniform(0.05, 0.5, (episodes, dim)))),
+            "q_goal": (torch.tensor(rng.normal(0, 0.2, (episodes, config.latent_dim))),
+                       torch.tensor(rng.uniform(0.05, 0.5, (episodes, config.latent_dim)))),
             "camera_nll": model.camera_nll,
-            "noise": LzNoise(torch.tensor(rng.normal(size=(episodes, branch.config.z_dim))),
-                             torch.tensor(rng.normal(size=(episodes, dim))))}
+            "noise": _lz_noise(rng, config, episodes)}
 
 
 TS_NVAE_LZ = Exercise(
@@ -682,22 +700,17 @@ def _episodes_and_noise(rng: np.random.Generator, variant: str = "") -> dict:
     the posterior of every frame and the noise of one estimate of the objective, all in float64."""
     import torch
 
-    from tsnvae_lite import methods, models
     from tsnvae_lite.models.base import Batch
-    from tsnvae_lite.models.tactile import LzNoise
     from tsnvae_lite.models.tsnvae import ObjectiveNoise
 
-    variant = variant or ("ts-nvae" if rng.random() < 0.6 else "ts-nvae-noaddkl")
-    model = _fresh_model(rng, models.variant(variant, camera_warp=0.0, **methods.PAPER_CAMERA))
+    model = _fresh_ts_nvae(rng, variant)
     config, (sequences, steps) = model.config, (int(rng.integers(1, 3)), int(rng.integers(2, 4)))
     camera = torch.tensor(rng.uniform(0, 1, (sequences, steps + 1, 3, 64, 64)))
-    tactile = torch.tensor(rng.normal(0, 1, (sequences, config.tactile_channels, config.tactile_size,
-                                             config.tactile_size)))
+    tactile = _tactile_images(rng, config, sequences)
     with torch.no_grad():
         posterior = model.camera_posterior_of(camera)
     noise = ObjectiveNoise(_transition_noise(rng, sequences, steps, config.latent_dim),
-                           LzNoise(torch.tensor(rng.normal(size=(sequences, config.z_dim))),
-                                   torch.tensor(rng.normal(size=(sequences, config.latent_dim)))))
+                           _lz_noise(rng, config, sequences))
     return {"model": model, "batch": Batch(camera, torch.tensor(rng.uniform(-1, 1, (sequences, steps, 2))), tactile),
             "posterior": posterior, "noise": noise}
 
