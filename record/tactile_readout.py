@@ -10,8 +10,10 @@ read-out of the grasp can follow); a ridge read-out of the branch's standardised
 the branch's offsets from the reading and the camera decoder's (mean and RMS). Each ``--phase``
 retrains the branch by the tactile phase alone on the same camera with one change: ``model.FIELD=VALUE``
 or ``train.FIELD=VALUE``, ``noise=S`` (Gaussian noise of S on the block means while training) or
-``without=TERM`` (a term of eq:Lz left out), and with ``--phase-trials N`` runs the run's insertion trials
-with it.
+``without=TERM`` (a term of eq:Lz left out), ``anneal=True`` (the step size falling linearly from twice
+``train.learning_rate`` to 0; only the phase's), or several of them separated by spaces, and with
+``--phase-trials N`` runs the run's insertion trials with it. Each changed phase prints its wall time:
+compare it only with the other phases of the same command.
 
     python record/tactile_readout.py --data-seeds 4 5 --threads 1 --phase model.sigma_tactile=3.0 --phase without=z_nll
 
@@ -22,7 +24,8 @@ from __future__ import annotations
 
 import ast
 import copy
-from contextlib import contextmanager
+import time
+from contextlib import ExitStack, contextmanager
 from dataclasses import replace
 from pathlib import Path
 
@@ -125,30 +128,63 @@ def phase_change(kind: str, value):
         TactileBranch.terms = plain_terms
 
 
+@contextmanager
+def annealed(steps: int):
+    """While it lasts, Adam's step size falls linearly over ``steps`` steps from twice the one it is given to 0
+    (the same sum, so the same total shrinkage by the decoupled weight decay): the tactile phase's, annealed."""
+    plain = torch.optim.Adam
+
+    class Annealed(plain):
+        def __init__(self, params, lr: float, **kwargs):
+            super().__init__(params, lr=lr, **kwargs)
+            self.peak, self.taken = 2 * lr, 0
+
+        def step(self, closure=None):
+            for group in self.param_groups:
+                group["lr"] = self.peak * (steps - self.taken - 0.5) / steps
+            self.taken += 1
+            return super().step(closure)
+
+    torch.optim.Adam = Annealed
+    try:
+        yield
+    finally:
+        torch.optim.Adam = plain
+
+
 def retrained(run: Path, change: str, train_data, val_data,
-              phase_config: train.TrainConfig) -> tuple[latent_metrics.Evaluation, WorldModel]:
-    """The validation figures and the model after the tactile phase alone, with ``change``, on ``run``'s camera;
-    ``phase_config`` is the run's training settings, whose seed the phase draws from."""
-    key, _, text = change.partition("=")
-    value = ast.literal_eval(text) if key != "without" else text
+              phase_config: train.TrainConfig) -> tuple[latent_metrics.Evaluation, WorldModel, float]:
+    """The validation figures, the model and the phase's wall time (s) after the tactile phase alone, with
+    ``change`` (one or more space-separated ``KEY=VALUE``), on ``run``'s camera; ``phase_config`` is the run's
+    training settings, whose seed the phase draws from."""
+    parts = [(key, value if key == "without" else ast.literal_eval(value))
+             for key, _, value in (part.partition("=") for part in change.split())]
     trained = train.load_model(run, device="cpu")
     config = trained.config
-    if key.startswith("train."):
-        phase_config = replace(phase_config, **{key.removeprefix("train."): value})
+    train_changes = {key.removeprefix("train."): value for key, value in parts if key.startswith("train.")}
+    model_changes = {key.removeprefix("model."): value for key, value in parts if key.startswith("model.")}
+    phase_config = replace(phase_config, **train_changes)
     state = trained.state_dict()
-    if key.startswith("model."):
-        config = replace(config, **{key.removeprefix("model."): value})
+    if model_changes:
+        config = replace(config, **model_changes)
         fresh = models.build(config).state_dict()  # the branch's shapes may change; it starts afresh anyway
         state = {**fresh, **{k: v for k, v in state.items() if not k.startswith("tactile_branch.")}}
-    measured = []
+    measured = {}
 
-    def report(step: int, model: WorldModel) -> None:
-        measured.append((latent_metrics.evaluate(model, val_data), copy.deepcopy(model).eval()))
+    def report(step: int, model: WorldModel) -> None:  # at the phase's last step: its time, then the figures
+        measured["seconds"] = time.perf_counter() - started
+        measured["evaluation"], measured["model"] = latent_metrics.evaluate(model, val_data), copy.deepcopy(model).eval()
 
-    with phase_change(key, value):
+    with ExitStack() as stack:
+        for key, value in parts:
+            if key in ("noise", "without"):
+                stack.enter_context(phase_change(key, value))
+            if key == "anneal" and value:
+                stack.enter_context(annealed(phase_config.tactile_phase_steps))
+        started = time.perf_counter()
         train.tactile_phase(config, state, train_data, phase_config, torch.device("cpu"), progress=False,
                             report=report, report_every=phase_config.tactile_phase_steps)
-    return measured[-1]
+    return measured["evaluation"], measured["model"], measured["seconds"]
 
 
 def main() -> None:
@@ -174,9 +210,9 @@ def main() -> None:
               f"{against_reading(ridge_estimate(model, train_data, val_data, evaluation), evaluation)}", flush=True)
         print(f"data {seed} training goals against the reading: {training_goals(model, train_data)}", flush=True)
         for change in args.phase:
-            changed, model = retrained(run, change, train_data, val_data, phase_config)
+            changed, model, seconds = retrained(run, change, train_data, val_data, phase_config)
             print(f"data {seed} {change} against the reading: {against_reading(changed.insertion_estimate, changed)}, "
-                  f"x_g error {changed.summary()['xg_error_mm']:.3f} mm", flush=True)
+                  f"x_g error {changed.summary()['xg_error_mm']:.3f} mm, phase {seconds:.1f} s", flush=True)
             if args.phase_trials:
                 with Cell(replace(CellConfig(), **changes["cell"])) as cell:  # the run's trials: same seed, grasps, starts
                     trials = insertion_trials.run_trials(insertion_trials.WorldModelEstimator(model),

@@ -133,6 +133,23 @@ def test_tactile_readout_changes_the_phase_only_while_asked(monkeypatch):
 
 
 
+def test_tactile_readout_anneals_the_step_size_to_zero_with_the_same_sum_only_while_asked(monkeypatch):
+    import torch
+
+    monkeypatch.syspath_prepend(str(paths.RECORD))
+    readout = _script("tactile_readout")
+    plain, weight = torch.optim.Adam, torch.nn.Parameter(torch.zeros(1))
+    with readout.annealed(4):
+        optimizer = torch.optim.Adam([weight], lr=1.0)
+        sizes = []
+        for _ in range(4):
+            weight.grad = torch.ones(1)
+            optimizer.step()
+            sizes.append(optimizer.param_groups[0]["lr"])
+    assert sizes == [1.75, 1.25, 0.75, 0.25] and sum(sizes) == 4.0  # as four steps of 1.0 shrink the weights
+    assert torch.optim.Adam is plain
+
+
 def test_tactile_readout_reading_roughness_is_what_a_quadratic_of_the_goal_leaves(monkeypatch):
     import numpy as np
 

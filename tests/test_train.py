@@ -107,6 +107,19 @@ def test_the_tactile_phase_decay_shrinks_the_branch_and_a_new_decay_runs_the_pha
         train.TrainConfig(tactile_weight_decay=-0.1)
 
 
+def test_the_tactile_phase_trains_to_the_digits_of_adam_one_tensor_at_a_time(monkeypatch):
+    dataset = synthetic_dataset(episodes=6)
+    config = train.TrainConfig(steps=1, **{**QUICK, "tactile_phase_steps": 30})
+    trained = models.build(models.variant("ts-nvae")).state_dict()
+    grouped = train.tactile_phase(models.variant("ts-nvae"), trained, dataset, config, torch.device("cpu"), progress=False)
+    plain, built = torch.optim.Adam, []
+    monkeypatch.setattr(torch.optim, "Adam", lambda *a, **k: built.append(k) or plain(*a, **{**k, "foreach": False}))
+    looped = train.tactile_phase(models.variant("ts-nvae"), trained, dataset, config, torch.device("cpu"), progress=False)
+    assert [k["foreach"] for k in built] == [True] and grouped.keys() == looped.keys()
+    for key, value in grouped.items():  # docs/experiments.md#tactile-phase-speed: the same digits, fewer calls
+        assert torch.equal(value, looped[key]), key
+
+
 def test_weight_average_follows_early_steps_closely_and_averages_later_ones():
     net = torch.nn.Linear(1, 1, bias=False)
     with torch.no_grad():

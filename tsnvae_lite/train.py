@@ -420,8 +420,10 @@ def tactile_phase(model_config: ModelConfig, trained: dict[str, torch.Tensor], d
     tactile = model.tactile_tensor(dataset.tactile)
     with torch.no_grad():
         q_goal = model.camera_posterior_of(goal)  # q(x_g|I_g), fixed targets now
+    # foreach: Adam's update in a few calls for all the branch's tensors, the same digits as one a tensor
+    # (docs/experiments.md#tactile-phase-speed)
     optimizer = torch.optim.Adam(branch.parameters(), lr=train_config.learning_rate, decoupled_weight_decay=True,
-                                 weight_decay=train_config.tactile_weight_decay)
+                                 weight_decay=train_config.tactile_weight_decay, foreach=True)
     average = WeightAverage(branch, train_config.average_decay)
     for step in tqdm(range(train_config.tactile_phase_steps), desc=f"tactile phase {model_config.variant}",
                      unit="step", disable=not progress, dynamic_ncols=True):
