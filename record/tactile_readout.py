@@ -173,7 +173,8 @@ def retrained(run: Path, change: str, train_data, val_data,
 
     def report(step: int, model: WorldModel) -> None:  # at the phase's last step: its time, then the figures
         measured["seconds"] = time.perf_counter() - started
-        measured["evaluation"], measured["model"] = latent_metrics.evaluate(model, val_data), copy.deepcopy(model).eval()
+        measured["evaluation"] = latent_metrics.evaluate(model, val_data)
+        measured["model"] = copy.deepcopy(model).eval()
 
     with ExitStack() as stack:
         for key, value in parts:
@@ -214,9 +215,10 @@ def main() -> None:
             print(f"data {seed} {change} against the reading: {against_reading(changed.insertion_estimate, changed)}, "
                   f"x_g error {changed.summary()['xg_error_mm']:.3f} mm, phase {seconds:.1f} s", flush=True)
             if args.phase_trials:
-                with Cell(replace(CellConfig(), **changes["cell"])) as cell:  # the run's trials: same seed, grasps, starts
-                    trials = insertion_trials.run_trials(insertion_trials.WorldModelEstimator(model),
-                                                         insertion_trials.TrialConfig(trials=args.phase_trials, seed=seed),
+                # the run's trials: the same seed, grasps and starts
+                trial_config = insertion_trials.TrialConfig(trials=args.phase_trials, seed=seed)
+                with Cell(replace(CellConfig(), **changes["cell"])) as cell:
+                    trials = insertion_trials.run_trials(insertion_trials.WorldModelEstimator(model), trial_config,
                                                          cell, progress=False)["summary"]
                 print(f"data {seed} {change} inserted: {trials['successes']}/{trials['trials']} trials, error "
                       f"{trials['error_mm_mean']:.3f} ± {trials['error_mm_std']:.3f} mm", flush=True)
