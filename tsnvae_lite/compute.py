@@ -1,11 +1,11 @@
 """Where the arithmetic runs: the torch device, and on a CPU its threads and subnormal floats.
 
-Training on a 2-core machine that JupyterLab and a browser share needs three things torch does not
+Training on a 2-core machine that JupyterLab and a browser share needs four things torch does not
 do by itself: a thread count that leaves other processes' cores alone (:func:`cpu_threads`, and
 :class:`CoreWatch` while a run trains), subnormal floats flushed on every worker thread
-(:func:`flush_subnormals`), and a measure of how busy the other processes keep the machine
-(:func:`busy_cores_of_others`). The measurements behind
-each are in docs/experiments.md (#thread-choice, #subnormal-flushing).
+(:func:`flush_subnormals`), freed memory kept for the next step's tensors (:func:`keep_freed_memory`),
+and a measure of how busy the other processes keep the machine (:func:`busy_cores_of_others`). The
+measurements behind each are in docs/experiments.md (#thread-choice, #subnormal-flushing, #joint-step-speed).
 """
 
 from __future__ import annotations
@@ -58,10 +58,12 @@ def cpu_threads(requested: int = 0) -> int:
 
 
 def use_cpu(threads: int = 0) -> int:
-    """Set torch up for CPU training: ``cpu_threads(threads)`` threads, subnormal floats flushed. Returns the count."""
+    """Set torch up for CPU training: ``cpu_threads(threads)`` threads, subnormal floats flushed, freed memory
+    kept. Returns the count."""
     count = cpu_threads(threads)
     torch.set_num_threads(count)
     flush_subnormals(True)
+    keep_freed_memory()
     return count
 
 
@@ -100,6 +102,29 @@ def flush_subnormals(on: bool = True) -> None:
     parallel = ctypes.CDLL(runtime).GOMP_parallel
     parallel.argtypes = [type(each_thread), ctypes.c_void_p, ctypes.c_uint, ctypes.c_uint]
     parallel(each_thread, None, torch.get_num_threads(), 0)
+
+
+MMAP_THRESHOLD_MAX = 32 << 20  # B: glibc's largest M_MMAP_THRESHOLD on 64-bit
+TRIM_THRESHOLD = 1 << 30  # B of free memory at the heap's top that glibc keeps rather than hands back
+
+
+def keep_freed_memory() -> bool:
+    """Have glibc's malloc keep freed memory for reuse (returns whether it could: False off glibc).
+
+    A step's activations are tensors of 1 to 20 MB, allocated and freed again every step. By default
+    glibc maps each one afresh from the kernel and hands it back when freed, so every step pays a
+    page fault for every 4 kB page it writes: a quarter to a third of a ts-nvae step on one thread.
+    Served from the heap and kept there, they cost that once (docs/experiments.md#joint-step-speed).
+    The arithmetic is unchanged; the process keeps its peak memory (a few hundred MB) until it ends.
+    """
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (AttributeError, OSError):
+        return False
+    m_trim_threshold, m_mmap_threshold = -1, -3  # malloc.h
+    return bool(mallopt(m_mmap_threshold, MMAP_THRESHOLD_MAX)) & bool(mallopt(m_trim_threshold, TRIM_THRESHOLD))
 
 
 def busy_cores_of_others(window_s: float = 0.5) -> float:

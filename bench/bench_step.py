@@ -1,0 +1,86 @@
+"""Time of a joint training step, this checkout against an earlier commit, in one sitting: each kit's own
+``train`` loop (batch, loss, backward, Adam, weight average) on the same training file, in rounds of
+one process a kit, taken in turn, so a machine whose speed drifts (or is shared) drifts for both alike.
+
+The earlier kit is unpacked from git (``git archive REF``, as bench/bench_versus.py does). Each
+process trains ``--warm-up`` steps, then times ``--steps`` more through the kit's ``train(report=...)``
+callback (every 10 steps), with no tactile phase and one checkpoint at the end. Prints the median ms
+a step of each kit and variant over the rounds, and their ratio (kit / ref).
+
+    python bench/bench_step.py REF --data runs/train.npz [--variants ts-nvae nvae] [--rounds 5] [--threads 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_versus import unpack  # noqa: E402  (this folder's bench)
+
+from tsnvae_lite import paths  # noqa: E402
+
+
+def worker(variant: str, data: str, warm_up: int, steps: int, threads: int) -> None:
+    """Print the ms a step of the kit on PYTHONPATH, as JSON: trained in a fresh folder, then discarded."""
+    from tsnvae_lite import data as data_files, models, train
+
+    dataset = data_files.load(data)
+    marks: dict[int, float] = {}
+    config = train.TrainConfig(steps=warm_up + steps, checkpoint_every=warm_up + steps, tactile_phase_steps=0,
+                               threads=threads)
+    with tempfile.TemporaryDirectory() as out:
+        train.train(models.variant(variant), config, dataset, out, progress=False,
+                    report=lambda history, final: marks.setdefault(history.loss[-1][0], time.perf_counter()))
+    print(json.dumps((marks[warm_up + steps] - marks[warm_up]) / steps * 1e3))
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("ref", nargs="?", help="the earlier commit (any name git knows)")
+    p.add_argument("--data", help="a training file (`python -m tsnvae_lite collect --episodes 30 --seed 0`)")
+    p.add_argument("--variants", nargs="+", default=["ts-nvae", "nvae"], help="world models to time")
+    p.add_argument("--rounds", type=int, default=5, help="processes a kit and variant, taken in turn")
+    p.add_argument("--warm-up", type=int, default=20, help="steps before the timed ones (a multiple of 10)")
+    p.add_argument("--steps", type=int, default=30, help="steps timed a process (a multiple of 10)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument("--out", default=str(paths.ROOT / "runs" / "bench" / "step"), help="where the earlier kit is unpacked")
+    p.add_argument("--worker", help=argparse.SUPPRESS)  # a variant: time it with the kit on PYTHONPATH
+    args = p.parse_args()
+    if args.warm_up % 10 or args.steps % 10 or args.warm_up < 10 or args.steps < 10:
+        p.error(f"--warm-up {args.warm_up} and --steps {args.steps}: give multiples of 10, at least 10 (the report's period).")
+    if args.worker:
+        return worker(args.worker, args.data, args.warm_up, args.steps, args.threads)
+    if not args.ref or not args.data:
+        p.error("give REF and --data.")
+    ref = subprocess.run(["git", "-C", str(paths.ROOT), "rev-parse", "--short", args.ref], check=True,
+                         capture_output=True, text=True).stdout.strip()
+    kits = {"kit": paths.ROOT, f"ref {ref}": unpack(ref, Path(args.out) / f"kit-{ref}")}
+    times: dict[tuple[str, str], list[float]] = {(k, v): [] for k in kits for v in args.variants}
+    for _ in range(args.rounds):
+        for (name, variant), found in times.items():
+            command = [sys.executable, __file__, "--worker", variant, "--data", str(Path(args.data).resolve()),
+                       "--warm-up", str(args.warm_up), "--steps", str(args.steps), "--threads", str(args.threads)]
+            env = {**os.environ, "PYTHONPATH": str(kits[name])}
+            found.append(json.loads(subprocess.run(command, cwd=kits[name], env=env, check=True, capture_output=True,
+                                                   text=True).stdout.splitlines()[-1]))
+    print(f"threads: {args.threads} count")
+    print(f"load_average_1min: {os.getloadavg()[0]:.2f} runnable")
+    for variant in args.variants:
+        kit, earlier = (statistics.median(times[name, variant]) for name in kits)
+        label = variant.replace("-", "_")
+        print(f"train_step_{label}_kit: {kit:.0f} ms (rounds {', '.join(f'{t:.0f}' for t in times['kit', variant])})")
+        print(f"train_step_{label}_ref_{ref}: {earlier:.0f} ms (rounds "
+              f"{', '.join(f'{t:.0f}' for t in times[f'ref {ref}', variant])})")
+        print(f"train_step_{label}_ratio: {kit / earlier:.2f} kit / ref {ref}")
+
+
+if __name__ == "__main__":
+    main()
