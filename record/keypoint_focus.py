@@ -30,9 +30,8 @@ from tsnvae_lite.models import networks
 def attention(model, camera: np.ndarray) -> torch.Tensor:
     """(N, K, P): each keypoint map's soft-argmax weights over its S/2 x S/2 pixels."""
     encoder = model.camera_encoder
-    scale = encoder.log_temperature.exp()[:, None]
-    return networks.in_chunks(lambda images: torch.softmax(
-        encoder.net(model.camera_view(model.camera_tensor(images))).flatten(2) * scale, dim=-1), camera)
+    return networks.in_chunks(lambda images: encoder.attention(
+        model.camera_view(model.camera_tensor(images))).transpose(1, 2), camera)
 
 
 def peak_mass(weights: torch.Tensor) -> np.ndarray:
@@ -58,8 +57,7 @@ def border_share(weights: torch.Tensor) -> float:
 
 
 def features(weights: torch.Tensor, model) -> np.ndarray:
-    encoder = model.camera_encoder
-    coordinates = torch.cat([weights @ encoder.grid_u, weights @ encoder.grid_v], dim=-1)
+    coordinates = (model.camera_encoder.grid @ weights.transpose(1, 2)).flatten(1)
     return np.c_[coordinates.double().numpy(), np.ones(len(coordinates))]
 
 
