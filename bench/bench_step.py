@@ -1,13 +1,14 @@
-"""Time of a joint training step, this checkout against an earlier commit, in one sitting: each kit's own
+"""Time of a joint training step, this checkout against earlier commits, in one sitting: each kit's own
 ``train`` loop (batch, loss, backward, Adam, weight average) on the same training file, in rounds of
 one process a kit, taken in turn, so a machine whose speed drifts (or is shared) drifts for both alike.
 
-The earlier kit is unpacked from git (``git archive REF``, as bench/bench_versus.py does). Each
+Earlier kits are unpacked from git (``git archive REF``, as bench/bench_versus.py does). Each
 process trains ``--warm-up`` steps, then times ``--steps`` more through the kit's ``train(report=...)``
-callback (every 10 steps), with no tactile phase and one checkpoint at the end. Prints the median ms
-a step of each kit and variant over the rounds, and their ratio (kit / ref).
+callback (every 10 steps), with no tactile phase and one checkpoint at the end. Prints, for each kit
+and variant, the median over the rounds of the ms a step (all timed steps) and of the best 10 steps' ms
+a step (the least disturbed by other processes on a shared machine), and their ratios (kit / ref).
 
-    python bench/bench_step.py REF --data runs/train.npz [--variants ts-nvae nvae] [--rounds 5] [--threads 1]
+    python bench/bench_step.py REF [REF ...] --data runs/train.npz [--variants ts-nvae nvae] [--rounds 5]
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ from tsnvae_lite import paths  # noqa: E402
 
 
 def worker(variant: str, data: str, warm_up: int, steps: int, threads: int) -> None:
-    """Print the ms a step of the kit on PYTHONPATH, as JSON: trained in a fresh folder, then discarded."""
+    """Print [ms a step, best 10 steps' ms a step] of the kit on PYTHONPATH, as JSON: trained in a fresh folder,
+    then discarded."""
     from tsnvae_lite import data as data_files, models, train
 
     dataset = data_files.load(data)
@@ -39,12 +41,13 @@ def worker(variant: str, data: str, warm_up: int, steps: int, threads: int) -> N
     with tempfile.TemporaryDirectory() as out:
         train.train(models.variant(variant), config, dataset, out, progress=False,
                     report=lambda history, final: marks.setdefault(history.loss[-1][0], time.perf_counter()))
-    print(json.dumps((marks[warm_up + steps] - marks[warm_up]) / steps * 1e3))
+    windows = [(marks[k + 10] - marks[k]) / 10 * 1e3 for k in range(warm_up, warm_up + steps, 10)]
+    print(json.dumps([(marks[warm_up + steps] - marks[warm_up]) / steps * 1e3, min(windows)]))
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("ref", nargs="?", help="the earlier commit (any name git knows)")
+    p.add_argument("refs", nargs="*", help="earlier commits (any name git knows)")
     p.add_argument("--data", help="a training file (`python -m tsnvae_lite collect --episodes 30 --seed 0`)")
     p.add_argument("--variants", nargs="+", default=["ts-nvae", "nvae"], help="world models to time")
     p.add_argument("--rounds", type=int, default=5, help="processes a kit and variant, taken in turn")
@@ -58,12 +61,14 @@ def main() -> None:
         p.error(f"--warm-up {args.warm_up} and --steps {args.steps}: give multiples of 10, at least 10 (the report's period).")
     if args.worker:
         return worker(args.worker, args.data, args.warm_up, args.steps, args.threads)
-    if not args.ref or not args.data:
+    if not args.refs or not args.data:
         p.error("give REF and --data.")
-    ref = subprocess.run(["git", "-C", str(paths.ROOT), "rev-parse", "--short", args.ref], check=True,
-                         capture_output=True, text=True).stdout.strip()
-    kits = {"kit": paths.ROOT, f"ref {ref}": unpack(ref, Path(args.out) / f"kit-{ref}")}
-    times: dict[tuple[str, str], list[float]] = {(k, v): [] for k in kits for v in args.variants}
+    kits = {"kit": paths.ROOT}
+    for name in args.refs:
+        ref = subprocess.run(["git", "-C", str(paths.ROOT), "rev-parse", "--short", name], check=True,
+                             capture_output=True, text=True).stdout.strip()
+        kits[f"ref_{ref}"] = unpack(ref, Path(args.out) / f"kit-{ref}")
+    times: dict[tuple[str, str], list[list[float]]] = {(k, v): [] for k in kits for v in args.variants}
     for _ in range(args.rounds):
         for (name, variant), found in times.items():
             command = [sys.executable, __file__, "--worker", variant, "--data", str(Path(args.data).resolve()),
@@ -74,12 +79,14 @@ def main() -> None:
     print(f"threads: {args.threads} count")
     print(f"load_average_1min: {os.getloadavg()[0]:.2f} runnable")
     for variant in args.variants:
-        kit, earlier = (statistics.median(times[name, variant]) for name in kits)
         label = variant.replace("-", "_")
-        print(f"train_step_{label}_kit: {kit:.0f} ms (rounds {', '.join(f'{t:.0f}' for t in times['kit', variant])})")
-        print(f"train_step_{label}_ref_{ref}: {earlier:.0f} ms (rounds "
-              f"{', '.join(f'{t:.0f}' for t in times[f'ref {ref}', variant])})")
-        print(f"train_step_{label}_ratio: {kit / earlier:.2f} kit / ref {ref}")
+        for which, column in (("", 0), ("_best_10", 1)):
+            median = {name: statistics.median(t[column] for t in times[name, variant]) for name in kits}
+            for name in kits:
+                rounds = ", ".join(f"{t[column]:.0f}" for t in times[name, variant])
+                print(f"train_step_{label}{which}_{name}: {median[name]:.0f} ms (rounds {rounds})")
+            for name in list(kits)[1:]:
+                print(f"train_step_{label}{which}_ratio_kit_over_{name}: {median['kit'] / median[name]:.2f} ratio")
 
 
 if __name__ == "__main__":
