@@ -5,8 +5,9 @@ one process a kit, taken in turn, so a machine whose speed drifts (or is shared)
 Earlier kits are unpacked from git (``git archive REF``, as bench/bench_versus.py does). Each
 process trains ``--warm-up`` steps, then times ``--steps`` more through the kit's ``train(report=...)``
 callback (every 10 steps), with no tactile phase and one checkpoint at the end. Prints, for each kit
-and variant, the median over the rounds of the ms a step (all timed steps) and of the best 10 steps' ms
-a step (the least disturbed by other processes on a shared machine), and their ratios (kit / ref).
+and variant, the median over the rounds of the ms a step (all timed steps), of the best 10 steps' ms a
+step, and of the CPU ms a step (the process's user and system time: with one thread, what other
+processes on a shared machine disturb least), and their ratios (kit / ref).
 
     python bench/bench_step.py REF [REF ...] --data runs/train.npz [--variants ts-nvae nvae] [--rounds 5]
 """
@@ -30,19 +31,21 @@ from tsnvae_lite import paths  # noqa: E402
 
 
 def worker(variant: str, data: str, warm_up: int, steps: int, threads: int) -> None:
-    """Print [ms a step, best 10 steps' ms a step] of the kit on PYTHONPATH, as JSON: trained in a fresh folder,
-    then discarded."""
+    """Print [ms a step, best 10 steps' ms a step, CPU ms a step] of the kit on PYTHONPATH, as JSON: trained in a
+    fresh folder, then discarded."""
     from tsnvae_lite import data as data_files, models, train
 
     dataset = data_files.load(data)
-    marks: dict[int, float] = {}
+    marks: dict[int, tuple[float, float]] = {}
     config = train.TrainConfig(steps=warm_up + steps, checkpoint_every=warm_up + steps, tactile_phase_steps=0,
                                threads=threads)
     with tempfile.TemporaryDirectory() as out:
         train.train(models.variant(variant), config, dataset, out, progress=False,
-                    report=lambda history, final: marks.setdefault(history.loss[-1][0], time.perf_counter()))
-    windows = [(marks[k + 10] - marks[k]) / 10 * 1e3 for k in range(warm_up, warm_up + steps, 10)]
-    print(json.dumps([(marks[warm_up + steps] - marks[warm_up]) / steps * 1e3, min(windows)]))
+                    report=lambda history, final: marks.setdefault(history.loss[-1][0],
+                                                                  (time.perf_counter(), time.process_time())))
+    first, last = marks[warm_up], marks[warm_up + steps]
+    windows = [(marks[k + 10][0] - marks[k][0]) / 10 * 1e3 for k in range(warm_up, warm_up + steps, 10)]
+    print(json.dumps([(last[0] - first[0]) / steps * 1e3, min(windows), (last[1] - first[1]) / steps * 1e3]))
 
 
 def main() -> None:
@@ -76,11 +79,13 @@ def main() -> None:
             env = {**os.environ, "PYTHONPATH": str(kits[name])}
             found.append(json.loads(subprocess.run(command, cwd=kits[name], env=env, check=True, capture_output=True,
                                                    text=True).stdout.splitlines()[-1]))
+            print(f"round {len(found)} {name} {variant}: {found[-1][0]:.0f} ms a step, best 10 steps {found[-1][1]:.0f} ms, "
+                  f"CPU {found[-1][2]:.0f} ms", flush=True)
     print(f"threads: {args.threads} count")
     print(f"load_average_1min: {os.getloadavg()[0]:.2f} runnable")
     for variant in args.variants:
         label = variant.replace("-", "_")
-        for which, column in (("", 0), ("_best_10", 1)):
+        for which, column in (("", 0), ("_best_10", 1), ("_cpu", 2)):
             median = {name: statistics.median(t[column] for t in times[name, variant]) for name in kits}
             for name in kits:
                 rounds = ", ".join(f"{t[column]:.0f}" for t in times[name, variant])

@@ -57,6 +57,17 @@ def test_cpu_training_flushes_subnormal_floats_on_every_thread(tmp_path):
         torch.set_num_threads(threads)
 
 
+def test_cpu_training_keeps_freed_memory_where_the_c_library_is_glibc():
+    import ctypes
+
+    try:
+        ctypes.CDLL(None).mallopt
+    except (AttributeError, OSError):
+        assert not compute.keep_freed_memory()  # another C library: nothing to set, and it says so
+    else:
+        assert compute.keep_freed_memory()  # glibc took both settings
+
+
 def test_device_is_cuda_when_torch_sees_a_gpu_else_the_cpu(monkeypatch):
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     assert compute.pick_device("auto").type == "cpu"
