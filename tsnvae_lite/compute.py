@@ -113,8 +113,8 @@ def keep_freed_memory() -> bool:
 
     A step's activations are tensors of 1 to 20 MB, allocated and freed again every step. By default
     glibc maps each one afresh from the kernel and hands it back when freed, so every step pays a
-    page fault for every 4 kB page it writes: a quarter to a third of a ts-nvae step on one thread.
-    Served from the heap and kept there, they cost that once (docs/experiments.md#joint-step-speed).
+    page fault for every 4 kB page it writes. Served from the heap and kept there, they cost that
+    once (docs/experiments.md#joint-step-speed).
     The arithmetic is unchanged; the process keeps its peak memory (a few hundred MB) until it ends.
     """
     import ctypes
