@@ -112,9 +112,9 @@ def keep_freed_memory() -> bool:
     """Have glibc's malloc keep freed memory for reuse (returns whether it could: False off glibc).
 
     A step's activations are tensors of 1 to 20 MB, allocated and freed again every step. By default
-    glibc maps each one afresh from the kernel and hands it back when freed, so every step pays a
-    page fault for every 4 kB page it writes. Served from the heap and kept there, they cost that
-    once (docs/experiments.md#joint-step-speed).
+    glibc maps large ones afresh from the kernel and hands freed memory back, so a step pays a page
+    fault for each 4 kB page it writes into such memory. Served from the heap and kept there, they
+    cost that once (docs/experiments.md#joint-step-speed).
     The arithmetic is unchanged; the process keeps its peak memory (a few hundred MB) until it ends.
     """
     import ctypes
