@@ -30,8 +30,9 @@ from tsnvae_lite.models import networks
 def attention(model, camera: np.ndarray) -> torch.Tensor:
     """(N, K, P): each keypoint map's soft-argmax weights over its S/2 x S/2 pixels."""
     encoder = model.camera_encoder
-    return networks.in_chunks(lambda images: encoder.attention(
-        model.camera_view(model.camera_tensor(images))).transpose(1, 2), camera)
+    scale = encoder.log_temperature.exp()[:, None]
+    return networks.in_chunks(lambda images: torch.softmax(
+        encoder.net(model.camera_view(model.camera_tensor(images))).flatten(2) * scale, dim=-1), camera)
 
 
 def peak_mass(weights: torch.Tensor) -> np.ndarray:
@@ -57,7 +58,8 @@ def border_share(weights: torch.Tensor) -> float:
 
 
 def features(weights: torch.Tensor, model) -> np.ndarray:
-    coordinates = (model.camera_encoder.grid @ weights.transpose(1, 2)).flatten(1)
+    encoder = model.camera_encoder
+    coordinates = torch.cat([weights @ encoder.grid_u, weights @ encoder.grid_v], dim=-1)
     return np.c_[coordinates.double().numpy(), np.ones(len(coordinates))]
 
 

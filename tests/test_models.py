@@ -288,30 +288,6 @@ def test_a_keypoint_map_sees_its_receptive_field_and_no_further(dilations, field
     assert rows.max() - rows.min() + 1 == field
 
 
-@pytest.mark.parametrize("layout", [torch.contiguous_format, torch.channels_last])
-def test_keypoints_are_the_soft_argmax_of_the_maps_at_their_temperatures(layout):
-    """The encoder folds each map's temperature into its last convolution: the same keypoints and gradients as
-    scaling the maps, in either memory layout."""
-    torch.manual_seed(0)
-    encoder = KeypointEncoder(3, 64, dilations=(1, 2), padding="replicate")
-    with torch.no_grad():
-        encoder.log_temperature.copy_(torch.linspace(1.0, 4.0, 16))
-    images = torch.rand(6, 3, 64, 64) * 0.1
-    for i in range(6):  # a bright square in another place in each image pulls the keypoints off the centre
-        images[i, :, 8 * i:8 * i + 12, 40 - 6 * i:52 - 6 * i] = 1.0
-    images = images.contiguous(memory_format=layout)
-
-    def reference() -> torch.Tensor:
-        maps = encoder.net(images).flatten(2) * encoder.log_temperature.exp()[:, None]  # (B, K, P)
-        return (torch.softmax(maps, -1) @ encoder.grid.T).transpose(1, 2).flatten(1)  # u_1..u_K, v_1..v_K
-
-    kept, expected = encoder(images), reference()
-    assert torch.allclose(kept, expected, atol=1e-6) and expected.abs().max() > 1e-3
-    for got, wanted in zip(torch.autograd.grad(kept.square().sum(), [encoder.log_temperature, encoder.net[0].weight]),
-                           torch.autograd.grad(expected.square().sum(), [encoder.log_temperature, encoder.net[0].weight])):
-        assert torch.allclose(got, wanted, rtol=1e-4, atol=1e-4 * float(wanted.abs().max()))
-
-
 def test_the_full_pose_latent_has_the_yaw_in_its_own_unit_and_one_transition_std():
     config = models.variant("ts-nvae-pose")
     assert config.latent_dim == 3 and config.axis_units[:2] == (0.01, 0.01)

@@ -65,24 +65,15 @@ class KeypointEncoder(nn.Module):
         self.field_px = 5 + 4 * sum(dilations)  # receptive field of a keypoint map, in input pixels
         side = image_size // 2
         grid = torch.linspace(-1.0, 1.0, side)
-        # (2, P): the column (u) and row (v) coordinate of each map pixel, row by row
-        self.register_buffer("grid", torch.stack([grid.repeat(side), grid.repeat_interleave(side)]), persistent=False)
+        self.register_buffer("grid_u", grid.repeat(side), persistent=False)  # column coordinate of each pixel
+        self.register_buffer("grid_v", grid.repeat_interleave(side), persistent=False)  # row coordinate
         self.log_temperature = nn.Parameter(torch.zeros(keypoints))
         self.features = 2 * keypoints
 
-    def attention(self, image: torch.Tensor) -> torch.Tensor:
-        """(B, P, K): each keypoint map's soft-argmax weights over its P = (S/2)² pixels, row by row.
-
-        A map's temperature scales the last convolution's weights and bias rather than the map: the same
-        maps, K·(9·width + 1) values scaled instead of B·K·P. Maps in channels-last memory (the camera batch's
-        layout) lie as (B, P, K) already, so the softmax runs over P where they lie, without a copy
-        (docs/experiments.md#joint-step-speed)."""
-        last, scale = self.net[-1], self.log_temperature.exp()
-        maps = last._conv_forward(self.net[:-1](image), last.weight * scale[:, None, None, None], last.bias * scale)
-        return torch.softmax(maps.permute(0, 2, 3, 1).flatten(1, 2), dim=1)
-
     def forward(self, image: torch.Tensor) -> torch.Tensor:
-        return (self.grid @ self.attention(image)).flatten(1)  # (B, 2, K) -> u_1..u_K, v_1..v_K
+        maps = self.net(image).flatten(2)  # (B, K, P)
+        attention = torch.softmax(maps * self.log_temperature.exp()[:, None], dim=-1)
+        return torch.cat([attention @ self.grid_u, attention @ self.grid_v], dim=-1)
 
 
 class PooledEncoder(nn.Module):
