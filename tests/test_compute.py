@@ -57,6 +57,16 @@ def test_cpu_training_flushes_subnormal_floats_on_every_thread(tmp_path):
         torch.set_num_threads(threads)
 
 
+def test_cpu_training_keeps_freed_memory_where_the_c_library_is_glibc():
+    import ctypes
+
+    try:
+        glibc = hasattr(ctypes.CDLL(None), "mallopt")
+    except OSError:
+        glibc = False
+    assert compute.keep_freed_memory() == glibc  # glibc takes both settings; another C library: nothing to set
+
+
 def test_device_is_cuda_when_torch_sees_a_gpu_else_the_cpu(monkeypatch):
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     assert compute.pick_device("auto").type == "cpu"
