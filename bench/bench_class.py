@@ -65,7 +65,8 @@ def prepared_runs() -> list[Path]:
     folders = list(dict.fromkeys(folders))  # lessons 05 and 06 share their ts-nvae run
     missing = [f.name for f in folders if not f.is_dir()]
     if missing:
-        raise SystemExit(f"runs/lessons/ lacks {', '.join(missing)}: run `python -m tsnvae_lite lessons prepare` first.")
+        raise SystemExit(f"runs/lessons/ lacks {', '.join(missing)}: "
+                         "run `python -m tsnvae_lite lessons prepare` first.")
     return folders
 
 
@@ -172,7 +173,8 @@ def table(figures: dict) -> str:
         f"{figures['training_peak_memory_mib']} MiB at its peak. The student's JupyterLab server: "
         f"{figures['server_memory_mib']} MiB. The environment, shared by all: "
         f"{figures['environment_mib']} MiB. Lessons train on {figures['threads']} threads. Measured by "
-        f"`bench/bench_class.py --guide` ({figures['mode']} mode, prepared runs, {figures['date']}, {figures['machine']}).")
+        f"`bench/bench_class.py --guide` ({figures['mode']} mode, prepared runs, {figures['date']}, "
+        f"{figures['machine']}).")
 
 
 def main() -> None:

@@ -4,8 +4,9 @@ step), while another process keeps one core busy for the whole run, from halfway
 
 Prints ``name: value unit`` lines: each setting's mean step time over the first and the second half
 of ``--steps`` steps (the paper's mini-batch, as bench/bench_train.py), and its ratio to the idle
-1-thread step, timed over ``--steps`` / 2 steps just before each setting. The busy process is a pure-Python loop (one core, like a
-second notebook's kernel at work). Run it on an otherwise idle machine.
+1-thread step, timed over ``--steps`` / 2 steps just before each setting. The busy process is a
+pure-Python loop (one core, like a second notebook's kernel at work). Run it on an otherwise idle
+machine.
 
     python bench/bench_contention.py --steps 40
 """
@@ -72,8 +73,8 @@ def main() -> None:
     step = optimiser_step("ts-nvae")
     for threads in (1, 2, 0):
         for name, first, second in SETTINGS:
-            # The idle 1-thread step again just before each setting: a shared machine's speed drifts within
-            # minutes, so a reference taken once at the start would move every ratio (docs/experiments.md#thread-choice).
+            # The idle 1-thread step again just before each setting: a shared machine's speed drifts within minutes,
+            # so a reference taken once at the start would move every ratio (docs/experiments.md#thread-choice).
             torch.set_num_threads(1)
             step()
             reference = float(np.mean(halves(step, args.steps // 2, False, False, 1)))

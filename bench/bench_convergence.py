@@ -55,7 +55,8 @@ def main() -> None:
     p.add_argument("--every", type=int, default=100, help="steps between evaluations")
     p.add_argument("--learning-rate", type=float, default=train.TrainConfig.learning_rate, help="Adam's step size")
     p.add_argument("--threads", type=int, default=1, help="CPU threads for torch (0: the idle cores)")
-    p.add_argument("--out", default=str(paths.ROOT / "runs" / "bench" / "convergence"), help="where data and runs are kept")
+    p.add_argument("--out", default=str(paths.ROOT / "runs" / "bench" / "convergence"),
+                   help="where data and runs are kept")
     args = p.parse_args()
     for seed in args.data_seeds:
         converge(seed, Path(args.out), args.steps, args.every, args.threads, args.learning_rate)

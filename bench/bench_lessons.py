@@ -6,8 +6,9 @@ environment sets (``TSNVAE_LITE_TEST=1``: test mode), on the runs that ``runs/le
 150 words a minute, code included. A fixed numpy workload timed in the same run is the reference
 for comparing machines. ``--prepare`` first times ``lessons prepare`` (from an empty runs/lessons/ for a
 lab's cost from nothing). In the full setting a lesson's time from nothing is its running time on
-prepared runs plus the training its runs recorded. With ``--guide`` the figures of this mode go into docs/results/lesson_times.json
-and LECTURERS.md's table of lesson times is written from that file (both modes).
+prepared runs plus the training its runs recorded. With ``--guide`` the figures of this mode go into
+docs/results/lesson_times.json and LECTURERS.md's table of lesson times is written from that file
+(both modes).
 
     TSNVAE_LITE_TEST=1 python bench/bench_lessons.py --guide   # test mode, all lessons
     python bench/bench_lessons.py --prepare --guide             # full mode: prepare, then every lesson
@@ -70,7 +71,8 @@ def measure(wanted: set[str], prepare: bool) -> dict:
         started = time.perf_counter()
         lessons.prepare(progress=False)
         figures["prepare"] = {"seconds": round(time.perf_counter() - started), "from_empty": empty}
-        print(f"lessons_prepare: {figures['prepare']['seconds']} s ({'from' if empty else 'not from'} an empty runs/lessons/)")
+        print(f"lessons_prepare: {figures['prepare']['seconds']} s "
+              f"({'from' if empty else 'not from'} an empty runs/lessons/)")
     for path in sorted(paths.NOTEBOOKS.glob("*.ipynb")):
         if wanted and path.stem not in wanted:
             continue
@@ -78,7 +80,8 @@ def measure(wanted: set[str], prepare: bool) -> dict:
         words = sum(len(re.findall(r"\S+", cell.source)) for cell in nb.cells)
         print(f"{path.stem}_reading: {words / WORDS_PER_MINUTE:.0f} min ({words} words)")
         started = time.perf_counter()
-        NotebookClient(nb, timeout=7200, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}).execute()
+        NotebookClient(nb, timeout=7200, kernel_name="python3",
+                       resources={"metadata": {"path": str(path.parent)}}).execute()
         seconds = time.perf_counter() - started
         print(f"{path.stem}_running: {seconds:.0f} s", flush=True)
         figures["lessons"][path.stem] = {"reading_min": round(words / WORDS_PER_MINUTE), "running_s": round(seconds)}
@@ -89,7 +92,8 @@ def measure(wanted: set[str], prepare: bool) -> dict:
     return figures
 
 
-COLUMNS = (("test", "running_s", "running, test mode [s]"), ("full", "running_s", "running, full mode, runs prepared [s]"),
+COLUMNS = (("test", "running_s", "running, test mode [s]"),
+           ("full", "running_s", "running, full mode, runs prepared [s]"),
            ("full", "from_nothing_s", "full mode, from nothing [s]"))
 
 
@@ -110,7 +114,8 @@ def table(times: dict) -> str:
                        if m in times and name in times[m]["lessons"])
         cells = [str(_figure(times[m], name, key)) for m, key, _ in columns]
         rows.append(f"| `{name}` | {reading} | " + " | ".join(cells) + " |")
-    notes = [f"{m} mode: {times[m]['date']}, {times[m]['machine']}, reference workload {times[m]['reference_matmul_s']} s"
+    notes = [f"{m} mode: {times[m]['date']}, {times[m]['machine']}, "
+             f"reference workload {times[m]['reference_matmul_s']} s"
              for m in ("test", "full") if m in times]
     text = "\n".join(rows) + "\n\nMeasured by `bench/bench_lessons.py --guide` (" + "; ".join(notes) + ")."
     prepared = times.get("full", {}).get("prepare")
@@ -130,7 +135,8 @@ def main() -> None:
     if args.guide:
         times = json.loads(TIMES.read_text()) if TIMES.exists() else {}
         kept = times.get(figures["mode"], {}).get("lessons", {})
-        times[figures["mode"]] = {**times.get(figures["mode"], {}), **figures, "lessons": {**kept, **figures["lessons"]}}
+        times[figures["mode"]] = {**times.get(figures["mode"], {}), **figures,
+                                  "lessons": {**kept, **figures["lessons"]}}
         files.write_json(TIMES, times)
         guide.write_section("lesson-times", table(times))
 

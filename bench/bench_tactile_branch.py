@@ -54,7 +54,8 @@ def main() -> None:
     seeds = [int(s) for s in sys.argv[3:]] or [0, 1, 2]
     run = results / "runs" / "ts-nvae"
     if not (run / train.CHECKPOINT).is_file() or not (results / "data" / "val.npz").is_file():
-        print(f"tactile_branch: no trained ts-nvae in {results}; run `python -m tsnvae_lite reproduce --out {results}` first")
+        print(f"tactile_branch: no trained ts-nvae in {results}; "
+              f"run `python -m tsnvae_lite reproduce --out {results}` first")
         return
     torch.set_num_threads(1)
     train_data, val_data = data.load(results / "data" / "train.npz"), data.load(results / "data" / "val.npz")

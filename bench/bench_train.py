@@ -18,7 +18,6 @@ from tsnvae_lite import compute, methods, models, train
 from tsnvae_lite.experiments.reproduce import ReproduceConfig
 from tsnvae_lite.models.networks import ConvDecoder, ConvEncoder, KeypointEncoder
 
-
 REFERENCE_STEPS = 2437  # the budget the kit trained at Adam's 3e-4, before docs/experiments.md#learning-rate
 
 
@@ -82,7 +81,7 @@ def main() -> None:
 
     images = torch.rand(168, 3, 64, 64)
     for name, encoder in (("keypoints", KeypointEncoder(3)), ("conv_stack", ConvEncoder(3))):
-        ms = per_call_ms(lambda: encoder(images).sum().backward())
+        ms = per_call_ms(lambda encoder=encoder: encoder(images).sum().backward())
         print(f"camera_encoder_{name}_168_images: {ms:.0f} ms")
     latents = torch.randn(168, 2)
     decoder = ConvDecoder(2, 3)

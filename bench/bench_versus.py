@@ -49,8 +49,8 @@ def converge(name: str, kit: Path, out: Path, steps: int, every: int, seed: int,
         subprocess.run(cli + list(args), cwd=kit, env=env, check=True, stdout=subprocess.DEVNULL)
     for split, episodes, data_seed in (("train", 30, 2 * seed), ("val", 70, 2 * seed + 1)):
         if not (out / f"{split}.npz").exists():
-            kit_run("collect", "--episodes", str(episodes), "--seed", str(data_seed), "--out", str(out / f"{split}.npz"),
-                    "--quiet")
+            kit_run("collect", "--episodes", str(episodes), "--seed", str(data_seed),
+                    "--out", str(out / f"{split}.npz"), "--quiet")
     rows = []
     for target in sorted({*range(every, steps, every), steps}):
         kit_run("train", "--variant", "ts-nvae", "--data", str(out / "train.npz"), "--val", str(out / "val.npz"),
@@ -86,7 +86,8 @@ def main() -> None:
     p.add_argument("--every", type=int, default=100, help="steps between evaluations")
     p.add_argument("--data-seed", type=int, default=0, help="data seed k (0 is Table I's data)")
     p.add_argument("--threads", type=int, default=1, help="torch threads of each kit (two kits run at once)")
-    p.add_argument("--out", default=str(paths.ROOT / "runs" / "bench" / "versus"), help="where kits, data and runs are kept")
+    p.add_argument("--out", default=str(paths.ROOT / "runs" / "bench" / "versus"),
+                   help="where kits, data and runs are kept")
     args = p.parse_args()
     out = Path(args.out) / f"data-seed-{args.data_seed}"
     ref = subprocess.run(["git", "-C", str(paths.ROOT), "rev-parse", "--short", args.ref], check=True,
@@ -101,7 +102,8 @@ def main() -> None:
     print(f"same data: {all(same_data(kit_dir / f, ref_dir / f) for f in ('train.npz', 'val.npz'))}")
     held = {name: goals_held_from(rows) for name, rows in results.items()}
     for name, row in held.items():
-        print(f"{name} meets_goals_from: " + ("never" if row is None else f"step {row['step']}, {row['seconds']:.0f} s"))
+        print(f"{name} meets_goals_from: "
+              + ("never" if row is None else f"step {row['step']}, {row['seconds']:.0f} s"))
     if all(held.values()):
         print(f"time_to_goals_ratio: {held['kit']['seconds'] / held[f'ref {ref}']['seconds']:.2f} (kit / ref {ref})")
 

@@ -28,7 +28,8 @@ from tsnvae_lite import data, insertion_trials, methods, models, paths, train
 from tsnvae_lite.experiments.reproduce import ReproduceConfig
 from tsnvae_lite.sim import Cell, CellConfig
 
-DEFAULT_BUDGET = (30, ReproduceConfig.world_model_steps, train.TrainConfig.tactile_phase_steps)  # Table I's: episodes, steps, phase steps
+# Table I's: episodes, steps, phase steps
+DEFAULT_BUDGET = (30, ReproduceConfig.world_model_steps, train.TrainConfig.tactile_phase_steps)
 CONFIGS = {"model": "the world model (ModelConfig)", "train": "training (TrainConfig)",
            "cell": "the data protocol (CellConfig)"}
 
@@ -46,7 +47,8 @@ def parse_changes(pairs: list[str]) -> dict[str, dict]:
 
 
 def tag(changes: dict[str, dict]) -> str:
-    return "-".join(f"{c}.{f}={v}" for c, fields in changes.items() for f, v in fields.items()).replace(" ", "") or "kit"
+    return ("-".join(f"{c}.{f}={v}" for c, fields in changes.items() for f, v in fields.items()).replace(" ", "")
+            or "kit")
 
 
 def datasets(out: Path, seed: int, cell_changes: dict, train_episodes: int) -> tuple[data.Dataset, data.Dataset]:
@@ -71,7 +73,8 @@ def measure(name: str, out: Path, changes: dict, seed: int, args: argparse.Names
     train_config = replace(train.TrainConfig(steps=args.steps, threads=args.threads,
                                              tactile_phase_steps=args.tactile_phase_steps), **changes["train"])
     budget = (args.train_episodes, args.steps, args.tactile_phase_steps)
-    run = out / "runs" / (f"{run_tag or tag(changes)}-data-{seed}" + ("" if budget == DEFAULT_BUDGET else "-n{}-s{}-p{}".format(*budget)))
+    run = out / "runs" / (f"{run_tag or tag(changes)}-data-{seed}"
+                          + ("" if budget == DEFAULT_BUDGET else "-n{}-s{}-p{}".format(*budget)))
     name, trials = f"{name} n {args.train_episodes}", args.trials
     result = train.train(config, train_config, train_data, run, val_data, progress=False)
     print(f"{name} data {seed} r: {result['r'][0]:.4f} / {result['r'][1]:.4f} X / Y")
@@ -99,14 +102,16 @@ def kept_runs(args: argparse.Namespace, changes: dict) -> Iterator[tuple[str, ob
     for seed in args.data_seeds:
         kept = measure(tag(changes), out, changes, seed, args)
         train_data, val_data = datasets(out, seed, changes["cell"], args.train_episodes)
-        yield f"{tag(changes)} data {seed}", train.load_model(out / "runs" / kept["run"], device="cpu"), train_data, val_data
+        yield (f"{tag(changes)} data {seed}", train.load_model(out / "runs" / kept["run"], device="cpu"),
+               train_data, val_data)
 
 
 def probed_runs(description: str) -> Iterator[tuple[str, object, data.Dataset, data.Dataset]]:
     """For a script that probes kept runs: its command line (:func:`parser`'s options and ``--set``) parsed,
     torch on ``--threads`` (at least one), and :func:`kept_runs` of it."""
     p = parser(description)
-    p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE", help="the run's change (repeatable)")
+    p.add_argument("--set", action="append", default=[], metavar="CONFIG.FIELD=VALUE",
+                   help="the run's change (repeatable)")
     args = p.parse_args()
     torch.set_num_threads(max(args.threads, 1))
     return kept_runs(args, parse_changes(args.set))
@@ -117,8 +122,10 @@ def parser(description: str = __doc__.splitlines()[0]) -> argparse.ArgumentParse
     p = argparse.ArgumentParser(description=description)
     p.add_argument("--data-seeds", type=int, nargs="+", default=[0, 1], help="data seeds k (0 is Table I's data)")
     p.add_argument("--train-episodes", type=int, default=DEFAULT_BUDGET[0], help="training episodes (paper: 30)")
-    p.add_argument("--steps", type=int, default=DEFAULT_BUDGET[1], help="optimiser steps of every run (Table I's budget)")
-    p.add_argument("--tactile-phase-steps", type=int, default=DEFAULT_BUDGET[2], help="steps of the closing tactile phase")
+    p.add_argument("--steps", type=int, default=DEFAULT_BUDGET[1],
+                   help="optimiser steps of every run (Table I's budget)")
+    p.add_argument("--tactile-phase-steps", type=int, default=DEFAULT_BUDGET[2],
+                   help="steps of the closing tactile phase")
     p.add_argument("--trials", type=int, default=40, help="insertion trials a run")
     p.add_argument("--threads", type=int, default=0, help="CPU threads for torch (0: the idle cores)")
     p.add_argument("--out", default=str(paths.ROOT / "runs" / "record"), help="where data and runs are kept")

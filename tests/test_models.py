@@ -14,17 +14,23 @@ from tsnvae_lite.models import DataShapeError
 from tsnvae_lite.models.base import transition_noise
 from tsnvae_lite.models.distributions import gaussian_kl, gaussian_log_likelihood, rsample
 from tsnvae_lite.models.networks import ConvEncoder, GaussianHead, KeypointEncoder, PooledEncoder
-from tsnvae_lite.models.transition import (acceleration_from_velocity, finite_velocity, newtonian_transition_mean,
-                                           transition_mean)
 from tsnvae_lite.models.tactile import additional_kl
+from tsnvae_lite.models.transition import (
+    acceleration_from_velocity,
+    finite_velocity,
+    newtonian_transition_mean,
+    transition_mean,
+)
 
 torch.set_default_dtype(torch.float32)
 
 
 def _gaussians(seed: int = 0, shape=(5, 3)):
     g = torch.Generator().manual_seed(seed)
-    return (torch.randn(shape, generator=g, dtype=torch.float64), torch.rand(shape, generator=g, dtype=torch.float64) + 0.1,
-            torch.randn(shape, generator=g, dtype=torch.float64), torch.rand(shape, generator=g, dtype=torch.float64) + 0.1)
+    return (torch.randn(shape, generator=g, dtype=torch.float64),
+            torch.rand(shape, generator=g, dtype=torch.float64) + 0.1,
+            torch.randn(shape, generator=g, dtype=torch.float64),
+            torch.rand(shape, generator=g, dtype=torch.float64) + 0.1)
 
 
 def test_gaussian_kl_matches_the_closed_form():
@@ -104,7 +110,8 @@ def test_variants_are_the_papers_table():
     assert models.variant("ts-nvae-sigma1").sigma_x == 1.0
     assert not models.variant("ts-nvae-noaddkl").additional_kl
     nvae = models.variant("nvae")
-    assert (nvae.transition, nvae.trainable_abc, nvae.tactile, nvae.standard_normal_kl) == ("newtonian", False, False, True)
+    assert ((nvae.transition, nvae.trainable_abc, nvae.tactile, nvae.standard_normal_kl)
+            == ("newtonian", False, False, True))
     assert models.variant("nvae-trainabc").trainable_abc and models.variant("nvae-tactile").tactile
     with pytest.raises(ValueError, match="use one of"):
         models.variant("ts-vae")
@@ -278,7 +285,8 @@ def test_the_linear_skip_starts_as_the_plain_head_and_generalises_a_linear_map_b
 
 @pytest.mark.parametrize("dilations, field", [((1, 1), 13), ((1, 2, 4), 33)])
 def test_a_keypoint_map_sees_its_receptive_field_and_no_further(dilations, field):
-    """A pixel changes a keypoint map's value at its centre only within the stated field (the hub's ports are ~10 px apart)."""
+    """A pixel changes a keypoint map's value at its centre only within the stated field (the hub's ports are
+    ~10 px apart)."""
     torch.manual_seed(0)
     encoder = KeypointEncoder(3, 64, dilations=dilations)
     assert encoder.field_px == field
@@ -389,7 +397,7 @@ def test_shifted_sequences_move_whole_walks_and_blank_what_a_real_view_blanks():
     images = model.camera_tensor(camera)
     shifted = model.shifted_sequences(images, torch.Generator().manual_seed(0))
     assert shifted.shape == images.shape
-    for sequence, original in zip(shifted, images):  # one translation for every frame of a walk
+    for sequence, original in zip(shifted, images, strict=True):  # one translation for every frame of a walk
         found = {(du, dv) for du in range(-3, 4) for dv in range(-3, 4)
                  if torch.equal(sequence[:, :, 8:56, 8:56], original[:, :, 8 + dv:56 + dv, 8 + du:56 + du])}
         assert len(found) == 1
@@ -434,7 +442,8 @@ def test_warped_sequences_move_whole_walks_and_blank_what_a_real_view_blanks():
     assert torch.isfinite(loss) and {"nll", "kl", "g_kl"} <= set(terms)
     reloaded = models.build("ts-nvae", camera_warp=0.006)
     reloaded.load_state_dict(model.state_dict())  # the motion and the view are kept with the weights
-    assert torch.equal(reloaded.camera_motion, model.camera_motion) and torch.equal(reloaded.camera_keep, model.camera_keep)
+    assert (torch.equal(reloaded.camera_motion, model.camera_motion)
+            and torch.equal(reloaded.camera_keep, model.camera_keep))
     for settings, message in (({"camera_warp": 0.02}, "camera_warp=0.02 m: 0 .off. up to 0.01 m"),
                               ({"camera_warp": 0.005, "camera_shift": 2}, "choose one way"),
                               ({"camera_warp": -0.001}, "camera_warp=-0.001 m")):
@@ -460,7 +469,8 @@ def test_replicated_padding_leaves_a_uniform_view_without_an_edge_for_the_keypoi
         encoder = models.build("ts-nvae", keypoint_padding=padding).camera_encoder
         maps = encoder.net(grey)
         assert torch.allclose(maps, maps[..., :1, :1].expand_as(maps), atol=1e-6) == flat  # zeros: the border differs
-        assert torch.allclose(encoder(grey), torch.zeros(1, 32), atol=1e-5) == flat  # a flat map's soft-argmax: the centre
+        # a flat map's soft-argmax: the centre
+        assert torch.allclose(encoder(grey), torch.zeros(1, 32), atol=1e-5) == flat
     with pytest.raises(ValueError, match="keypoint_padding='reflect'"):
         models.variant("ts-nvae", keypoint_padding="reflect")
 
@@ -471,7 +481,8 @@ def test_table_one_widens_the_camera_and_repeats_its_border_where_the_lessons_ke
     for name in ("ts-nvae", "nvae", "ts-nvae-noaddkl"):
         assert models.build(name).camera_posterior.mlp.net[0].out_features == 64
         assert models.build(name).camera_encoder.net[0].padding_mode == "replicate"
-    paper = [models.variant(variant, **settings) for runs in lessons.WORLD_MODELS.values() for _, variant, settings in runs]
+    paper = [models.variant(variant, **settings)
+             for runs in lessons.WORLD_MODELS.values() for _, variant, settings in runs]
     for config in paper + [small_model.model_config()]:
         model = models.build(config)
         assert model.camera_posterior.mlp.net[0].out_features == 16, config.variant
@@ -493,7 +504,8 @@ def test_a_turning_camera_sees_one_move_of_the_walk_turned_back_by_the_yaw_since
     np.testing.assert_allclose(turned[1].numpy(), [[0.001, -0.002]] * 4, rtol=1e-6)  # no yaw rate, no turn
     dataset = synthetic_dataset(episodes=2, steps=3)
     images = model.camera_tensor(np.maximum(dataset.camera, 1))
-    model.camera_motion.copy_(torch.tensor([[[0, 0, -400.0], [0, 0, 0], [2.0, 0, 0]], [[0, 0, 0], [0, 0, -300.0], [0, 0, 0]]]))
+    model.camera_motion.copy_(torch.tensor([[[0, 0, -400.0], [0, 0, 0], [2.0, 0, 0]],
+                                            [[0, 0, 0], [0, 0, -300.0], [0, 0, 0]]]))
     each = model.warped_sequences(images, turned)
     for k in range(4):  # frame k through its own move, as a one-move walk of that frame alone
         assert torch.allclose(each[:, k], model.warped_sequences(images[:, k:k + 1], turned[:, k])[:, 0], atol=1e-6)
@@ -517,7 +529,8 @@ def test_the_warp_kl_places_a_moved_walk_at_its_move_and_needs_the_warp():
     assert at_move < 0.02 * not_moved  # 3 to 6 mm off is thousands of nats at σ_x = 0.1 mm
     model.fit_normaliser(None, np.asarray(dataset.camera), np.zeros((2, 3, 3)))
     model.train()
-    _, terms = model.loss(model.batch(dataset.camera, dataset.action, dataset.tactile), torch.Generator().manual_seed(0))
+    _, terms = model.loss(model.batch(dataset.camera, dataset.action, dataset.tactile),
+                          torch.Generator().manual_seed(0))
     assert "warp_kl" in terms and torch.isfinite(terms["warp_kl"])
 
 
@@ -530,8 +543,8 @@ def test_the_walk_kl_is_zero_on_a_walk_that_follows_the_actions_and_grows_with_a
     std = torch.full_like(walk, 0.01)
     assert walk_kl(walk, (walk, std), action, 0.5, 0.01).abs() < 1e-9
     scaled = 1.0 + 1.01 * (walk - 1.0)  # a latent 1% too long
-    expected = sum(((scaled[:, t + k] - scaled[:, t] - (walk[:, t + k] - walk[:, t])) ** 2).sum(-1) / (2 * k * 0.01 ** 2)
-                   for k in range(2, 21) for t in range(21 - k)).mean()
+    expected = sum(((scaled[:, t + k] - scaled[:, t] - (walk[:, t + k] - walk[:, t])) ** 2).sum(-1)
+                   / (2 * k * 0.01 ** 2) for k in range(2, 21) for t in range(21 - k)).mean()
     assert torch.allclose(walk_kl(scaled, (scaled, std), action, 0.5, 0.01), expected)
     one_step = sum(((scaled[:, t + 1] - scaled[:, t] - (walk[:, t + 1] - walk[:, t])) ** 2).sum(-1) / (2 * 0.01 ** 2)
                    for t in range(20)).mean()

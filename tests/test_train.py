@@ -11,6 +11,7 @@ import torch
 from tests.conftest import QUICK, run_kit, synthetic_dataset
 from tsnvae_lite import cli, data, models, train
 
+
 def _params(model: torch.nn.Module) -> dict[str, torch.Tensor]:
     return {k: v.detach().clone() for k, v in model.state_dict().items()}
 
@@ -45,7 +46,8 @@ def test_resumed_training_equals_one_uninterrupted_run(tmp_path):
     dataset = synthetic_dataset()
     config = train.TrainConfig(steps=6, **QUICK)
     train.train(models.variant("nvae-tactile"), config, dataset, tmp_path / "whole", progress=False)
-    train.train(models.variant("nvae-tactile"), config, dataset, tmp_path / "parts", progress=False, max_steps_this_run=3)
+    train.train(models.variant("nvae-tactile"), config, dataset, tmp_path / "parts", progress=False,
+                max_steps_this_run=3)
     assert torch.load(tmp_path / "parts" / train.CHECKPOINT, weights_only=True)["step"] == 3
     train.train(models.variant("nvae-tactile"), config, dataset, tmp_path / "parts", progress=False)  # resumes
     whole = torch.load(tmp_path / "whole" / train.CHECKPOINT, weights_only=True)
@@ -76,7 +78,8 @@ def test_the_tactile_phase_trains_the_branch_alone_after_the_joint_steps(tmp_pat
     result = train.train(models.variant("ts-nvae"), with_phase, dataset, tmp_path / "phase", progress=False)
     assert result["steps"] == 4 and result["tactile_phase_steps"] == 300 and result["tactile_phase_seconds"] > 0
     assert torch.load(tmp_path / "joint" / train.CHECKPOINT, weights_only=True).get("tactile_phase") is None
-    before, after = train.load_model(tmp_path / "joint", device="cpu"), train.load_model(tmp_path / "phase", device="cpu")
+    before, after = (train.load_model(tmp_path / "joint", device="cpu"),
+                     train.load_model(tmp_path / "phase", device="cpu"))
     for key, value in before.state_dict().items():
         if not key.startswith("tactile_branch."):
             assert torch.equal(value, after.state_dict()[key]), key  # the camera is the joint steps' one

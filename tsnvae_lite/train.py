@@ -32,8 +32,9 @@ from tsnvae_lite.models.tactile import TactileBranch
 
 METRICS = checkpoints.METRICS
 FORMAT = "tsnvae-lite/checkpoint"
-FORMAT_VERSION = 6  # 2: keypoint camera encoder, pooled tactile encoder; 3: the latent origin parameter; 4: the weight average;
-#                    5: the closing tactile phase (tactile_phase); 6: the camera head's width, the keypoint padding
+FORMAT_VERSION = 6  # 2: keypoint camera encoder, pooled tactile encoder; 3: the latent origin parameter;
+#                    4: the weight average; 5: the closing tactile phase (tactile_phase); 6: the camera head's width,
+#                    the keypoint padding
 LOG_EVERY = 10  # steps between rows of the loss history kept in the checkpoint (see history_columns)
 RESUME_KEPT = ("seed", "batch_size", "learning_rate", "average_decay")  # a resumed run must keep these
 
@@ -43,15 +44,18 @@ class TrainConfig:
     """How to train; the defaults are the paper's ("Training") where it says."""
 
     batch_size: int = 8  # sequences a mini-batch (paper: eight full sequences)
-    learning_rate: float = 1e-3  # kit: Adam's step size (paper: 3e-4 over 200 k steps; docs/experiments.md#learning-rate)
+    learning_rate: float = 1e-3  # kit: Adam's step size (paper: 3e-4, 200 k steps; docs/experiments.md#learning-rate)
     steps: int = 200_000  # optimiser steps in all (paper: 200 k, about 50 k epochs); the time budget may stop it first
     time_budget_s: float = 0.0  # s of the joint steps' wall time, summed over resumed runs; 0 = no limit
-    tactile_phase_steps: int = 3500  # kit: steps of the closing phase that trains the tactile branch on the frozen camera; 0 = none
-    tactile_weight_decay: float = 1.0  # kit: the tactile phase's decoupled weight decay, per unit step size; 0 = none (docs/experiments.md#warp-with-decay)
+    tactile_phase_steps: int = 3500  # kit: steps of the closing phase that trains the tactile branch on the frozen
+    #                                  camera; 0 = none
+    tactile_weight_decay: float = 1.0  # kit: the tactile phase's weight decay (docs/experiments.md#warp-with-decay):
+    #                                    decoupled, per unit step size; 0 = none
     seed: int = 0  # seeds the initial weights and, with the step number, every draw of every step
     checkpoint_every: int = 200  # steps between checkpoints (and one at the end)
     average_decay: float = 0.995  # kit: most weight a step keeps in the trained model's running average; 0 = none
-    threads: int = 0  # CPU threads for torch; 0 = the cores other processes leave idle, 1 or 2, followed as the run goes
+    threads: int = 0  # CPU threads for torch; 0 = the cores other processes leave idle, 1 or 2, followed as the
+    #                   run goes
     device: str = "auto"  # auto (CUDA when available, else the CPU), cpu or cuda
 
     def __post_init__(self) -> None:
@@ -62,7 +66,8 @@ class TrainConfig:
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}={getattr(self, name)!r}: it must be at least 1.")
         if self.tactile_phase_steps < 0:
-            raise ValueError(f"tactile_phase_steps={self.tactile_phase_steps!r}: 0 (no tactile phase) or a positive count.")
+            raise ValueError(f"tactile_phase_steps={self.tactile_phase_steps!r}: "
+                             f"0 (no tactile phase) or a positive count.")
         if not (math.isfinite(self.tactile_weight_decay) and self.tactile_weight_decay >= 0):
             raise ValueError(f"tactile_weight_decay={self.tactile_weight_decay!r}: 0 (none) or a positive decay.")
         if not 0 <= self.average_decay < 1:
@@ -97,7 +102,8 @@ class History:
     tactile: list[list[float]]
 
 
-Report = Callable[[History, bool], None]  # report(history, final): every LOG_EVERY steps, and once more (final) at the end
+# report(history, final): every LOG_EVERY steps, and once more (final) at the end
+Report = Callable[[History, bool], None]
 
 
 def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: str | os.PathLike,
@@ -128,7 +134,8 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
     camera = torch.as_tensor(dataset.camera).to(run.device)
     action = np.asarray(dataset.action)
     budget = train_config.time_budget_s or float("inf")
-    stop_at = train_config.steps if max_steps_this_run is None else min(train_config.steps, run.step + max_steps_this_run)
+    stop_at = (train_config.steps if max_steps_this_run is None
+               else min(train_config.steps, run.step + max_steps_this_run))
     bar = tqdm(total=train_config.steps, initial=run.step, desc=f"train {run.config.variant}", unit="step",
                disable=not progress, dynamic_ncols=True)
     model.train()
@@ -140,7 +147,8 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
             index = batch_indices(train_config.seed, run.step, len(action), train_config.batch_size)
             batch = model.batch(camera[torch.as_tensor(index, device=run.device)], action[index],
                                 None if run.tactile is None else run.tactile[index])
-            loss, terms = training_step(model, optimizer, batch, step_generator(train_config.seed, run.step, run.device))
+            loss, terms = training_step(model, optimizer, batch,
+                                        step_generator(train_config.seed, run.step, run.device))
             if not torch.isfinite(loss):  # nothing saved after it: the checkpoint keeps the last good step
                 raise TrainingError(f"step {run.step + 1}: the loss is {float(loss)}, not a number; training stopped "
                                     f"and {run.out / CHECKPOINT} keeps step {run.saved_at}. Check the data file's "
@@ -153,7 +161,8 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
             if run.step % LOG_EVERY == 0 or run.step == stop_at:
                 values = {k: float(v.detach()) for k, v in terms.items()}
                 if run.step % LOG_EVERY == 0:  # on fixed steps, so a resumed run logs what an uninterrupted one does
-                    run.history.append([run.step, float(loss.detach())] + [values[k] for k in history_columns(run.config)[2:]])
+                    run.history.append([run.step, float(loss.detach())]
+                                       + [values[k] for k in history_columns(run.config)[2:]])
                     if report is not None:
                         report(run.recorded(), False)
                 bar.set_postfix({k: f"{v:.3g}" for k, v in values.items()}, refresh=False)
@@ -166,7 +175,8 @@ def train(model_config: ModelConfig, train_config: TrainConfig, dataset, out: st
     if watch is not None and run.step > watch.changes[0][0]:
         run.thread_changes = watch.changes
     elif (run.out / METRICS).is_file():  # nothing trained in this call: what the training recorded stands
-        run.thread_changes = files.read_json(run.out / METRICS, "delete it, and train again with --val").get("cpu_threads")
+        run.thread_changes = files.read_json(run.out / METRICS,
+                                             "delete it, and train again with --val").get("cpu_threads")
     if interruption.asked:
         if run.step != run.saved_at:
             run.save(keep_phase=False)
@@ -257,7 +267,8 @@ class _Run:
     r_history: list[list[float]] | None = None  # rows [step, r per axis]; None where the run keeps none
     phase: dict | None = None  # the closing tactile phase: at_step, steps, seconds, weights
     saved_at: int = 0  # the step of the last checkpoint
-    thread_changes: list | None = None  # (step, torch threads) of the last call that trained, when the count follows the load
+    # (step, torch threads) of the last call that trained, when the count follows the load
+    thread_changes: list | None = None
 
     @classmethod
     def start(cls, model_config: ModelConfig, train_config: TrainConfig, dataset, out: Path,
@@ -290,7 +301,8 @@ class _Run:
         saved_model = ModelConfig.from_dict(state["model_config"], f"{self.out / CHECKPOINT}: model settings")
         if saved_model != self.config:  # a setting the checkpoint predates had its default then
             raise ValueError(f"{self.out / CHECKPOINT} was trained with other model settings "
-                             f"({state['model_config']['variant']}); give another --out, or delete the folder to start again.")
+                             f"({state['model_config']['variant']}); give another --out, "
+                             f"or delete the folder to start again.")
         saved = settings.from_dict(TrainConfig, state["train_config"], f"{self.out / CHECKPOINT}: training settings")
         if [getattr(saved, k) for k in RESUME_KEPT] != [getattr(self.train_config, k) for k in RESUME_KEPT]:
             raise ValueError(f"{self.out / CHECKPOINT} was trained with seed {saved.seed}, batch {saved.batch_size}, "
@@ -302,7 +314,8 @@ class _Run:
         self.r_history = state.get("r_history")  # none in a run trained without r rows
         self.saved_at = self.step
         self.phase = state.get("tactile_phase")
-        self.average = WeightAverage(self.model, self.train_config.average_decay, state["average_updates"], state["average"])
+        self.average = WeightAverage(self.model, self.train_config.average_decay, state["average_updates"],
+                                     state["average"])
 
     def save(self, keep_phase: bool = True) -> None:
         save_checkpoint(self.out / CHECKPOINT, self.model, self.optimizer, self.average, self.train_config, self.step,
@@ -330,7 +343,8 @@ class _Run:
             self.phase = None  # trained on an earlier camera, or for another length or decay: it is run again
         if self.step != self.saved_at or stale or not (self.out / CHECKPOINT).exists():
             self.save()  # also where an interrupted tactile phase restarts
-        if joint_done and self.phase is None and self.model.tactile_branch is not None and self.train_config.tactile_phase_steps:
+        if (joint_done and self.phase is None and self.model.tactile_branch is not None
+                and self.train_config.tactile_phase_steps):
             started, rows = time.perf_counter(), []
 
             def log(row: list[float]) -> None:
@@ -338,8 +352,8 @@ class _Run:
                 if report is not None:
                     report(self.recorded(rows), False)
 
-            weights = tactile_phase(self.config, self.average.weights, dataset, self.train_config, self.device, progress,
-                                    log=log)
+            weights = tactile_phase(self.config, self.average.weights, dataset, self.train_config, self.device,
+                                    progress, log=log)
             self.phase = {"at_step": self.step, "steps": self.train_config.tactile_phase_steps,
                           "weight_decay": self.train_config.tactile_weight_decay,
                           "seconds": time.perf_counter() - started, "weights": weights, "history": rows}
@@ -435,7 +449,8 @@ def tactile_phase(model_config: ModelConfig, trained: dict[str, torch.Tensor], d
         optimizer.step()
         average.update(branch)
         if log is not None and (step + 1) % LOG_EVERY == 0:
-            log([step + 1, float(loss.detach())] + [float(terms[k].detach()) for k in tactile_columns(model_config)[2:]])
+            log([step + 1, float(loss.detach())]
+                + [float(terms[k].detach()) for k in tactile_columns(model_config)[2:]])
         if report is not None and (step + 1) % report_every == 0:
             live = {k: v.clone() for k, v in branch.state_dict().items()}
             branch.load_state_dict(average.weights)

@@ -132,7 +132,8 @@ class WorldModel(nn.Module):
             blank = np.all(np.asarray(camera).reshape(-1, *np.shape(camera)[-3:]) == 0, axis=(0, -1))
             if self.config.camera_warp:
                 if camera_motion is None or np.shape(camera_motion) != (2, 3, 3):
-                    raise ValueError(f"camera_warp={self.config.camera_warp!r} needs the cell's camera_motion, (2, 3, 3); "
+                    raise ValueError(f"camera_warp={self.config.camera_warp!r} needs the cell's camera_motion, "
+                                     f"(2, 3, 3); "
                                      f"got {None if camera_motion is None else np.shape(camera_motion)}: pass "
                                      f"Cell(config).camera_motion() for the data's cell.")
                 self.camera_motion.copy_(torch.as_tensor(camera_motion))
@@ -174,7 +175,8 @@ class WorldModel(nn.Module):
             return ((near + window - t) / window).clamp(0.0, 1.0).float()[:, None]
         if t.dtype != torch.uint8 or t.ndim != 4 or t.shape[-1] != 3:
             raise DataShapeError(f"tactile has shape {tuple(t.shape)} and dtype {t.dtype}, but this model was built "
-                                 f"for RGB tactile images (N, S, S, 3) uint8; build it with tactile_channels=1 for depth.")
+                                 f"for RGB tactile images (N, S, S, 3) uint8; "
+                                 f"build it with tactile_channels=1 for depth.")
         return _image_channels_first(t.float() / 255.0)
 
     def check_dimensions(self, dimensions: int) -> None:
@@ -279,7 +281,8 @@ class WorldModel(nn.Module):
         if self.tactile_branch is None:
             return {}
         q_goal = (posterior[0][:, 0], posterior[1][:, 0])  # q(x_g|I_g): I_0 is I_g ("Data collection")
-        return self.tactile_branch.terms(self.tactile_images(batch), batch.camera[:, 0], q_goal, self.camera_nll, generator)
+        return self.tactile_branch.terms(self.tactile_images(batch), batch.camera[:, 0], q_goal, self.camera_nll,
+                                         generator)
 
     def tactile_images(self, batch: Batch) -> torch.Tensor:
         """The batch's I_z, which a variant with a tactile branch needs."""
@@ -288,7 +291,8 @@ class WorldModel(nn.Module):
                                  f"tactile images; pass the data file's 'tactile' array.")
         return batch.tactile
 
-    def loss(self, batch: Batch, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    def loss(self, batch: Batch,
+             generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """The objective to minimise (nats a sequence) and its terms; subclasses implement it."""
         raise NotImplementedError
 

@@ -24,38 +24,50 @@ class ModelConfig:
     """One world model. ``variant`` is a label; the other fields say what it is."""
 
     variant: str = "ts-nvae"
-    latent_dim: int = 2  # D: latent position and action dimensions, X and Y (the paper's x_t, u_t in R^D); 3 adds the yaw
+    latent_dim: int = 2  # D: latent position and action dimensions, X and Y (the paper's x_t, u_t in R^D);
+    #                      3 adds the yaw
     dt: float = 0.5  # Δt, s: the control period of the data (20 steps in 10 s)
-    transition: str = "velocity"  # "velocity": u is a velocity, eq:transition_prior; "newtonian": u an acceleration, eq:nvae_trans/eq:nvae_vt
+    transition: str = "velocity"  # "velocity": u is a velocity, eq:transition_prior;
+    #                               "newtonian": u an acceleration, eq:nvae_trans/eq:nvae_vt
     trainable_abc: bool = False  # NVAE/trainABC: A, B, C from networks f_A, f_B, f_C; else A = 0, B = 0, C = 1
-    sigma_x: float = 1e-4  # σ_x, m: transition uncertainty, the UR5e's 0.1 mm repeatability (σ = 1 for the NVAE baselines)
+    sigma_x: float = 1e-4  # σ_x, m: transition uncertainty, the UR5e's 0.1 mm repeatability
+    #                        (σ = 1 for the NVAE baselines)
     tactile: bool = True  # the tactile branch q(z|I_z), p(I_z|z), p(x_g|z) and the loss L_z (eq:Lz)
     additional_kl: bool = True  # eq:additional_kl: KL of q(x_g|I_g) and p(x_g|z) to N(0, σ_g²)
     sigma_g: float = 1.5e-3  # σ_g, m: insertion-position (grasp pose) variation, ±3 mm = ±2 σ_g
-    sigma_theta: float = 3.2e-3  # σ_θ, rad (D = 3): transition yaw uncertainty, σ_x over the UR5e's 31.5 mm flange radius
+    sigma_theta: float = 3.2e-3  # σ_θ, rad (D = 3): transition yaw uncertainty, σ_x over the UR5e's
+    #                              31.5 mm flange radius
     sigma_theta_g: float = math.radians(10)  # σ_θg, rad (D = 3): grasp yaw variation, θ_g = ±20 deg = ±2 σ_θg
-    rigid_insertion: bool = False  # kit (D = 3): p(x_g|z)'s X and Y turn with its yaw, a rigid grasp (models/tactile.py)
-    tactile_keypoints: int = 0  # kit: K keypoints beside the tactile block means; 0 = none (networks.PooledKeypointEncoder)
-    rigid_camera: bool = False  # kit (D = 3): q(x|I)'s X and Y turn with its yaw, the camera with the tool (models/base.py)
+    rigid_insertion: bool = False  # kit (D = 3): p(x_g|z)'s X and Y turn with its yaw, a rigid grasp
+    #                                (models/tactile.py)
+    tactile_keypoints: int = 0  # kit: K keypoints beside the tactile block means; 0 = none
+    #                             (networks.PooledKeypointEncoder)
+    rigid_camera: bool = False  # kit (D = 3): q(x|I)'s X and Y turn with its yaw, the camera with the tool
+    #                             (models/base.py)
     standard_normal_kl: bool = False  # NVAE's extra KL(q(x|I) ‖ N(0, 1)), σ = 1 m, on every frame
     z_dim: int = 8  # kit: dimensions of the tactile latent z (the paper does not say)
     hidden: int = 16  # units in each of the 2 hidden LeakyReLU layers of every MLP (paper)
-    camera_hidden: int = 64  # kit: the same for the camera's head q(x|I) alone; 0 = hidden (docs/experiments.md#keypoint-padding)
+    camera_hidden: int = 64  # kit: the same for q(x|I)'s head alone; 0 = hidden (docs/experiments.md#keypoint-padding)
     camera_encoder: str = "keypoints"  # kit: "keypoints" (networks.KeypointEncoder) or "conv" (networks.ConvEncoder)
     keypoint_dilations: tuple[int, ...] = (1, 2, 4)  # kit: the keypoint encoder's 3x3 convolutions
     keypoints: int = 16  # kit: K, the keypoint encoder's maps (2K features to the head)
     keypoint_padding: str = "replicate"  # kit: the keypoint encoder's convolutions pad by repeating the border
     #                                      pixels, "zeros" as a ResNet does (docs/experiments.md#keypoint-padding)
-    walk_kl: bool = False  # kit: L_x adds the means' part of the KLs to eq:transition_prior's k-step marginals, k ≥ 2 (tsnvae.walk_kl; docs/experiments.md#camera-shift)
-    camera_shift: int = 0  # kit, px: train on whole sequences translated by up to this, the view blanked around the robot's pixels; 0 = off (docs/experiments.md#camera-shift)
-    camera_warp: float = 0.006  # kit, m: as camera_shift, but each walk seen from up to this far off in X and Y (the view's plane homography); 0 = off (docs/experiments.md#warp-with-decay)
-    warp_kl: bool = False  # kit: a moved walk's move t as a step of eq:transition_prior: one frame each drawn to N(x + t, σ_x²) (tsnvae.warp_kl; docs/experiments.md#warp-anchor)
+    walk_kl: bool = False  # kit: L_x adds the KLs of k-step walks, k ≥ 2 (docs/experiments.md#camera-shift):
+    #                        the means' part, to eq:transition_prior's k-step marginals (tsnvae.walk_kl)
+    camera_shift: int = 0  # kit, px: sequences moved up to this far; 0 = off (docs/experiments.md#camera-shift):
+    #                        train on whole sequences translated, the view blanked around the robot's pixels
+    camera_warp: float = 0.006  # kit, m: as camera_shift, but by view; 0 = off (docs/experiments.md#warp-with-decay):
+    #                             each walk seen from up to this far off in X and Y (the view's plane homography)
+    warp_kl: bool = False  # kit: a moved walk's move t as an eq:transition_prior step (docs/experiments.md#warp-anchor)
+    #                        (one frame each drawn to N(x + t, σ_x²); tsnvae.warp_kl)
     linear_skip: bool = True  # kit: every Gaussian head's mean adds a linear map of its input (networks.GaussianHead)
-    sigma_image: float = 1.0  # kit: σ_I of the Gaussian p(I|x) over pixel values in [0, 1] (docs/experiments.md#sigma-image)
+    sigma_image: float = 1.0  # kit: σ_I of the Gaussian p(I|x), pixels in [0, 1] (docs/experiments.md#sigma-image)
     sigma_tactile: float = 1.0  # kit: σ of the Gaussian p(I_z|z) over normalised tactile values
     decoded_frames: int = 4  # kit: transitions a sequence whose image term is computed each step (0 = all H);
-    #                          a uniform random subset, rescaled by H/k: the same objective in expectation, 1/5 of the decoder's cost
-    camera_size: int = 64  # px, square camera image (the paper feeds 224 px to a ResNet18; docs/experiments.md#camera-encoder)
+    #                          a uniform random subset, rescaled by H/k: the same objective in expectation,
+    #                          1/5 of the decoder's cost
+    camera_size: int = 64  # px, square camera image (paper: 224 px to a ResNet18; docs/experiments.md#camera-encoder)
     tactile_size: int = 64  # px, square tactile image (paper: 64)
     tactile_channels: int = 1  # 1: raw gel depth, float metres; 3: RGB tactile image, uint8
     tactile_depth_window: float = 0.01  # m: depths this far beyond the nearest gel point read as "no contact"

@@ -131,7 +131,7 @@ class MLP(nn.Module):
         super().__init__()
         sizes = [in_dim] + [hidden] * layers
         blocks: list[nn.Module] = []
-        for a, b in zip(sizes[:-1], sizes[1:]):
+        for a, b in zip(sizes[:-1], sizes[1:], strict=True):
             blocks += [nn.Linear(a, b), nn.LeakyReLU()]
         self.net = nn.Sequential(*blocks, nn.Linear(sizes[-1], out_dim))
 

@@ -57,11 +57,13 @@ class NewtonianVAE(WorldModel):
         super().__init__(config)
         self.matrices = TransitionMatrices(config)
 
-    def loss(self, batch: Batch, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    def loss(self, batch: Batch,
+             generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         dt = self.config.dt
         posterior = self.camera_posterior_of(batch.camera)  # q(x_t|I_t), t = 0..H
         noise = transition_noise(self, batch, generator)
-        x = posterior[0] + posterior[1] * noise.posterior  # E_{q(x_t|I_t) q(x_{t-1}|I_{t-1})}: one draw a frame, used twice
+        # E_{q(x_t|I_t) q(x_{t-1}|I_{t-1})}: one draw a frame, used twice
+        x = posterior[0] + posterior[1] * noise.posterior
         u = acceleration_from_velocity(batch.action, dt)  # the baselines' action is an acceleration
         x_t = x[:, :-1]
         x_prev = torch.cat([x[:, :1], x[:, :-2]], dim=1)  # x_{-1} := x_0, so v_0 = 0

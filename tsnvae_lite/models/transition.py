@@ -26,7 +26,8 @@ def scale_cost(slope: np.ndarray, step: np.ndarray, sigma_x: float) -> np.ndarra
 
 def _check_dt(dt: float) -> None:
     if dt <= 0:
-        raise ValueError(f"dt={dt!r} s: the control period must be positive (the paper uses 0.5 s for data collection).")
+        raise ValueError(f"dt={dt!r} s: the control period must be positive "
+                         f"(the paper uses 0.5 s for data collection).")
 
 
 def finite_velocity(x: np.ndarray, x_prev: np.ndarray, dt: float) -> np.ndarray:

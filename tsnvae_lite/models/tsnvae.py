@@ -37,7 +37,8 @@ class TSNVAE(WorldModel):
             raise ValueError(f"TS-NVAE uses the velocity transition (eq:transition_prior); got {config.transition!r}.")
         super().__init__(config)
 
-    def loss(self, batch: Batch, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    def loss(self, batch: Batch,
+             generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         if self.training and self.config.moves_walks:
             return self.moved_walks_loss(batch, generator)
         posterior = self.camera_posterior_of(batch.camera)  # q(x_t|I_t), t = 0..H
@@ -49,7 +50,8 @@ class TSNVAE(WorldModel):
             total = total + terms["walk_kl"]
         return total, terms
 
-    def moved_walks_loss(self, batch: Batch, generator: torch.Generator | None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    def moved_walks_loss(self, batch: Batch,
+                         generator: torch.Generator | None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """The kit's training loss with moved walks (``camera_shift``, ``camera_warp``): the second half of the batch
         moved in the image, for L_x alone (docs/departures.md)."""
         kept = len(batch.camera) - len(batch.camera) // 2
