@@ -64,6 +64,8 @@ c.JupyterHub.spawner_class = "jupyterhub.spawner.LocalProcessSpawner"
 c.Spawner.cmd = [str(ROOT / "hub" / "start.sh"), str(ENVIRONMENT / "bin" / "jupyterhub-singleuser")]
 c.Spawner.notebook_dir = "~"
 c.Spawner.default_url = "/lab/tree/tsnvae-lite/notebooks/00_start_here.ipynb"
+# a student's JupyterLab, as `make lab` opens it: nbgrader's Validate only, no news prompt (viz/jupyter.py)
+c.Spawner.args = [f"--LabApp.app_settings_dir={HANDOUT / 'tsnvae_lite' / 'viz' / 'student_lab'}"]
 c.Spawner.env_keep = ["LANG", "LC_ALL", "TSNVAE_LITE_TEST"]
 c.Spawner.environment = {
     "PATH": f"{ENVIRONMENT / 'bin'}:/usr/local/bin:/usr/bin:/bin",

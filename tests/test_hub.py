@@ -32,6 +32,10 @@ if os.geteuid() != 0:
 from tests.test_lab_browser import VIEWPORT, _live_view_draws, _start_run_all, _wait_run_all, chromium, shots  # noqa: E402, F401
 from tsnvae_lite import classhub  # noqa: E402
 
+CLOSED = classhub.closed_to_students(classhub.shared_with_students())
+if CLOSED:  # e.g. a Python under /root: no student's server could start
+    pytest.skip(CLOSED, allow_module_level=True)
+
 pytestmark = pytest.mark.xdist_group("hub")  # one hub, two students, for the module
 STUDENTS = ("student1", "student2")
 LESSON = "tsnvae-lite/notebooks/01_the_cell.ipynb"

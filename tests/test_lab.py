@@ -1,3 +1,4 @@
+import json
 import os
 import re
 import socket
@@ -6,6 +7,7 @@ import sys
 import time
 import urllib.error
 import urllib.request
+from pathlib import Path
 
 import pytest
 
@@ -70,3 +72,17 @@ def test_the_class_image_installs_what_ci_installs_and_copies_the_kit_where_its_
     assert home.group(2) == home.group(1) + "/tsnvae-lite" and 'copy="$HOME/tsnvae-lite"' in start
     assert 'cp -r "${TSNVAE_LITE_HANDOUT:-/opt/handout}" "$copy"' in start  # the image's handout unless the hub names one
     assert os.access(ROOT / "hub" / "start.sh", os.X_OK)
+
+
+def test_a_students_lab_turns_off_the_instructor_tools_that_the_lecturers_keeps():
+    from tsnvae_lite.viz import jupyter
+
+    setting = f"--LabApp.app_settings_dir={jupyter.STUDENT_SETTINGS}"
+    assert setting in jupyter.lab_command(8888, ROOT) and setting not in jupyter.lab_command(8888, ROOT, lecturer=True)
+    disabled = json.loads((jupyter.STUDENT_SETTINGS / "page_config.json").read_text())["disabledExtensions"]
+    overrides = json.loads((jupyter.STUDENT_SETTINGS / "overrides.json").read_text())
+    news = overrides["@jupyterlab/apputils-extension:notification"]
+    assert news["fetchNews"] == "false"
+    bundle = Path(sys.prefix, "share", "jupyter", "labextensions", "@jupyter", "nbgrader", "static")
+    plugins = set(re.findall(r'"(@jupyter/nbgrader:[\w-]+)"', "".join(p.read_text() for p in bundle.glob("*.js"))))
+    assert set(disabled) <= plugins and plugins - set(disabled) == {"@jupyter/nbgrader:validate-assignment"}, plugins

@@ -1,7 +1,9 @@
-"""The scripts behind the experiments record: they start, refuse what they cannot do, and parse their changes."""
+"""The experiments record: its scripts start, refuse what they cannot do and parse their changes; its entries name
+the committed references they quote by digest, and it stays short enough to read."""
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import re
 import subprocess
@@ -106,7 +108,7 @@ def test_pose_readout_moves_a_print_along_the_gel_with_its_offset(monkeypatch):
     images, grasps = readout.moved_prints(image[None], background, np.array([[1e-3, 2e-3, 0.1]]), range(-2, 3), 3e-4)
     assert images.shape == (5, 64, 64, 3) and np.allclose(grasps[:, 1], 2e-3 + 3e-4 * np.arange(-2, 3))
     assert np.allclose(grasps[:, [0, 2]], [1e-3, 0.1])  # only the offset along the gel moves
-    for moved, shift in zip(images, range(-2, 3)):
+    for moved, shift in zip(images, range(-2, 3), strict=True):
         columns = np.flatnonzero((moved != 100).any(axis=(0, 2)))
         assert columns.tolist() == list(range(10 + shift, 14 + shift))
     edge = image.copy()
@@ -131,6 +133,23 @@ def test_tactile_readout_changes_the_phase_only_while_asked(monkeypatch):
         assert 0.1 < (noisy - ones).std() < 1.0
     assert torch.equal(TactileBranch.terms(branch, ones)["z_nll"], ones)  # as it was, noise and filter gone
 
+
+
+def test_tactile_readout_anneals_the_step_size_to_zero_with_the_same_sum_only_while_asked(monkeypatch):
+    import torch
+
+    monkeypatch.syspath_prepend(str(paths.RECORD))
+    readout = _script("tactile_readout")
+    plain, weight = torch.optim.Adam, torch.nn.Parameter(torch.zeros(1))
+    with readout.annealed(4):
+        optimizer = torch.optim.Adam([weight], lr=1.0)
+        sizes = []
+        for _ in range(4):
+            weight.grad = torch.ones(1)
+            optimizer.step()
+            sizes.append(optimizer.param_groups[0]["lr"])
+    assert sizes == [1.75, 1.25, 0.75, 0.25] and sum(sizes) == 4.0  # as four steps of 1.0 shrink the weights
+    assert torch.optim.Adam is plain
 
 
 def test_tactile_readout_reading_roughness_is_what_a_quadratic_of_the_goal_leaves(monkeypatch):
@@ -237,6 +256,60 @@ def test_the_coloured_ports_give_each_tongue_its_own_colour_and_the_data_another
     monkeypatch.setattr(scene, "fingerprint", scene.fingerprint)
     hub_label.use("ports")
     model = scene.build_model()
-    tongues = model.geom_rgba[[i for i in range(model.ngeom) if np.isclose(model.geom_size[i], [0.0009, 0.0055, 0.0001]).all()]]
+    tongues = model.geom_rgba[[i for i in range(model.ngeom)
+                               if np.isclose(model.geom_size[i], [0.0009, 0.0055, 0.0001]).all()]]
     assert len(tongues) == 7 and len(np.unique(tongues.round(3), axis=0)) == 7
     assert not np.isclose(tongues, hub_label.TONGUE_RGBA).all(1).any() and scene.fingerprint() != kit
+
+
+EXPERIMENTS = paths.DOCS / "experiments.md"
+READING_MINUTES = 120  # the record reads in under this many minutes at 200 words a minute (a table's bars not counted)
+DEPENDS = re.compile(r"^Depends on: (\S+) \(sha1 ([0-9a-f]{8})\)$", re.M)
+
+
+def _entries(text: str) -> dict[str, str]:
+    return {part.split("\n", 1)[0].strip(): part for part in re.split(r"^## ", text, flags=re.M)[1:]}
+
+
+def _outdated(text: str) -> list[str]:
+    """Each entry not marked stale whose quoted reference has changed since its figures were taken."""
+    found = []
+    for name, entry in _entries(text).items():
+        for path, digest in DEPENDS.findall(entry):
+            now = hashlib.sha1((paths.ROOT / path).read_bytes()).hexdigest()[:8]
+            if now != digest and not re.search(r"^\*\*Status\.\*\* stale\b", entry, re.M):
+                found.append(f"{name}: {path} is now sha1 {now}, not the {digest} it quotes; re-measure the entry "
+                             f"(and write the new digest) or mark it **Status.** stale")
+    return found
+
+
+def test_every_entry_quotes_the_references_as_they_are_or_is_marked_stale():
+    text = EXPERIMENTS.read_text()
+    assert DEPENDS.search(text)
+    malformed = [line for line in text.splitlines() if line.startswith("Depends on") and not DEPENDS.match(line)]
+    assert not malformed, malformed
+    missing = [path for path, _ in DEPENDS.findall(text) if not (paths.ROOT / path).is_file()]
+    assert not missing, missing
+    outdated = _outdated(text)
+    assert not outdated, "\n".join(outdated)
+
+
+def test_a_changed_reference_fails_its_entry_unless_marked_stale():
+    now = hashlib.sha1((paths.DOCS / "results" / "table1.md").read_bytes()).hexdigest()[:8]
+    entry = "## tolerance\n**Claim.** c\n**Status.** {}\nDepends on: docs/results/table1.md (sha1 {})\n"
+    assert not _outdated(entry.format("record.", now))
+    assert _outdated(entry.format("record.", "00000000"))[0].startswith("tolerance: docs/results/table1.md")
+    assert not _outdated(entry.format("stale (re-measure).", "00000000"))
+
+
+def test_every_entry_says_when_its_figures_were_measured():
+    undated = [name for name, entry in _entries(EXPERIMENTS.read_text()).items()
+               if not re.search(r"^\*\*Measured\.\*\* \d{4}-\d{2}-\d{2}, kit \d+\.\d+\.\d+\.$", entry, re.M)]
+    assert not undated, undated
+
+
+def test_the_record_reads_in_under_its_bound():
+    words = [word for word in EXPERIMENTS.read_text().split() if re.search(r"\w", word)]  # a table's bars are not read
+    minutes = len(words) / 200
+    assert minutes < READING_MINUTES, (f"docs/experiments.md reads in {minutes:.0f} min at 200 words a minute, over "
+                                       f"{READING_MINUTES}: cut repetition, or put inline figures in tables")

@@ -24,7 +24,8 @@ import numpy as np
 
 from tsnvae_lite import files, insertion_trials
 from tsnvae_lite.experiments.common import cached_trials, say, timing, took, train_method
-from tsnvae_lite.experiments.reproduce import ReproduceConfig, datasets as collected, machine, saved_config
+from tsnvae_lite.experiments.reproduce import ReproduceConfig, machine, saved_config
+from tsnvae_lite.experiments.reproduce import datasets as collected
 from tsnvae_lite.methods import CFIL_METHODS, MAIN_METHODS
 
 
@@ -153,13 +154,15 @@ def tables(efficiency: list[dict], seeds: dict[str, dict], data_seeds: dict, sou
         "The 40-trial rows over training seeds", "",
         ["method", "seeds", "inserted, each seed", "inserted, mean ± std", "error [mm], each seed",
          "error [mm], mean ± std over seeds"],
-        [[f"`{method}`", ", ".join(map(str, s["seeds"])), ", ".join(f"{r['successes']}/{r['trials']}" for r in s["runs"]),
-          spread(s["successes_mean"], s["successes_std"], 1), ", ".join(f"{r['error_mm_mean']:.2f}" for r in s["runs"]),
+        [[f"`{method}`", ", ".join(map(str, s["seeds"])),
+          ", ".join(f"{r['successes']}/{r['trials']}" for r in s["runs"]),
+          spread(s["successes_mean"], s["successes_std"], 1),
+          ", ".join(f"{r['error_mm_mean']:.2f}" for r in s["runs"]),
           spread(s["error_mm_mean"], s["error_mm_std"])] for method, s in seeds.items()])
     spread_of = data_seeds["spread"]
     overall = lambda name, digits: spread(spread_of[name]["mean"], spread_of[name]["std"], digits)
     per_axis = lambda name, digits: " / ".join(f"{m:.{digits}f} ± {d:.{digits}f}" for m, d in
-                                               zip(spread_of[name]["mean"], spread_of[name]["std"]))
+                                               zip(spread_of[name]["mean"], spread_of[name]["std"], strict=True))
     lines += markdown_section(
         "ts-nvae over data seeds (new training and validation episodes, new trials)",
         "Data seed k: training episodes seed s + 2k, validation s + 2k + 1, trials s + k (s: Table I's seed; k = 0 is "
@@ -226,7 +229,8 @@ def run(out: Path, config: StudyConfig = StudyConfig(), threads: int = 0, progre
     by_data_seed = over_data_seeds(out, steps, table, config, shared["cell"], threads, progress)
     sources = {}
     if table.trials_main >= 4:  # the fit needs 4 trials
-        sources = {method: insertion_trials.error_against_grasp(json.loads((out / "trials" / f"{method}.json").read_text())["trials"])
+        sources = {method: insertion_trials.error_against_grasp(
+                       json.loads((out / "trials" / f"{method}.json").read_text())["trials"])
                    for method in MAIN_METHODS}
     folder = out / "study"
     files.write_json(folder / "sample_efficiency.json", efficiency)

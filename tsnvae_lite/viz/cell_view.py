@@ -22,6 +22,7 @@ from tsnvae_lite.gl import mujoco
 from tsnvae_lite.viz import jupyter, mirror
 from tsnvae_lite.viz.window import Recorder, start_server, stop_server
 
+# isort: split
 import meshcat  # noqa: E402  (tsnvae_lite.viz.window filters its import warning)
 import meshcat.animation  # noqa: E402
 
@@ -150,7 +151,8 @@ class CellView:
         if self.window.live:  # through the Jupyter server's proxy when a Jupyter server runs this kernel
             return IFrame(jupyter.browser_url(self.window.web_url), width="100%", height=height)
         srcdoc = self.html().replace("&", "&amp;").replace('"', "&quot;")
-        return HTML(f'<div><iframe srcdoc="{srcdoc}" style="width: 100%; height: {height}px; border: none"></iframe></div>')
+        return HTML(f'<div><iframe srcdoc="{srcdoc}" style="width: 100%; height: {height}px; border: none">'
+                    '</iframe></div>')
 
     def close(self) -> None:
         """Stop the live server, if any (it also stops when Python exits)."""
