@@ -204,12 +204,13 @@ async def run_through_hub(url: str, name: str, password: str, notebook: Path) ->
     token = {"Authorization": f"token {await asyncio.to_thread(classhub.api_token, session, url, name)}"}
     nb = nbformat.read(notebook, as_version=4)
     path = f"tsnvae-lite/notebooks/{notebook.name}"
+    wanted = {"path": path, "type": "notebook", "kernel": {"name": nb.metadata.kernelspec.name}}
     answer = await asyncio.to_thread(session.post, f"{url}/user/{name}/api/sessions", headers=token, timeout=120,
-                                     json={"path": path, "type": "notebook", "kernel": {"name": nb.metadata.kernelspec.name}})
+                                     json=wanted)
     answer.raise_for_status()
     kernel = answer.json()["kernel"]["id"]
-    channels = await websocket_connect(HTTPRequest(f"{url.replace('http', 'ws', 1)}/user/{name}/api/kernels/{kernel}/channels",
-                                                 headers=token), max_message_size=2**30)
+    socket_url = f"{url.replace('http', 'ws', 1)}/user/{name}/api/kernels/{kernel}/channels"
+    channels = await websocket_connect(HTTPRequest(socket_url, headers=token), max_message_size=2**30)
 
     async def call(kind: str, content: dict) -> dict:
         msg_id = uuid.uuid4().hex
@@ -232,7 +233,8 @@ async def run_through_hub(url: str, name: str, password: str, notebook: Path) ->
     lesson_s = time.perf_counter() - started
     uid = pwd.getpwnam(name).pw_uid
     servers = [p for p in psutil.process_iter(["uids", "cmdline"])
-               if p.info["uids"] and p.info["uids"].real == uid and "jupyterhub-singleuser" in " ".join(p.info["cmdline"] or ())]
+               if p.info["uids"] and p.info["uids"].real == uid
+               and "jupyterhub-singleuser" in " ".join(p.info["cmdline"] or ())]
     memory = sum(peak_memory(p) for p in servers)  # the server, the kernel and its children (the meshcat server)
     channels.close()
     return {"spawn_s": spawn_s, "lesson_s": lesson_s, "peak_memory_mib": memory / MiB}
@@ -280,8 +282,8 @@ def measure_hub(students: int) -> dict:
         print(f"hub_class_{HUB_LESSON}: {round(mean)} s a student, {students} at once "
               f"({min(figures['class_s'])} to {max(figures['class_s'])} s), {figures['slowdown']} times alone's")
         print(f"hub_class_spawn: {max(figures['class_spawn_s'])} s at most")
-        print(f"hub_student_peak_memory: {figures['alone_memory_mib']} MiB alone, {figures['class_memory_mib']} MiB at most "
-              f"in the class (a student's server, kernel and its children)")
+        print(f"hub_student_peak_memory: {figures['alone_memory_mib']} MiB alone, {figures['class_memory_mib']} MiB "
+              f"at most in the class (a student's server, kernel and its children)")
         print(f"hub_memory: {figures['hub_memory_mib']} MiB (JupyterHub and its proxy)")
         return figures
     finally:

@@ -1,4 +1,5 @@
-"""A class on a real JupyterHub: two students log in, each runs lesson 01 in their own server, and neither reaches the other.
+"""A class on a real JupyterHub: two students log in, each runs lesson 01 in their own server, and neither reaches
+the other.
 
 The hub is hub/jupyterhub_config.py as `make hub` starts it (tsnvae_lite/classhub.py): PAM logins, each
 student's server run by LocalProcessSpawner as their own system user through hub/start.sh, in test mode.
@@ -18,7 +19,6 @@ import secrets
 import shutil
 import subprocess
 import tempfile
-import time
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -98,7 +98,8 @@ def _server(hub, context, name: str, folder: Path) -> SimpleNamespace:
     return SimpleNamespace(url=url, query="", get=get, folder=folder, log=hub.log)
 
 
-def test_each_student_logs_in_runs_their_own_lesson_01_and_sees_its_live_view(hub, chromium, shots, tmp_path):
+def test_each_student_logs_in_runs_their_own_lesson_01_and_sees_its_live_view(hub, chromium, shots,  # noqa: F811
+                                                                              tmp_path):  # the imported fixtures
     servers = {}
     for name in STUDENTS:  # both log in, then both run the lesson at once, as a class does
         context = chromium.new_context(viewport=VIEWPORT)
@@ -115,6 +116,8 @@ def test_each_student_logs_in_runs_their_own_lesson_01_and_sees_its_live_view(hu
         panel = _wait_run_all(server.lab, server.page, LESSON, shots)
         server.live = _live_view_draws(chromium, panel, f"/user/{name}/", server.lab.folder, shots)
         hub.seen[name] = server
+        menus = server.page.locator("#jp-menu-panel .lm-MenuBar-itemLabel").all_text_contents()
+        assert "Nbgrader" not in menus and "File" in menus, f"{name}'s JupyterLab is not a student's: {menus}"
         servers_, kernels = _owners("jupyterhub-singleuser"), _owners("ipykernel_launcher")
         assert name in servers_ and "root" not in servers_, f"the students' servers run as {servers_}"
         assert name in kernels, f"no kernel runs as {name}: the kernels run as {kernels}"

@@ -70,7 +70,8 @@ def test_the_class_image_installs_what_ci_installs_and_copies_the_kit_where_its_
     home = re.search(r"ENV HOME=(\S+) PYTHONPATH=(\S+)", dockerfile)
     start = (ROOT / "hub" / "start.sh").read_text()
     assert home.group(2) == home.group(1) + "/tsnvae-lite" and 'copy="$HOME/tsnvae-lite"' in start
-    assert 'cp -r "${TSNVAE_LITE_HANDOUT:-/opt/handout}" "$copy"' in start  # the image's handout unless the hub names one
+    # the image's handout unless the hub names one
+    assert 'cp -r "${TSNVAE_LITE_HANDOUT:-/opt/handout}" "$copy"' in start
     assert os.access(ROOT / "hub" / "start.sh", os.X_OK)
 
 

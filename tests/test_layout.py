@@ -69,7 +69,8 @@ LAYERS = (
     ("sim", "data", "checkpoints", "models"),  # the cell and its sensors, the data protocol, the world models
     ("train", "baselines"),  # training the world models; the CFIL baselines
     ("insertion_trials",),  # Experiment 2, over any method
-    ("experiments", "teaching", "viz", "doctor", "classhub"),  # the pipelines, the lessons' tools, the browser, the class hub
+    # the pipelines, the lessons' tools, the browser, the class hub
+    ("experiments", "teaching", "viz", "doctor", "classhub"),
     ("cli", "__main__"),
 )
 

@@ -144,7 +144,8 @@ def add_student(name: str, password: str) -> None:
     except KeyError:
         pass
     else:
-        raise ValueError(f"{name}: a user of that name exists already; give a new name or remove it (userdel -r {name}).")
+        raise ValueError(f"{name}: a user of that name exists already; give a new name or remove it "
+                         f"(userdel -r {name}).")
     subprocess.run(["groupadd", "-f", GROUP], check=True)
     subprocess.run(["useradd", "--create-home", "--groups", GROUP, "--shell", "/bin/bash", name], check=True)
     subprocess.run(["chpasswd"], input=f"{name}:{password}\n", text=True, check=True)
@@ -203,7 +204,8 @@ def start_server(session, url: str, name: str, timeout: float = 240) -> None:
 def main(port: int) -> int:
     """`make hub`: install, lay out .hub/state, and run the hub in the foreground until Ctrl-C."""
     if os.geteuid() != 0:
-        raise SystemExit("error: the class hub starts each student's server as that student: run it as root (sudo make hub).")
+        raise SystemExit("error: the class hub starts each student's server as that student: run it as root "
+                         "(sudo make hub).")
     install()
     state = TOOLS / "state"
     prepare(state)

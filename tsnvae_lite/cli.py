@@ -373,8 +373,9 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_lab)
 
     p = commands.add_parser("hub", help="for lecturers, as root: JupyterHub for a class on this machine (make hub)",
-                            description="Installs the pinned proxy if missing, lays out .hub/state (the handout, the "
-                                        "prepared runs shared read-only) and runs hub/jupyterhub_config.py until Ctrl-C.")
+                            description="Installs the pinned proxy if missing, lays out .hub/state (the handout, "
+                                        "the prepared runs shared read-only) and runs hub/jupyterhub_config.py "
+                                        "until Ctrl-C.")
     p.add_argument("--port", type=number(int, 1024, 65533), default=8000,
                    help="the hub's port on 127.0.0.1 (its proxy's API and its own take the two above)")
     p.set_defaults(run=_hub)
