@@ -269,9 +269,12 @@ def test_an_interrupted_run_keeps_the_rows_it_graded(tmp_path):
     deadline = time.monotonic() + 120
     while not grades.exists() and time.monotonic() < deadline:
         time.sleep(0.2)
-    time.sleep(2)  # into the looping notebook
+    grader = psutil.Process(process.pid)
+    while not grader.children() and time.monotonic() < deadline:  # the looping notebook's child has started
+        time.sleep(0.2)
+    time.sleep(1)
     process.send_signal(signal.SIGINT)
-    _, err = process.communicate(timeout=60)
+    _, err = process.communicate(timeout=120)
     assert process.returncode == 130 and "holds the 1 notebooks graded before" in err, err
     assert "a_first" in grades.read_text() and "b_loops" not in grades.read_text()
     assert not _children()
