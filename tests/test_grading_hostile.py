@@ -264,8 +264,11 @@ def test_an_interrupted_run_keeps_the_rows_it_graded(tmp_path):
     nbformat.write(_with(ZERO, "def transition_mean(x, u, dt):\n    while True:\n        pass\n"),
                    subs / "b_loops.ipynb")
     grades = tmp_path / "grades.csv"
+    # Ctrl-C as a terminal sends it: a shell without job control starts background jobs ignoring SIGINT
+    default_int = lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)  # noqa: E731
     process = subprocess.Popen([sys.executable, "-m", "tsnvae_lite", "grade", str(subs), "--csv", str(grades)],
-                               cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                               cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=default_int)
     deadline = time.monotonic() + 120
     while not grades.exists() and time.monotonic() < deadline:
         time.sleep(0.2)
