@@ -110,11 +110,11 @@ TRIM_THRESHOLD = 1 << 30  # B of free memory at the heap's top that glibc keeps 
 def keep_freed_memory() -> bool:
     """Have glibc's malloc keep freed memory for reuse (returns whether it could: False off glibc).
 
-    A step's activations are tensors of 1 to 20 MB, allocated and freed again every step. By default
-    glibc maps large ones afresh from the kernel and hands freed memory back, so a step pays a page
-    fault for each 4 kB page it writes into such memory. Served from the heap and kept there, they
-    cost that once (docs/experiments.md#joint-step-speed).
-    The arithmetic is unchanged; the process keeps its peak memory (a few hundred MB) until it ends.
+    A step's large activations are allocated and freed again every step. By default glibc maps large
+    ones afresh from the kernel and hands freed memory back, so a step pays a page fault for each page it
+    writes into such memory. Served from the heap and kept there, they cost that once
+    (docs/experiments.md#joint-step-speed). The arithmetic is unchanged; the process keeps its peak
+    memory until it ends.
     """
     import ctypes
 
